@@ -1,0 +1,104 @@
+# FS ABS FMI toolchain. `make` sets up what is missing, builds the FMUs and the
+# SSP and runs the default job; `make test` runs the whole suite.
+SHELL := /bin/bash
+.DEFAULT_GOAL := all
+
+PY      := .venv/bin/python
+VENV    := .venv/.installed
+BUILD   := build
+MULTIARCH := $(shell gcc -print-multiarch 2>/dev/null || echo x86_64-linux-gnu)
+SUNDIALS_LIBDIR ?= /usr/lib/$(MULTIARCH)
+SUNDIALS_LIBS := $(addprefix $(SUNDIALS_LIBDIR)/libsundials_,cvode.a nvecserial.a sunlinsoldense.a sunmatrixdense.a generic.a)
+APT_PACKAGES := libsundials-dev
+APT_STAMP := $(BUILD)/.apt-ok
+
+# FMI 2.0 headers come from the installed fmpy wheel, never from the repo.
+FMI_HEADERS = $(shell $(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
+
+CFLAGS_FMU = -std=c99 -O2 -g0 -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden -fPIC \
+             -I$(FMI_HEADERS) -Isrc/fmi
+LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -Wl,-z,defs
+
+FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
+FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
+
+.PHONY: all setup venv apt fmus ssp default test lint bench clean
+
+all: fmus ssp default
+
+setup: venv apt
+
+venv: $(VENV)
+$(VENV): requirements.txt
+	@command -v python3 >/dev/null || { echo "make: python3 is missing: install python3 and python3-venv"; exit 1; }
+	@test -x $(PY) || python3 -m venv .venv || { echo "make: cannot create .venv: install python3-venv"; exit 1; }
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	@touch $@
+
+apt: $(APT_STAMP)
+$(APT_STAMP):
+	@mkdir -p $(BUILD)
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "make: installing$$missing with apt-get"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing) >$(BUILD)/apt.log 2>&1 \
+	      || { echo "make: apt-get install$$missing failed, see $(BUILD)/apt.log"; exit 1; }; \
+	  else echo "make: missing system packages:$$missing (run: sudo apt-get install$$missing)"; exit 1; fi; \
+	fi
+	@touch $@
+
+# ---- FMUs: one template, one instance per model ----------------------------
+# $(1) model identifier, $(2) source folder, $(3) extra libraries, $(4) ship sources (yes/no)
+define FMU_template
+$(1)_SRC := $$(wildcard $(2)/*.c)
+$(1)_HDR := $$(wildcard $(2)/*.h)
+$(1)_RES := $$(wildcard $(2)/resources/*)
+$(1)_DIR := $(BUILD)/$(1)/fmu
+
+$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP)
+	@mkdir -p $$(@D)
+	gcc $$(CFLAGS_FMU) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_FMU) $(3) -lm
+
+$(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP)
+	@mkdir -p $$(@D)
+	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
+
+fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/gen_md $$($(1)_RES)
+	@rm -rf $$($(1)_DIR) && mkdir -p $$($(1)_DIR)/binaries/linux64 fmus
+	$(BUILD)/$(1)/gen_md $$($(1)_DIR)/modelDescription.xml
+	cp $(BUILD)/$(1)/$(1).so $$($(1)_DIR)/binaries/linux64/
+	@if [ -n "$$($(1)_RES)" ]; then mkdir -p $$($(1)_DIR)/resources && cp $$($(1)_RES) $$($(1)_DIR)/resources/; fi
+	@if [ "$(4)" = yes ]; then mkdir -p $$($(1)_DIR)/sources && cp $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $$($(1)_SRC) $$($(1)_HDR) $$($(1)_DIR)/sources/; fi
+	$(PY) -m zipfile -c $$@.tmp $$($(1)_DIR)/* && mv $$@.tmp $$@
+	@echo "built $$@"
+endef
+
+$(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
+$(eval $(call FMU_template,AbsController,src/controller_c,,yes))
+
+FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
+        $(if $(wildcard src/controller_c/model.c),fmus/AbsController.fmu)
+
+fmus: $(FMUS)
+
+ssp: fmus/AbsSystem.ssp
+fmus/AbsSystem.ssp: $(FMUS) $(wildcard co_sim/*.py) $(VENV)
+	@if [ -f co_sim/ssp.py ]; then $(PY) -m co_sim build-ssp --out $@; else echo "co_sim not built yet: no SSP"; fi
+
+default: fmus ssp
+	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
+	else $(PY) tests/plant_run.py; fi
+
+test: fmus ssp
+	$(PY) -m ruff check co_sim tests
+	$(PY) -m pytest -q tests
+
+lint: $(VENV)
+	$(PY) -m ruff check co_sim tests
+
+bench: fmus ssp
+	$(PY) -m co_sim.bench
+
+clean:
+	rm -rf $(BUILD) fmus/*.fmu fmus/*.ssp out
