@@ -1,0 +1,45 @@
+/* A tiny model used only to test the shared FMI framework in isolation:
+ * y' = k u (so y(t) has a closed form), a step counter, a flag and a string. */
+#include <stddef.h>
+
+#include "fmu.h"
+
+typedef struct {
+    double k, u, y;
+    int n, on;
+    char label[FMU_STRLEN];
+    double tunable_gain;
+} TestData;
+
+static const FmuVar vars[] = {
+    {"k", FMU_REAL, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, k), 2.0, 0, 10, 0, "Pa", "bar", "gain", NULL},
+    {"u", FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, offsetof(TestData, u), 0.0, -100, 100, 0, "m/s", "km/h", "input", NULL},
+    {"y", FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, offsetof(TestData, y), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
+     "integral of k u", NULL},
+    {"n", FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, offsetof(TestData, n), 0, FMU_NO_MIN, FMU_NO_MAX, 0, NULL, NULL,
+     "steps taken", NULL},
+    {"on", FMU_BOOLEAN, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, on), 1, 0, 1, 0, NULL, NULL, "integrate", NULL},
+    {"label", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, label), 0, 0, 0, 0, NULL, NULL, "a label",
+     "a 100% label"},
+    {"g", FMU_REAL, CAUS_PARAMETER, VAR_TUNABLE, offsetof(TestData, tunable_gain), 1.0, 0, 5, 0, "1", NULL,
+     "tunable output gain", NULL},
+};
+
+static FmuStatus exit_init(FmuInstance *inst) {
+    TestData *d = fmu_data(inst);
+    fmu_log(inst, FMU_OK, LOG_EVENTS, "label is '%s'", d->label);
+    return FMU_OK;
+}
+
+static FmuStatus do_step(FmuInstance *inst, double t, double h) {
+    TestData *d = fmu_data(inst);
+    (void)t;
+    if (d->on) d->y += d->tunable_gain * d->k * d->u * h;
+    d->n++;
+    return d->u > 50 ? FMU_DISCARD : FMU_OK;
+}
+
+const FmuModel fmu_model = {
+    "FwTest", NULL, "framework test model", "tests", "1.0", vars, sizeof vars / sizeof *vars, sizeof(TestData), 1,
+    0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL,
+};

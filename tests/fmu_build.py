@@ -1,0 +1,46 @@
+"""Compile an FMU from C sources with the project's framework, for tests that
+need an FMU built differently from `make` (framework fixtures, shipped sources)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import zipfile
+from pathlib import Path
+
+import fmpy
+
+ROOT = Path(__file__).resolve().parents[1]
+FRAMEWORK = ROOT / "src" / "fmi"
+FMI_HEADERS = Path(os.path.dirname(fmpy.__file__)) / "c-code"
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
+
+
+def framework_sources() -> list[Path]:
+    return sorted(FRAMEWORK.glob("*.c"))
+
+
+def compile_shared(sources: list[Path], out: Path, include: list[Path], libs: list[str] = ()) -> Path:
+    cmd = ["gcc", *CFLAGS, "-fvisibility=hidden", "-shared", "-static-libgcc", "-Wl,--exclude-libs,ALL",
+           "-o", str(out), *map(str, sources), *(f"-I{p}" for p in include), f"-I{FMI_HEADERS}", *libs, "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return out
+
+
+def build_fmu(identifier: str, model_sources: list[Path], workdir: Path, include: list[Path] = ()) -> Path:
+    """Builds <workdir>/<identifier>.fmu from the framework plus `model_sources`."""
+    inc = [FRAMEWORK, *include]
+    sources = framework_sources() + list(model_sources)
+    tree = workdir / "tree"
+    (tree / "binaries" / "linux64").mkdir(parents=True, exist_ok=True)
+    compile_shared(sources, tree / "binaries" / "linux64" / f"{identifier}.so", inc)
+    gen = workdir / "gen_md"
+    subprocess.run(["gcc", *CFLAGS, "-o", str(gen), str(FRAMEWORK / "tools" / "gen_md.c"), *map(str, sources),
+                    *(f"-I{p}" for p in inc), f"-I{FMI_HEADERS}", "-lm"], check=True, capture_output=True, text=True)
+    subprocess.run([str(gen), str(tree / "modelDescription.xml")], check=True)
+    fmu = workdir / f"{identifier}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for p in sorted(tree.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(tree).as_posix())
+    return fmu
