@@ -20,11 +20,33 @@ def framework_sources() -> list[Path]:
     return sorted(FRAMEWORK.glob("*.c"))
 
 
-def compile_shared(sources: list[Path], out: Path, include: list[Path], libs: list[str] = ()) -> Path:
-    cmd = ["gcc", *CFLAGS, "-fvisibility=hidden", "-shared", "-static-libgcc", "-Wl,--exclude-libs,ALL",
+SUNDIALS_LIBDIR = Path("/usr/lib") / subprocess.run(["gcc", "-print-multiarch"], capture_output=True,
+                                                    text=True).stdout.strip()
+SUNDIALS_LIBS = [str(SUNDIALS_LIBDIR / f"libsundials_{n}.a")
+                 for n in ("cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "generic")]
+
+# Source folder and extra link libraries of each FMU, as in the Makefile.
+MODELS: dict[str, tuple[Path, list[str]]] = {
+    "VehiclePlant": (ROOT / "src" / "plant_c", SUNDIALS_LIBS),
+    "AbsController": (ROOT / "src" / "controller_c", []),
+    "Driver": (ROOT / "src" / "driver_c", []),
+}
+
+
+def compile_shared(sources: list[Path], out: Path, include: list[Path], libs: list[str] = (),
+                   extra_flags: list[str] = ()) -> Path:
+    cmd = ["gcc", *CFLAGS, *extra_flags, "-fvisibility=hidden", "-shared", "-Wl,--exclude-libs,ALL",
            "-o", str(out), *map(str, sources), *(f"-I{p}" for p in include), f"-I{FMI_HEADERS}", *libs, "-lm"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"compiling {out.name} failed:\n{res.stderr}")
     return out
+
+
+def compile_model_variant(identifier: str, out: Path, extra_flags: list[str]) -> Path:
+    """The binary of one project FMU built with other flags (sanitizers, profiling)."""
+    src, libs = MODELS[identifier]
+    return compile_shared(framework_sources() + sorted(src.glob("*.c")), out, [FRAMEWORK, src], libs, extra_flags)
 
 
 def build_fmu(identifier: str, model_sources: list[Path], workdir: Path, include: list[Path] = ()) -> Path:

@@ -63,6 +63,7 @@ def test_out_of_range_and_nan_are_rejected_by_name(inst: LoggedSlave) -> None:
     for bad in (20.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(FMICallException):
             inst.set(k=bad)
+        inst.slave.reset()  # an error ends the instance until reset (FMI 2.0, 2.1.3)
     assert "variable 'k'" in inst.log_text() and "[0, 10]" in inst.log_text()
     inst.initialize()
     assert inst.real("k") == [2.0]  # nothing was changed by the rejected calls
@@ -71,6 +72,7 @@ def test_out_of_range_and_nan_are_rejected_by_name(inst: LoggedSlave) -> None:
 def test_a_rejected_vector_set_changes_nothing(inst: LoggedSlave) -> None:
     with pytest.raises(FMICallException):
         inst.slave.setReal([inst.vr["k"], inst.vr["u"]], [4.0, 1e6])
+    inst.slave.reset()
     inst.initialize()
     assert inst.real("k", "u") == [2.0, 0.0]
 
@@ -80,6 +82,10 @@ def test_fixed_parameter_frozen_after_init_tunable_is_not(inst: LoggedSlave) -> 
     with pytest.raises(FMICallException):
         inst.set(k=1.0)
     assert "'k' cannot be set now" in inst.log_text()
+    with pytest.raises(FMICallException):
+        inst.slave.doStep(0.0, 0.5)  # the error state allows no stepping
+    inst.slave.reset()
+    inst.initialize()
     inst.set(g=2.0, u=1.0)
     inst.slave.doStep(0.0, 0.5)
     assert inst.real("y") == [2.0 * 2.0 * 1.0 * 0.5]
@@ -103,11 +109,13 @@ def test_illegal_call_sequences_before_init(inst: LoggedSlave, case: str) -> Non
 
 
 def test_illegal_call_sequences_after_init(inst: LoggedSlave) -> None:
-    inst.initialize()
     calls = [lambda: inst.slave.setupExperiment(), lambda: inst.slave.enterInitializationMode()]
     for call in calls:
+        inst.initialize()
         with pytest.raises(FMICallException):
             call()
+        inst.slave.reset()
+    inst.initialize()
     inst.slave.terminate()
     with pytest.raises(FMICallException):
         inst.slave.doStep(0.0, 0.1)
@@ -122,6 +130,8 @@ def test_bad_step_arguments(inst: LoggedSlave) -> None:
     for t, h in ((0.0, -0.1), (0.0, 0.0), (0.0, float("nan")), (0.3, 0.1)):
         with pytest.raises(FMICallException):
             inst.slave.doStep(t, h)
+        inst.slave.reset()
+        inst.initialize()
     text = inst.log_text()
     assert "communicationStepSize" in text and "does not match" in text
     with pytest.raises(FMICallException):
@@ -134,8 +144,10 @@ def test_discard_enters_step_failed(inst: LoggedSlave) -> None:
     with pytest.raises(FMICallException) as e:
         inst.slave.doStep(0.0, 0.1)
     assert "discard" in str(e.value)
+    state = inst.slave.getFMUstate()
     with pytest.raises(FMICallException):
         inst.slave.doStep(0.1, 0.1)  # no stepping on from a failed step
+    inst.slave.setFMUstate(state)  # back to 'step failed', from where terminating is legal
     inst.slave.terminate()
 
 
@@ -197,6 +209,7 @@ def test_corrupted_or_truncated_state_is_rejected(inst: LoggedSlave) -> None:
         with pytest.raises(FMICallException):
             inst.slave.deSerializeFMUstate(bad)
         assert why in inst.log_text()
+        inst.slave.reset()
 
 
 def test_state_restored_in_another_process(fmu: Path, tmp_path: Path) -> None:

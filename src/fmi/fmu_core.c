@@ -78,6 +78,11 @@ int fmu_allowed(FmuInstance *inst, const char *fn, unsigned mask) {
     return 0;
 }
 
+fmi2Status fmu_fail(FmuInstance *inst) {
+    if (inst && inst->state != ST_FATAL) inst->state = ST_ERROR;
+    return fmi2Error;
+}
+
 /* An error status moves the instance to the error state, as FMI 2.0 requires. */
 static fmi2Status finish(FmuInstance *inst, FmuStatus s) {
     if (s == FMU_ERROR) inst->state = ST_ERROR;
@@ -158,10 +163,10 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
                                            const fmi2String categories[]) {
     FmuInstance *inst = c;
     size_t i, k;
-    if (!fmu_allowed(inst, "fmi2SetDebugLogging", ANY_USABLE)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2SetDebugLogging", ANY_USABLE)) return fmu_fail(inst);
     if (nCategories > 0 && !categories) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetDebugLogging: categories is NULL");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     inst->logging_on = loggingOn ? 1 : 0;
     if (nCategories == 0) {
@@ -183,7 +188,7 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
                     "fmi2SetDebugLogging: unknown log category '%s' (allowed: logStatusError, logStatusWarning, "
                     "logEvents, logSolver)",
                     categories[i] ? categories[i] : "(null)");
-            return fmi2Error;
+            return fmu_fail(inst);
         }
     }
     return fmi2OK;
@@ -266,15 +271,15 @@ FMI2_Export void fmi2FreeInstance(fmi2Component c) {
 FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                            fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     FmuInstance *inst = c;
-    if (!fmu_allowed(inst, "fmi2SetupExperiment", ST_INSTANTIATED)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2SetupExperiment", ST_INSTANTIATED)) return fmu_fail(inst);
     if (toleranceDefined && !(tolerance > 0 && tolerance < 1)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetupExperiment: tolerance %g must be in (0, 1)", tolerance);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime))) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "fmi2SetupExperiment: startTime %g must be finite and stopTime %g not before it", startTime, stopTime);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     inst->view.tolerance_defined = toleranceDefined ? 1 : 0;
     inst->view.tolerance = toleranceDefined ? tolerance : inst->model->default_tolerance;
@@ -288,7 +293,7 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
 
 FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     FmuInstance *inst = c;
-    if (!fmu_allowed(inst, "fmi2EnterInitializationMode", ST_INSTANTIATED)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2EnterInitializationMode", ST_INSTANTIATED)) return fmu_fail(inst);
     inst->state = ST_INIT_MODE;
     return fmi2OK;
 }
@@ -296,7 +301,7 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
-    if (!fmu_allowed(inst, "fmi2ExitInitializationMode", ST_INIT_MODE)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2ExitInitializationMode", ST_INIT_MODE)) return fmu_fail(inst);
     if (inst->model->exit_init) s = inst->model->exit_init(inst);
     if (s <= FMU_WARNING) inst->state = ST_STEP_COMPLETE;
     else if (s == FMU_DISCARD) s = FMU_ERROR; /* discard has no meaning here */
@@ -306,7 +311,7 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
-    if (!fmu_allowed(inst, "fmi2Terminate", ST_STEP_COMPLETE | ST_STEP_FAILED)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2Terminate", ST_STEP_COMPLETE | ST_STEP_FAILED)) return fmu_fail(inst);
     if (inst->model->terminate) s = inst->model->terminate(inst);
     if (s <= FMU_WARNING) inst->state = ST_TERMINATED;
     return finish(inst, s);
@@ -315,7 +320,7 @@ FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
 FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
     FmuInstance *inst = c;
     const FmuModel *m;
-    if (!fmu_allowed(inst, "fmi2Reset", ANY_USABLE)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2Reset", ANY_USABLE)) return fmu_fail(inst);
     m = inst->model;
     /* Back to the state right after fmi2Instantiate: private memory rebuilt from scratch. */
     if (m->reset) m->reset(inst);
@@ -393,10 +398,10 @@ FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetReal", READABLE) || !check_args(inst, "fmi2GetReal", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetReal", vr[i], FMU_REAL);
-        if (!v) return fmi2Error;
+        if (!v) return fmu_fail(inst);
         value[i] = *(const double *)((const char *)inst->data + v->offset);
     }
     return fmi2OK;
@@ -407,10 +412,10 @@ FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference 
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetInteger", READABLE) || !check_args(inst, "fmi2GetInteger", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetInteger", vr[i], FMU_INTEGER);
-        if (!v) return fmi2Error;
+        if (!v) return fmu_fail(inst);
         value[i] = *(const int *)((const char *)inst->data + v->offset);
     }
     return fmi2OK;
@@ -421,10 +426,10 @@ FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference 
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetBoolean", READABLE) || !check_args(inst, "fmi2GetBoolean", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetBoolean", vr[i], FMU_BOOLEAN);
-        if (!v) return fmi2Error;
+        if (!v) return fmu_fail(inst);
         value[i] = *(const int *)((const char *)inst->data + v->offset) ? fmi2True : fmi2False;
     }
     return fmi2OK;
@@ -435,10 +440,10 @@ FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference v
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetString", READABLE) || !check_args(inst, "fmi2GetString", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetString", vr[i], FMU_STRING);
-        if (!v) return fmi2Error;
+        if (!v) return fmu_fail(inst);
         value[i] = (const char *)inst->data + v->offset;
     }
     return fmi2OK;
@@ -449,12 +454,12 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetReal", SET_ACCESS) || !check_args(inst, "fmi2SetReal", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     /* Check everything first so a rejected call changes nothing. */
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetReal", vr[i], FMU_REAL);
         if (!v || !settable(inst, "fmi2SetReal", v) || fmu_check_real(inst, v, value[i]) != FMU_OK)
-            return fmi2Error;
+            return fmu_fail(inst);
     }
     for (i = 0; i < nvr; i++) *(double *)((char *)inst->data + inst->model->vars[vr[i]].offset) = value[i];
     return fmi2OK;
@@ -465,17 +470,17 @@ FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference 
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetInteger", SET_ACCESS) || !check_args(inst, "fmi2SetInteger", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetInteger", vr[i], FMU_INTEGER);
         char lo[32], hi[32];
-        if (!v || !settable(inst, "fmi2SetInteger", v)) return fmi2Error;
+        if (!v || !settable(inst, "fmi2SetInteger", v)) return fmu_fail(inst);
         if (value[i] < v->min || value[i] > v->max) {
             format_bound(lo, sizeof lo, v->min);
             format_bound(hi, sizeof hi, v->max);
             fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s' = %d is not allowed: must be an integer in [%s, %s]",
                     v->name, (int)value[i], lo, hi);
-            return fmi2Error;
+            return fmu_fail(inst);
         }
     }
     for (i = 0; i < nvr; i++) *(int *)((char *)inst->data + inst->model->vars[vr[i]].offset) = value[i];
@@ -487,10 +492,10 @@ FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference 
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetBoolean", SET_ACCESS) || !check_args(inst, "fmi2SetBoolean", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetBoolean", vr[i], FMU_BOOLEAN);
-        if (!v || !settable(inst, "fmi2SetBoolean", v)) return fmi2Error;
+        if (!v || !settable(inst, "fmi2SetBoolean", v)) return fmu_fail(inst);
     }
     for (i = 0; i < nvr; i++) *(int *)((char *)inst->data + inst->model->vars[vr[i]].offset) = value[i] ? 1 : 0;
     return fmi2OK;
@@ -501,14 +506,14 @@ FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetString", SET_ACCESS) || !check_args(inst, "fmi2SetString", vr, nvr, value))
-        return fmi2Error;
+        return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetString", vr[i], FMU_STRING);
-        if (!v || !settable(inst, "fmi2SetString", v)) return fmi2Error;
+        if (!v || !settable(inst, "fmi2SetString", v)) return fmu_fail(inst);
         if (!value[i] || strlen(value[i]) >= FMU_STRLEN) {
             fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s': value must be a string of at most %d characters",
                     v->name, FMU_STRLEN - 1);
-            return fmi2Error;
+            return fmu_fail(inst);
         }
     }
     for (i = 0; i < nvr; i++) {
@@ -525,18 +530,18 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2B
     FmuStatus s = FMU_OK;
     double now;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!fmu_allowed(inst, "fmi2DoStep", ST_STEP_COMPLETE)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2DoStep", ST_STEP_COMPLETE)) return fmu_fail(inst);
     now = inst->view.time;
     if (!(h > 0) || !isfinite(h) || !isfinite(t)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "fmi2DoStep: communicationStepSize %g must be a finite positive number (at t = %g)", h, t);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     /* Masters accumulate time in floating point; accept what rounding explains. */
-    if (fabs(t - now) > 1e-9 * (1.0 + fabs(now)) + 1e-6 * h) {
+    if (fabs(t - now) > 1e-9 * (1.0 + fabs(now)) + 1e-6 * fmin(h, 1e-3)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "fmi2DoStep: currentCommunicationPoint %.17g does not match the FMU's time %.17g", t, now);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     if (inst->model->do_step) s = inst->model->do_step(inst, t, h);
     if (s <= FMU_WARNING) {
@@ -550,20 +555,20 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2B
 
 FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) {
     FmuInstance *inst = c;
-    if (!inst) return fmi2Error;
+    if (!inst) return fmu_fail(inst);
     fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2CancelStep: illegal call sequence: steps are synchronous");
-    return fmi2Error;
+    return fmu_fail(inst);
 }
 
 static fmi2Status get_status_common(FmuInstance *inst, const char *fn, fmi2StatusKind s) {
-    if (!fmu_allowed(inst, fn, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)) return fmi2Error;
+    if (!fmu_allowed(inst, fn, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)) return fmu_fail(inst);
     (void)s;
     return fmi2OK;
 }
 
 FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     FmuInstance *inst = c;
-    if (get_status_common(inst, "fmi2GetStatus", s) != fmi2OK) return fmi2Error;
+    if (get_status_common(inst, "fmi2GetStatus", s) != fmi2OK) return fmu_fail(inst);
     if (s != fmi2DoStepStatus || !value) return fmi2Discard;
     *value = fmi2OK; /* steps are synchronous: never pending */
     return fmi2OK;
@@ -571,7 +576,7 @@ FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fm
 
 FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     FmuInstance *inst = c;
-    if (get_status_common(inst, "fmi2GetRealStatus", s) != fmi2OK) return fmi2Error;
+    if (get_status_common(inst, "fmi2GetRealStatus", s) != fmi2OK) return fmu_fail(inst);
     if (s != fmi2LastSuccessfulTime || !value) return fmi2Discard;
     *value = inst->last_successful_time;
     return fmi2OK;
@@ -580,13 +585,13 @@ FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s
 FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     FmuInstance *inst = c;
     (void)value;
-    if (get_status_common(inst, "fmi2GetIntegerStatus", s) != fmi2OK) return fmi2Error;
+    if (get_status_common(inst, "fmi2GetIntegerStatus", s) != fmi2OK) return fmu_fail(inst);
     return fmi2Discard;
 }
 
 FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     FmuInstance *inst = c;
-    if (get_status_common(inst, "fmi2GetBooleanStatus", s) != fmi2OK) return fmi2Error;
+    if (get_status_common(inst, "fmi2GetBooleanStatus", s) != fmi2OK) return fmu_fail(inst);
     if (s != fmi2Terminated || !value) return fmi2Discard;
     *value = fmi2False;
     return fmi2OK;
@@ -595,7 +600,7 @@ FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKin
 FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     FmuInstance *inst = c;
     (void)value;
-    if (get_status_common(inst, "fmi2GetStringStatus", s) != fmi2OK) return fmi2Error;
+    if (get_status_common(inst, "fmi2GetStringStatus", s) != fmi2OK) return fmu_fail(inst);
     return fmi2Discard;
 }
 
@@ -603,9 +608,9 @@ FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind
 
 static fmi2Status unsupported(fmi2Component c, const char *fn, const char *flag) {
     FmuInstance *inst = c;
-    if (!inst) return fmi2Error;
+    if (!inst) return fmu_fail(inst);
     fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: not supported (%s is false in modelDescription.xml)", fn, flag);
-    return fmi2Error;
+    return fmu_fail(inst);
 }
 
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],

@@ -45,6 +45,9 @@ typedef struct {
 } FmuSnapshotHeader;
 
 int fmu_allowed(FmuInstance *inst, const char *fn, unsigned mask);
+/* Every fmi2Error leaves the instance in the error state (FMI 2.0, 2.1.3):
+ * from there only getters, state access, fmi2Reset and fmi2FreeInstance work. */
+fmi2Status fmu_fail(FmuInstance *inst);
 void fmu_apply_start_values(const FmuModel *m, void *data);
 
 #endif

@@ -74,7 +74,7 @@ static fmi2Status restore(FmuInstance *inst, const unsigned char *buf) {
     if (inst->model->state_restored) s = inst->model->state_restored(inst);
     if (s > FMU_WARNING) {
         inst->state = ST_ERROR;
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     return (fmi2Status)s;
 }
@@ -82,16 +82,16 @@ static fmi2Status restore(FmuInstance *inst, const unsigned char *buf) {
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     FmuInstance *inst = c;
     unsigned char *buf;
-    if (!fmu_allowed(inst, "fmi2GetFMUstate", STATE_ACCESS)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2GetFMUstate", STATE_ACCESS)) return fmu_fail(inst);
     if (!FMUstate) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2GetFMUstate: FMUstate is NULL");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     buf = *FMUstate; /* an existing state may be overwritten in place */
     if (!buf) buf = fmu_calloc(inst, 1, snapshot_size(inst->model));
     if (!buf) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2GetFMUstate: out of memory");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     fill_snapshot(inst, buf);
     *FMUstate = buf;
@@ -102,22 +102,22 @@ FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) 
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     FmuInstance *inst = c;
     const char *why;
-    if (!fmu_allowed(inst, "fmi2SetFMUstate", STATE_ACCESS)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2SetFMUstate", STATE_ACCESS)) return fmu_fail(inst);
     if (!FMUstate) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetFMUstate: FMUstate is NULL");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     why = check_snapshot(FMUstate);
     if (why) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetFMUstate: %s", why);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     return restore(inst, FMUstate);
 }
 
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     FmuInstance *inst = c;
-    if (!fmu_allowed(inst, "fmi2FreeFMUstate", STATE_ACCESS)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2FreeFMUstate", STATE_ACCESS)) return fmu_fail(inst);
     if (!FMUstate) return fmi2OK;
     fmu_free(inst, *FMUstate);
     *FMUstate = NULL;
@@ -126,10 +126,10 @@ FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     FmuInstance *inst = c;
-    if (!fmu_allowed(inst, "fmi2SerializedFMUstateSize", STATE_ACCESS)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2SerializedFMUstateSize", STATE_ACCESS)) return fmu_fail(inst);
     if (!FMUstate || !size) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SerializedFMUstateSize: FMUstate or size is NULL");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     *size = snapshot_size(inst->model) + sizeof(uint64_t);
     return fmi2OK;
@@ -140,13 +140,13 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUst
     FmuInstance *inst = c;
     size_t n;
     uint64_t sum;
-    if (!fmu_allowed(inst, "fmi2SerializeFMUstate", STATE_ACCESS)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2SerializeFMUstate", STATE_ACCESS)) return fmu_fail(inst);
     n = snapshot_size(inst->model);
     if (!FMUstate || !serializedState || size < n + sizeof sum) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "fmi2SerializeFMUstate: need a state and a buffer of %lu bytes (got %lu)",
                 (unsigned long)(n + sizeof sum), (unsigned long)size);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     memcpy(serializedState, FMUstate, n);
     sum = fnv1a((const unsigned char *)serializedState, n);
@@ -161,33 +161,33 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte s
     uint64_t sum;
     const char *why;
     unsigned char *buf;
-    if (!fmu_allowed(inst, "fmi2DeSerializeFMUstate", STATE_ACCESS)) return fmi2Error;
+    if (!fmu_allowed(inst, "fmi2DeSerializeFMUstate", STATE_ACCESS)) return fmu_fail(inst);
     n = snapshot_size(inst->model);
     if (!serializedState || !FMUstate) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     if (size != n + sizeof sum) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "fmi2DeSerializeFMUstate: serialized state has %lu bytes, expected %lu (truncated or from another "
                 "build)",
                 (unsigned long)size, (unsigned long)(n + sizeof sum));
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     memcpy(&sum, serializedState + n, sizeof sum);
     if (sum != fnv1a((const unsigned char *)serializedState, n)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2DeSerializeFMUstate: checksum mismatch (corrupted state)");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     why = check_snapshot((const unsigned char *)serializedState);
     if (why) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2DeSerializeFMUstate: %s", why);
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     buf = fmu_calloc(inst, 1, n);
     if (!buf) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2DeSerializeFMUstate: out of memory");
-        return fmi2Error;
+        return fmu_fail(inst);
     }
     memcpy(buf, serializedState, n);
     *FMUstate = buf;

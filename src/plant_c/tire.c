@@ -1,0 +1,576 @@
+/* Tyre force models: MF 6.1 subset and Burckhardt (see tire.h for conventions). */
+#include "tire.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+/* Epsilon of B = K / (C D + eps) (4.E16, 4.E26), relative to Fz so that the normalised
+ * characteristic Fx0/Fz depends on dfz only (tire_peak_long relies on that). */
+#define TIRE_EPS_B 1e-9
+
+/* ------------------------------------------------------------------ Burckhardt table */
+
+typedef struct { const char *name; double c1, c2, c3; } BurckhardtRow;
+
+/* Kiencke & Nielsen, Automotive Control Systems (see data/PROVENANCE-tires.md). */
+static const BurckhardtRow burckhardt_table[SURF_COUNT] = {
+    {"dry asphalt", 1.2801, 23.99, 0.52},
+    {"wet asphalt", 0.857, 33.822, 0.347},
+    {"dry concrete", 1.1973, 25.168, 0.5373},
+    {"dry cobblestone", 1.3713, 6.4565, 0.6691},
+    {"wet cobblestone", 0.4004, 33.708, 0.1204},
+    {"snow", 0.1946, 94.129, 0.0646},
+    {"ice", 0.05, 306.39, 0.0},
+};
+
+int tire_burckhardt_coeffs(int surface, double *c1, double *c2, double *c3)
+{
+    if (surface < 1 || surface > SURF_COUNT) return -1;
+    *c1 = burckhardt_table[surface - 1].c1;
+    *c2 = burckhardt_table[surface - 1].c2;
+    *c3 = burckhardt_table[surface - 1].c3;
+    return 0;
+}
+
+const char *tire_surface_name(int surface)
+{
+    if (surface < 1 || surface > SURF_COUNT) return NULL;
+    return burckhardt_table[surface - 1].name;
+}
+
+int tire_set_burckhardt(TireModel *t, int surface)
+{
+    double c1, c2, c3;
+    if (tire_burckhardt_coeffs(surface, &c1, &c2, &c3) != 0) return -1;
+    t->model = TIRE_BURCKHARDT;
+    t->c1 = c1;
+    t->c2 = c2;
+    t->c3 = c3;
+    t->surface = surface;
+    return 0;
+}
+
+/* mu(s)/s = c1 (1 - exp(-c2 s))/s - c3, finite at s = 0 (limit c1 c2 - c3). */
+static double burckhardt_mu_over_s(double c1, double c2, double c3, double s)
+{
+    const double x = c2 * s;
+    double g; /* (1 - exp(-x)) / x */
+    if (x < 1e-6)
+        g = 1.0 - x * (0.5 - x / 6.0);
+    else
+        g = -expm1(-x) / x;
+    return c1 * c2 * g - c3;
+}
+
+static void burckhardt_forces(const TireModel *t, double kappa, double alpha, double Fz,
+                              double mus, double *Fx, double *Fy)
+{
+    const double sa = sin(alpha);
+    const double s = sqrt(kappa * kappa + sa * sa);
+    double f = mus * burckhardt_mu_over_s(t->c1, t->c2, t->c3, s);
+    /* mu < 0 would push along the slip; only far beyond the fitted range (s > 1) */
+    if (f < 0.0) f = 0.0;
+    *Fx = f * kappa * Fz;
+    *Fy = -f * sa * Fz;
+}
+
+static void burckhardt_peak(const TireModel *t, double mus, double *mu_peak, double *slip_peak)
+{
+    const double c1 = t->c1, c2 = t->c2, c3 = t->c3;
+    double s = 1.0; /* monotone curve (ice, c3 = 0): supremum on (0, 1] at s = 1 */
+    double mu;
+    if (c3 > 0.0 && c2 > 0.0 && c1 * c2 > c3) {
+        s = log(c1 * c2 / c3) / c2;
+        if (s > 1.0) s = 1.0;
+    } else if (c3 > 0.0) {
+        s = 0.0; /* mu'(0) <= 0: never rises */
+    }
+    mu = c1 * (1.0 - exp(-c2 * s)) - c3 * s;
+    *mu_peak = mus * (mu > 0.0 ? mu : 0.0);
+    *slip_peak = s;
+}
+
+/* ------------------------------------------------------------------ Magic Formula */
+
+void tire_mf_defaults(MfCoeffs *mf)
+{
+    memset(mf, 0, sizeof *mf);
+    mf->FITTYP = 61.0;
+    mf->TYRESIDE = TIRE_SIDE_LEFT;
+    mf->LFZO = mf->LCX = mf->LMUX = mf->LEX = mf->LKX = mf->LHX = mf->LVX = 1.0;
+    mf->LCY = mf->LMUY = mf->LEY = mf->LKY = mf->LHY = mf->LVY = 1.0;
+    mf->LXAL = mf->LYKA = mf->LVYKA = 1.0;
+}
+
+void tire_mf_scale_friction(MfCoeffs *mf, double lmux, double lmuy)
+{
+    mf->LMUX = lmux;
+    mf->LMUY = lmuy;
+}
+
+void tire_mf_remove_offsets(MfCoeffs *mf)
+{
+    mf->LHX = mf->LVX = mf->LHY = mf->LVY = 0.0;
+}
+
+void tire_set_mf(TireModel *t, const MfCoeffs *mf)
+{
+    t->model = TIRE_MF;
+    t->mf = *mf;
+}
+
+/* Load increment used in the coefficient polynomials: identity up to the knee, then a C2
+ * tanh saturation towards the cap (value, slope and curvature continuous at the knee). */
+static double dfz_used(double dfz)
+{
+    const double w = TIRE_DFZ_CAP - TIRE_DFZ_KNEE;
+    if (dfz <= TIRE_DFZ_KNEE) return dfz;
+    return TIRE_DFZ_KNEE + w * tanh((dfz - TIRE_DFZ_KNEE) / w);
+}
+
+/* Normalised pure longitudinal characteristic at one load: Fx0/Fz = f(kappa). */
+typedef struct { double C, mu, B, SH, SVn, E_drive, E_brake; } LongShape;
+
+static void long_shape(const MfCoeffs *m, double dfz, double lmux, LongShape *L)
+{
+    const double e0 = (m->PEX1 + m->PEX2 * dfz + m->PEX3 * dfz * dfz) * m->LEX;
+    const double Kn = (m->PKX1 + m->PKX2 * dfz) * exp(m->PKX3 * dfz) * m->LKX; /* Kxk/Fz 4.E15 */
+    L->C = m->PCX1 * m->LCX;                                                  /* 4.E11 */
+    L->mu = (m->PDX1 + m->PDX2 * dfz) * lmux;                                 /* 4.E13 */
+    L->B = Kn / (L->C * L->mu + TIRE_EPS_B);                                  /* 4.E16 */
+    L->SH = (m->PHX1 + m->PHX2 * dfz) * m->LHX;                               /* 4.E17 */
+    L->SVn = (m->PVX1 + m->PVX2 * dfz) * m->LVX * lmux;                       /* 4.E18, A_mu=1 */
+    L->E_drive = fmin(e0 * (1.0 - m->PEX4), 1.0);                             /* 4.E14 */
+    L->E_brake = fmin(e0 * (1.0 + m->PEX4), 1.0);
+}
+
+/* The sign switch of E at kx = 0 leaves Fx0 twice continuously differentiable there, since
+ * Bx - atan(Bx) = O(x^3). */
+static double long_fx0n(const LongShape *L, double kappa)
+{
+    const double kx = kappa + L->SH;                                          /* 4.E10 */
+    const double E = kx < 0.0 ? L->E_brake : L->E_drive;
+    const double u = L->B * kx;
+    return L->mu * sin(L->C * atan(u - E * (u - atan(u)))) + L->SVn;          /* 4.E9 */
+}
+
+/* Combined-slip weighting of Gxa/Gyk: cos(C atan(B x - E (B x - atan(B x)))). */
+static double mf_weight(double B, double C, double E, double x)
+{
+    const double u = B * x;
+    return cos(C * atan(u - E * (u - atan(u))));
+}
+
+static void mf_forces(const MfCoeffs *m, double kappa, double alpha, double Fz, double mus,
+                      double *Fx, double *Fy)
+{
+    const double Fz0 = m->FNOMIN * m->LFZO;                                   /* 4.E1 */
+    const double dfz = dfz_used((Fz - Fz0) / Fz0);                            /* 4.E2a */
+    const double lmux = m->LMUX * mus, lmuy = m->LMUY * mus;                  /* 4.E7 */
+    const double ta = tan(alpha);                                             /* alpha*, 4.E3 */
+    LongShape L;
+    double Fx0, Cy, muy, Dy, Kya, SHy, SVy, ay, Ey, By, u, Fy0;
+    double Bxa, Exa, Gxa, Byk, Eyk, SHyk, Gyk, DVyk, SVyk;
+
+    long_shape(m, dfz, lmux, &L);
+    Fx0 = Fz * long_fx0n(&L, kappa);
+
+    Cy = m->PCY1 * m->LCY;                                                    /* 4.E21 */
+    muy = (m->PDY1 + m->PDY2 * dfz) * lmuy;                                   /* 4.E23 */
+    Dy = muy * Fz;                                                            /* 4.E22 */
+    Kya = m->PKY1 * Fz0 * sin(m->PKY4 * atan((1.0 + dfz) / m->PKY2)) * m->LKY; /* 4.E25 */
+    SHy = (m->PHY1 + m->PHY2 * dfz) * m->LHY;                                 /* 4.E27 */
+    SVy = Fz * (m->PVY1 + m->PVY2 * dfz) * m->LVY * lmuy;                     /* 4.E29 */
+    ay = ta + SHy;                                                            /* 4.E20 */
+    Ey = fmin((m->PEY1 + m->PEY2 * dfz) * (1.0 - m->PEY3 * (ay < 0.0 ? -1.0 : 1.0)) * m->LEY,
+              1.0);                                                           /* 4.E24 */
+    By = Kya / (Cy * Dy + TIRE_EPS_B * Fz);                                   /* 4.E26 */
+    u = By * ay;
+    Fy0 = Dy * sin(Cy * atan(u - Ey * (u - atan(u)))) + SVy;                  /* 4.E19 */
+
+    Bxa = m->RBX1 * cos(atan(m->RBX2 * kappa)) * m->LXAL;                     /* 4.E54 */
+    Exa = fmin(m->REX1 + m->REX2 * dfz, 1.0);                                 /* 4.E56 */
+    Gxa = mf_weight(Bxa, m->RCX1, Exa, ta + m->RHX1) /                        /* 4.E51-53 */
+          mf_weight(Bxa, m->RCX1, Exa, m->RHX1);
+    *Fx = Gxa * Fx0;                                                          /* 4.E50 */
+
+    Byk = m->RBY1 * cos(atan(m->RBY2 * (ta - m->RBY3))) * m->LYKA;            /* 4.E62 */
+    Eyk = fmin(m->REY1 + m->REY2 * dfz, 1.0);                                 /* 4.E64 */
+    SHyk = m->RHY1 + m->RHY2 * dfz;                                           /* 4.E65 */
+    Gyk = mf_weight(Byk, m->RCY1, Eyk, kappa + SHyk) /                        /* 4.E59-61 */
+          mf_weight(Byk, m->RCY1, Eyk, SHyk);
+    DVyk = muy * Fz * (m->RVY1 + m->RVY2 * dfz) * cos(atan(m->RVY4 * ta));    /* 4.E67 */
+    SVyk = DVyk * sin(m->RVY5 * atan(m->RVY6 * kappa)) * m->LVYKA;            /* 4.E66 */
+    *Fy = Gyk * Fy0 + SVyk;                                                   /* 4.E58 */
+}
+
+/* psi(u) = (1 - E) u + E atan(u), the argument of atan in the MF; increasing for E <= 1. */
+static double mf_psi(double E, double u) { return (1.0 - E) * u + E * atan(u); }
+
+static void mf_peak(const MfCoeffs *m, double Fz, double mus, double *mu_peak, double *slip_peak)
+{
+    const double Fz0 = m->FNOMIN * m->LFZO;
+    const double dfz = dfz_used(Fz > 0.0 ? (Fz - Fz0) / Fz0 : -1.0);
+    LongShape L;
+    double k_best = 0.0, f_best, f;
+
+    long_shape(m, dfz, m->LMUX * (mus > 0.0 ? mus : 0.0), &L);
+    f_best = -long_fx0n(&L, 0.0);
+    f = -long_fx0n(&L, -1.0);
+    if (f > f_best) { f_best = f; k_best = -1.0; }
+
+    /* For C > 1 the braking peak of |sin(C atan(psi))| is at psi = -tan(pi / (2 C)), reached
+     * at most once since psi is monotone. Solve psi(u) = -t for u = B kx in [u_lo, 0]. */
+    if (L.C > 1.0 && L.B > 0.0) {
+        const double E = L.E_brake, t = tan(M_PI / (2.0 * L.C));
+        const double u_lo = L.B * (-1.0 + L.SH);
+        if (u_lo < 0.0 && mf_psi(E, u_lo) < -t) {
+            double lo = u_lo, hi = 0.0, u = -t > u_lo ? -t : 0.5 * u_lo; /* exact for E = 0 */
+            int i;
+            for (i = 0; i < 40; i++) {
+                const double r = mf_psi(E, u) + t;
+                const double d = (1.0 - E) + E / (1.0 + u * u);
+                double un;
+                if (r > 0.0) hi = u; else lo = u;
+                un = u - r / d;
+                if (!(un > lo && un < hi)) un = 0.5 * (lo + hi); /* Newton left the bracket */
+                if (fabs(un - u) <= 1e-15 * (1.0 + fabs(u))) { u = un; break; }
+                u = un;
+            }
+            {
+                const double k = u / L.B - L.SH;
+                if (k >= -1.0 && k <= 0.0) {
+                    f = -long_fx0n(&L, k);
+                    if (f > f_best) { f_best = f; k_best = k; }
+                }
+            }
+        }
+    }
+    *mu_peak = f_best;
+    *slip_peak = -k_best;
+}
+
+/* ------------------------------------------------------------------ dispatch */
+
+void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
+                 double *Fx, double *Fy)
+{
+    const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
+    *Fx = 0.0;
+    *Fy = 0.0;
+    if (!(Fz > 0.0)) return;
+    if (t->model == TIRE_MF) {
+        if (t->mf.FNOMIN * t->mf.LFZO > 0.0) /* else no coefficients loaded */
+            mf_forces(&t->mf, kappa, alpha, Fz, mus, Fx, Fy);
+    }
+    else if (t->model == TIRE_BURCKHARDT)
+        burckhardt_forces(t, kappa, alpha, Fz, mus, Fx, Fy);
+}
+
+void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
+                      double mu_scale, double *Fx, double *Fy)
+{
+    if (t->model == TIRE_MF && (double)side * t->mf.TYRESIDE < 0.0) {
+        tire_forces(t, kappa, -alpha, Fz, mu_scale, Fx, Fy);
+        *Fy = -*Fy;
+    } else {
+        tire_forces(t, kappa, alpha, Fz, mu_scale, Fx, Fy);
+    }
+}
+
+void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,
+                    double *slip_peak)
+{
+    const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
+    *mu_peak = 0.0;
+    *slip_peak = 0.0;
+    if (t->model == TIRE_MF) {
+        if (t->mf.FNOMIN * t->mf.LFZO > 0.0)
+            mf_peak(&t->mf, Fz, mus, mu_peak, slip_peak);
+    }
+    else if (t->model == TIRE_BURCKHARDT)
+        burckhardt_peak(t, mus, mu_peak, slip_peak);
+}
+
+/* ------------------------------------------------------------------ .tir reader */
+
+enum { SEC_MODEL, SEC_DIMENSION, SEC_VERTICAL, SEC_SCALING, SEC_LONG, SEC_LAT, SEC_N };
+
+static const char *const section_names[SEC_N] = {
+    "MODEL", "DIMENSION", "VERTICAL", "SCALING_COEFFICIENTS", "LONGITUDINAL_COEFFICIENTS",
+    "LATERAL_COEFFICIENTS",
+};
+static const int section_required[SEC_N] = {1, 0, 1, 0, 1, 1};
+
+enum { K_NUM = 0, K_REQ = 1, K_SIDE = 2 };
+
+typedef struct { int sec; const char *key; size_t off; int flags; } KeyDef;
+
+#define KD(sec, name, flags) {sec, #name, offsetof(MfCoeffs, name), flags}
+
+static const KeyDef key_table[] = {
+    KD(SEC_MODEL, FITTYP, K_REQ), KD(SEC_MODEL, TYRESIDE, K_SIDE), KD(SEC_MODEL, LONGVL, K_NUM),
+    KD(SEC_MODEL, VXLOW, K_NUM),
+    KD(SEC_DIMENSION, UNLOADED_RADIUS, K_NUM),
+    KD(SEC_VERTICAL, FNOMIN, K_REQ),
+    KD(SEC_SCALING, LFZO, K_NUM), KD(SEC_SCALING, LCX, K_NUM), KD(SEC_SCALING, LMUX, K_NUM),
+    KD(SEC_SCALING, LEX, K_NUM), KD(SEC_SCALING, LKX, K_NUM), KD(SEC_SCALING, LHX, K_NUM),
+    KD(SEC_SCALING, LVX, K_NUM), KD(SEC_SCALING, LCY, K_NUM), KD(SEC_SCALING, LMUY, K_NUM),
+    KD(SEC_SCALING, LEY, K_NUM), KD(SEC_SCALING, LKY, K_NUM), KD(SEC_SCALING, LHY, K_NUM),
+    KD(SEC_SCALING, LVY, K_NUM), KD(SEC_SCALING, LXAL, K_NUM), KD(SEC_SCALING, LYKA, K_NUM),
+    KD(SEC_SCALING, LVYKA, K_NUM),
+    KD(SEC_LONG, PCX1, K_REQ), KD(SEC_LONG, PDX1, K_REQ), KD(SEC_LONG, PDX2, K_NUM),
+    KD(SEC_LONG, PEX1, K_NUM), KD(SEC_LONG, PEX2, K_NUM), KD(SEC_LONG, PEX3, K_NUM),
+    KD(SEC_LONG, PEX4, K_NUM), KD(SEC_LONG, PKX1, K_REQ), KD(SEC_LONG, PKX2, K_NUM),
+    KD(SEC_LONG, PKX3, K_NUM), KD(SEC_LONG, PHX1, K_NUM), KD(SEC_LONG, PHX2, K_NUM),
+    KD(SEC_LONG, PVX1, K_NUM), KD(SEC_LONG, PVX2, K_NUM), KD(SEC_LONG, RBX1, K_NUM),
+    KD(SEC_LONG, RBX2, K_NUM), KD(SEC_LONG, RCX1, K_NUM), KD(SEC_LONG, REX1, K_NUM),
+    KD(SEC_LONG, REX2, K_NUM), KD(SEC_LONG, RHX1, K_NUM),
+    KD(SEC_LAT, PCY1, K_REQ), KD(SEC_LAT, PDY1, K_REQ), KD(SEC_LAT, PDY2, K_NUM),
+    KD(SEC_LAT, PEY1, K_NUM), KD(SEC_LAT, PEY2, K_NUM), KD(SEC_LAT, PEY3, K_NUM),
+    KD(SEC_LAT, PKY1, K_REQ), KD(SEC_LAT, PKY2, K_REQ), KD(SEC_LAT, PKY4, K_REQ),
+    KD(SEC_LAT, PHY1, K_NUM), KD(SEC_LAT, PHY2, K_NUM), KD(SEC_LAT, PVY1, K_NUM),
+    KD(SEC_LAT, PVY2, K_NUM), KD(SEC_LAT, RBY1, K_NUM), KD(SEC_LAT, RBY2, K_NUM),
+    KD(SEC_LAT, RBY3, K_NUM), KD(SEC_LAT, RCY1, K_NUM), KD(SEC_LAT, REY1, K_NUM),
+    KD(SEC_LAT, REY2, K_NUM), KD(SEC_LAT, RHY1, K_NUM), KD(SEC_LAT, RHY2, K_NUM),
+    KD(SEC_LAT, RVY1, K_NUM), KD(SEC_LAT, RVY2, K_NUM), KD(SEC_LAT, RVY4, K_NUM),
+    KD(SEC_LAT, RVY5, K_NUM), KD(SEC_LAT, RVY6, K_NUM),
+};
+#define N_KEYS (sizeof key_table / sizeof key_table[0])
+
+#define TIR_LINE_MAX 1024
+
+static void set_err(char *err, size_t errlen, const char *fmt, ...)
+{
+    va_list ap;
+    if (!err || errlen == 0) return;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+}
+
+static int upper(int c) { return (c >= 'a' && c <= 'z') ? c - 'a' + 'A' : c; }
+
+static int same_name(const char *a, const char *b)
+{
+    while (*a && *b && upper((unsigned char)*a) == upper((unsigned char)*b)) a++, b++;
+    return *a == '\0' && *b == '\0';
+}
+
+static int is_space(int c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; }
+
+static char *trim(char *s)
+{
+    char *e;
+    while (is_space((unsigned char)*s)) s++;
+    e = s + strlen(s);
+    while (e > s && is_space((unsigned char)e[-1])) *--e = '\0';
+    return s;
+}
+
+/* Strip one pair of surrounding single quotes. */
+static char *unquote(char *s)
+{
+    size_t n = strlen(s);
+    if (n >= 2 && s[0] == '\'' && s[n - 1] == '\'') {
+        s[n - 1] = '\0';
+        return trim(s + 1);
+    }
+    return s;
+}
+
+/* Finite number, whole string; Fortran 'D' exponents are accepted. */
+static int parse_number(const char *s, double *out)
+{
+    char buf[128];
+    char *end;
+    size_t i, n = strlen(s);
+    if (n == 0 || n >= sizeof buf) return -1;
+    for (i = 0; i <= n; i++) buf[i] = (s[i] == 'D' || s[i] == 'd') ? 'e' : s[i];
+    errno = 0;
+    *out = strtod(buf, &end);
+    if (end == buf || *end != '\0' || !isfinite(*out)) return -1;
+    return 0;
+}
+
+/* Cut the line at a '$' or '!' comment outside quotes; returns 1 if a comment was found. */
+static int strip_comment(char *s)
+{
+    int q = 0;
+    for (; *s; s++) {
+        if (*s == '\'') q = !q;
+        else if (!q && (*s == '$' || *s == '!')) { *s = '\0'; return 1; }
+    }
+    return 0;
+}
+
+static const char *required_keys_of(int sec)
+{
+    switch (sec) {
+    case SEC_MODEL: return "FITTYP";
+    case SEC_VERTICAL: return "FNOMIN";
+    case SEC_LONG: return "PCX1, PDX1, PKX1";
+    case SEC_LAT: return "PCY1, PDY1, PKY1, PKY2, PKY4";
+    default: return "";
+    }
+}
+
+int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
+{
+    FILE *f;
+    char line[TIR_LINE_MAX];
+    int lineno = 0, sec = -1, i;
+    int sec_line[SEC_N];
+    int key_line[N_KEYS];
+    MfCoeffs mf;
+
+    if (!path || !*path) {
+        set_err(err, errlen, "tyre file: empty path (a TYDEX .tir file, MF 6.1, is required)");
+        return -1;
+    }
+    f = fopen(path, "r");
+    if (!f) {
+        set_err(err, errlen, "%s: cannot open tyre file: %s", path, strerror(errno));
+        return -1;
+    }
+    tire_mf_defaults(&mf);
+    for (i = 0; i < SEC_N; i++) sec_line[i] = 0;
+    for (i = 0; i < (int)N_KEYS; i++) key_line[i] = 0;
+
+    while (fgets(line, sizeof line, f)) {
+        size_t n = strlen(line);
+        int truncated = n == sizeof line - 1 && line[n - 1] != '\n' && !feof(f);
+        int had_comment;
+        char *s, *eq, *key, *val;
+        const KeyDef *kd = NULL;
+        int ki;
+
+        lineno++;
+        if (truncated) { /* drop the rest of an over-long line */
+            int c;
+            while ((c = fgetc(f)) != EOF && c != '\n') {}
+        }
+        s = line;
+        if (lineno == 1 && (unsigned char)s[0] == 0xEF && (unsigned char)s[1] == 0xBB &&
+            (unsigned char)s[2] == 0xBF)
+            s += 3;
+        had_comment = strip_comment(s);
+        if (truncated && !had_comment) {
+            set_err(err, errlen, "%s:%d: line longer than %d characters", path, lineno,
+                    TIR_LINE_MAX - 2);
+            fclose(f);
+            return -1;
+        }
+        s = trim(s);
+        if (*s == '\0') continue;
+        if (*s == '[') {
+            char *close = strchr(s, ']');
+            if (!close) {
+                set_err(err, errlen, "%s:%d: malformed section header '%s' (expected [NAME])",
+                        path, lineno, s);
+                fclose(f);
+                return -1;
+            }
+            *close = '\0';
+            s = trim(s + 1);
+            sec = -1;
+            for (i = 0; i < SEC_N; i++)
+                if (same_name(s, section_names[i])) sec = i;
+            if (sec >= 0 && sec_line[sec] == 0) sec_line[sec] = lineno;
+            continue;
+        }
+        if (sec < 0) continue; /* sections the model does not use */
+        eq = strchr(s, '=');
+        if (!eq) {
+            set_err(err, errlen, "%s:%d: in [%s]: expected 'KEY = value', got '%s'", path, lineno,
+                    section_names[sec], s);
+            fclose(f);
+            return -1;
+        }
+        *eq = '\0';
+        key = trim(s);
+        val = trim(eq + 1);
+        for (ki = 0; ki < (int)N_KEYS; ki++)
+            if (key_table[ki].sec == sec && same_name(key, key_table[ki].key)) {
+                kd = &key_table[ki];
+                break;
+            }
+        if (!kd) continue; /* a key the model does not use */
+        if (key_line[ki]) {
+            set_err(err, errlen, "%s:%d: key %s: duplicate (first given on line %d)", path, lineno,
+                    kd->key, key_line[ki]);
+            fclose(f);
+            return -1;
+        }
+        key_line[ki] = lineno;
+        if (kd->flags & K_SIDE) {
+            char *v = unquote(val);
+            double side;
+            if (same_name(v, "LEFT")) side = TIRE_SIDE_LEFT;
+            else if (same_name(v, "RIGHT")) side = TIRE_SIDE_RIGHT;
+            else {
+                set_err(err, errlen, "%s:%d: key %s: '%s' is not LEFT or RIGHT", path, lineno,
+                        kd->key, v);
+                fclose(f);
+                return -1;
+            }
+            *(double *)((char *)&mf + kd->off) = side;
+            continue;
+        }
+        {
+            double x;
+            char *v = unquote(val);
+            if (parse_number(v, &x) != 0) {
+                set_err(err, errlen, "%s:%d: key %s: '%s' is not a number", path, lineno, kd->key,
+                        v);
+                fclose(f);
+                return -1;
+            }
+            if (kd->off == offsetof(MfCoeffs, FITTYP) && x != 61.0) {
+                set_err(err, errlen,
+                        "%s:%d: key FITTYP: unsupported value %g (this model implements MF 6.1, "
+                        "FITTYP = 61)",
+                        path, lineno, x);
+                fclose(f);
+                return -1;
+            }
+            if ((kd->off == offsetof(MfCoeffs, FNOMIN) || kd->off == offsetof(MfCoeffs, LFZO)) &&
+                !(x > 0.0)) {
+                set_err(err, errlen, "%s:%d: key %s: %g must be > 0", path, lineno, kd->key, x);
+                fclose(f);
+                return -1;
+            }
+            *(double *)((char *)&mf + kd->off) = x;
+        }
+    }
+    if (ferror(f)) {
+        set_err(err, errlen, "%s:%d: read error: %s", path, lineno, strerror(errno));
+        fclose(f);
+        return -1;
+    }
+    fclose(f);
+
+    for (i = 0; i < SEC_N; i++)
+        if (section_required[i] && sec_line[i] == 0) {
+            set_err(err, errlen, "%s:%d: missing section [%s] (end of file reached; it must hold %s)",
+                    path, lineno, section_names[i], required_keys_of(i));
+            return -1;
+        }
+    for (i = 0; i < (int)N_KEYS; i++)
+        if ((key_table[i].flags & K_REQ) && key_line[i] == 0) {
+            set_err(err, errlen, "%s:%d: missing required key %s in section [%s] (starting here)",
+                    path, sec_line[key_table[i].sec], key_table[i].key,
+                    section_names[key_table[i].sec]);
+            return -1;
+        }
+    *mf_out = mf;
+    return 0;
+}

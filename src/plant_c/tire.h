@@ -1,0 +1,116 @@
+/* Tyre force models of the vehicle plant: Magic Formula 6.1 (subset) and Burckhardt.
+ *
+ * Tyre frame and signs (ISO-W / TYDEX, as the .tir coefficients expect):
+ *   x forward along the wheel heading, y to the left, z up.
+ *   kappa = (omega * r_e - v_cx) / |v_cx|: negative while braking, -1 = locked wheel.
+ *   alpha = atan(v_cy / |v_cx|): positive when the contact patch slides to the left.
+ *   Fx has the sign of kappa (braking gives Fx < 0); Fy opposes the lateral slide, so with the
+ *   shipped files (PKY1 < 0) a positive alpha gives Fy < 0.
+ *
+ * MF 6.1 subset: zero camber, nominal inflation pressure, no turn slip, no speed-dependent
+ * friction (LMUV), steady-state (no low-speed reduction; the plant's relaxation-length slip
+ * states keep it well posed at standstill). Pure Fx0/Fy0 with load sensitivity, combined-slip
+ * weighting Gxa/Gyk and SVyk, scaling factors. Equations 4.E1-4.E67 of Pacejka, Tire and Vehicle
+ * Dynamics, 3rd ed., with the digressive friction factor A_mu = 1 (LMUX' = LMUX*), which is what
+ * matches the TNO solver. The fitted offsets SHx, SVx, SHy, SVy are kept (they are part of the
+ * fit and of the peak values quoted for the shipped files); tire_mf_remove_offsets() zeroes
+ * them and tire_forces_side() mirrors Fy for a wheel on the other side than TYRESIDE.
+ *
+ * Everything here is plain data: TireModel is flat and memcpy-able.
+ */
+#ifndef TIRE_H
+#define TIRE_H
+
+#include <stddef.h>
+
+#define TIRE_MF 1
+#define TIRE_BURCKHARDT 2
+
+/* Burckhardt surfaces, parameter `surface` of the plant */
+enum { SURF_DRY_ASPHALT = 1, SURF_WET_ASPHALT, SURF_DRY_CONCRETE, SURF_DRY_COBBLESTONE,
+       SURF_WET_COBBLESTONE, SURF_SNOW, SURF_ICE, SURF_COUNT = SURF_ICE };
+
+/* Wheel side for tire_forces_side (TYRESIDE of the .tir: LEFT = +1, RIGHT = -1). */
+#define TIRE_SIDE_LEFT 1
+#define TIRE_SIDE_RIGHT (-1)
+
+/* Beyond dfz = TIRE_DFZ_KNEE the load increment used inside the MF coefficient expressions
+ * saturates smoothly (C2) towards TIRE_DFZ_CAP: the fits are quadratic/linear in dfz and turn
+ * unphysical (friction < 0) a few times FNOMIN; forces still grow in proportion to Fz. */
+#define TIRE_DFZ_KNEE 1.0
+#define TIRE_DFZ_CAP 2.5
+
+/* Every MF 6.1 coefficient the model uses (names as in the .tir file). */
+typedef struct {
+    /* [MODEL] */
+    double FITTYP, TYRESIDE, LONGVL, VXLOW;
+    /* [DIMENSION], [VERTICAL] */
+    double UNLOADED_RADIUS, FNOMIN;
+    /* [SCALING_COEFFICIENTS] */
+    double LFZO, LCX, LMUX, LEX, LKX, LHX, LVX, LCY, LMUY, LEY, LKY, LHY, LVY;
+    double LXAL, LYKA, LVYKA;
+    /* [LONGITUDINAL_COEFFICIENTS] */
+    double PCX1, PDX1, PDX2, PEX1, PEX2, PEX3, PEX4, PKX1, PKX2, PKX3, PHX1, PHX2, PVX1, PVX2;
+    double RBX1, RBX2, RCX1, REX1, REX2, RHX1;
+    /* [LATERAL_COEFFICIENTS] */
+    double PCY1, PDY1, PDY2, PEY1, PEY2, PEY3, PKY1, PKY2, PKY4, PHY1, PHY2, PVY1, PVY2;
+    double RBY1, RBY2, RBY3, RCY1, REY1, REY2, RHY1, RHY2, RVY1, RVY2, RVY4, RVY5, RVY6;
+} MfCoeffs;
+
+typedef struct { int model; MfCoeffs mf; double c1, c2, c3; int surface; } TireModel; /* flat, memcpy-able */
+
+/* All coefficients 0, scaling factors 1, TYRESIDE LEFT, FITTYP 61 (what a .tir leaves unset). */
+void tire_mf_defaults(MfCoeffs *mf);
+
+/* Parse a TYDEX/MDI .tir (MF 6.1, FITTYP 61). Returns 0, or -1 with a message in err naming
+ * file, line and key. Required: sections [MODEL], [VERTICAL], [LONGITUDINAL_COEFFICIENTS],
+ * [LATERAL_COEFFICIENTS]; keys FITTYP (= 61), FNOMIN (> 0), PCX1, PDX1, PKX1, PCY1, PDY1, PKY1,
+ * PKY2, PKY4. Other used keys are optional (0, scaling factors 1, LFZO > 0); keys the model does
+ * not use are not looked at. UNLOADED_RADIUS missing -> 0 (the caller uses its own radius).
+ * On error *mf is left untouched. */
+int tire_load_tir(const char *path, MfCoeffs *mf, char *err, size_t errlen);
+
+/* Sets (replaces) the friction scaling factors LMUX and LMUY (the plant's belt-to-road factor). */
+void tire_mf_scale_friction(MfCoeffs *mf, double lmux, double lmuy);
+
+/* Zeroes the fitted offsets SHx, SVx, SHy, SVy (LHX = LVX = LHY = LVY = 0): a symmetric tyre. */
+void tire_mf_remove_offsets(MfCoeffs *mf);
+
+/* t->model = TIRE_MF with a copy of mf (c1..c3 and surface are left as they are). */
+void tire_set_mf(TireModel *t, const MfCoeffs *mf);
+
+/* t->model = TIRE_BURCKHARDT with that surface's c1, c2, c3. 0, or -1 for an unknown surface
+ * (t unchanged). t->mf is left as it is. */
+int tire_set_burckhardt(TireModel *t, int surface);
+
+/* Table lookup: 0 and the coefficients, or -1 for an unknown surface. */
+int tire_burckhardt_coeffs(int surface, double *c1, double *c2, double *c3);
+/* "dry asphalt" ... "ice", or NULL for an unknown surface. */
+const char *tire_surface_name(int surface);
+
+/* Forces in the tyre frame. kappa: longitudinal slip in the SAE/MF sign (negative while braking,
+ * -1 = locked), alpha: slip angle [rad] (MF sign), Fz >= 0 [N], mu_scale: road friction scale
+ * (1 = reference surface; multiplies LMUX/LMUY for MF and c1, c3 for Burckhardt; < 0 counts as 0).
+ * Fz <= 0 (or NaN) gives 0 forces, and so does an MF model without coefficients (FNOMIN 0) or an
+ * unknown t->model.
+ * Burckhardt: resultant slip s = sqrt(kappa^2 + sin^2 alpha), |F| = mu(s) Fz along the slip
+ * direction (friction circle): Fx = mu(s)/s kappa Fz, Fy = -mu(s)/s sin(alpha) Fz, with mu(s)/s
+ * evaluated without 0/0 at s -> 0 and mu floored at 0 (only reached for s > 2.4 on dry asphalt). */
+void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
+                 double *Fx, double *Fy);
+
+/* As tire_forces, for a wheel on `side` (TIRE_SIDE_LEFT/RIGHT): an MF tyre fitted for the other
+ * side (TYRESIDE) is mirrored, Fy(alpha) -> -Fy(-alpha), as MF-Tyre does. */
+void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
+                      double mu_scale, double *Fx, double *Fy);
+
+/* Peak of the pure longitudinal braking friction -Fx/Fz over kappa in [-1, 0] at this load and
+ * scale, and the slip magnitude (positive) where it occurs.
+ * MF: the peak of sin(C atan(.)) solved in closed form plus a bounded safeguarded Newton solve
+ * (at most 40 iterations), checked against the ends kappa = 0 and -1. Fz <= 0 gives the limit
+ * Fz -> 0+ (dfz = -1). Burckhardt: s* = ln(c1 c2 / c3) / c2 clamped to (0, 1]; ice (c3 = 0,
+ * mu rising monotonically) gives the supremum at s = 1. mu_peak is scaled by mu_scale. */
+void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,
+                    double *slip_peak);
+
+#endif /* TIRE_H */
