@@ -1,0 +1,191 @@
+/* Life-cycle harness for FMI 2.0 co-simulation FMUs.
+ *
+ *   cycle_fmi LIB.so GUID RESOURCE_URI SETUP.txt CYCLES STEPS H THREADS
+ *
+ * SETUP.txt lines: "R vr value" (Real start value / input held constant),
+ * "I vr value", "B vr value", "S vr text" (String parameter), "O vr" (Real
+ * output to record). Each cycle instantiates, sets the values, initialises,
+ * takes STEPS steps of size H, records the outputs after the last step, and
+ * frees the instance. With THREADS > 1 that many instances run concurrently,
+ * one per thread, and their outputs must equal, bit for bit, those of the same
+ * runs done one after another (printed as "threads: identical" or a diff).
+ * Under valgrind the cycles check that nothing leaks.
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#define MAXV 256
+
+typedef struct {
+    char kind;
+    fmi2ValueReference vr;
+    double value;
+    char text[1024];
+} Item;
+
+typedef struct {
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *free_instance;
+    fmi2SetupExperimentTYPE *setup;
+    fmi2EnterInitializationModeTYPE *enter;
+    fmi2ExitInitializationModeTYPE *exit_init;
+    fmi2TerminateTYPE *terminate;
+    fmi2GetRealTYPE *get_real;
+    fmi2SetRealTYPE *set_real;
+    fmi2SetIntegerTYPE *set_int;
+    fmi2SetBooleanTYPE *set_bool;
+    fmi2SetStringTYPE *set_str;
+    fmi2DoStepTYPE *do_step;
+} Api;
+
+typedef struct {
+    const Api *api;
+    const char *guid, *uri;
+    const Item *items;
+    int nitems, steps, nout;
+    double h;
+    double out[MAXV];
+    int status;
+} Run;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    (void)env, (void)category;
+    if (status >= fmi2Warning) fprintf(stderr, "[%s] %d: %s\n", name, (int)status, message);
+}
+
+static int run_once(Run *r) {
+    const Api *a = r->api;
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = a->instantiate("cycle", fmi2CoSimulation, r->guid, r->uri, &cb, fmi2False, fmi2False);
+    int i, k = 0, st = 0;
+    double t = 0.0;
+    if (!c) return -1;
+    st |= a->setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    for (i = 0; i < r->nitems; i++) {
+        const Item *it = &r->items[i];
+        fmi2Integer iv = (fmi2Integer)it->value;
+        fmi2Boolean bv = it->value != 0;
+        fmi2String sv = it->text;
+        if (it->kind == 'R') st |= a->set_real(c, &it->vr, 1, &it->value);
+        if (it->kind == 'I') st |= a->set_int(c, &it->vr, 1, &iv);
+        if (it->kind == 'B') st |= a->set_bool(c, &it->vr, 1, &bv);
+        if (it->kind == 'S') st |= a->set_str(c, &it->vr, 1, &sv);
+    }
+    st |= a->enter(c);
+    st |= a->exit_init(c);
+    for (i = 0; i < r->steps && st <= fmi2Warning; i++) {
+        st |= a->do_step(c, t, r->h, fmi2True);
+        t += r->h;
+    }
+    for (i = 0; i < r->nitems; i++)
+        if (r->items[i].kind == 'O') st |= a->get_real(c, &r->items[i].vr, 1, &r->out[k++]);
+    r->nout = k;
+    if (st <= fmi2Warning) st |= a->terminate(c);
+    a->free_instance(c);
+    r->status = st;
+    return st;
+}
+
+static void *thread_main(void *arg) {
+    run_once(arg);
+    return NULL;
+}
+
+static void *sym(void *lib, const char *name) {
+    void *p = dlsym(lib, name);
+    if (!p) {
+        fprintf(stderr, "missing symbol %s\n", name);
+        exit(2);
+    }
+    return p;
+}
+
+int main(int argc, char **argv) {
+    static Item items[MAXV];
+    static Run runs[64];
+    Api a;
+    void *lib;
+    FILE *f;
+    char line[1200];
+    int nitems = 0, cycles, steps, nthreads, i, j, bad = 0;
+    double h;
+    if (argc != 9) {
+        fprintf(stderr, "usage: %s LIB.so GUID RESOURCE_URI SETUP.txt CYCLES STEPS H THREADS\n", argv[0]);
+        return 2;
+    }
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        fprintf(stderr, "%s\n", dlerror());
+        return 2;
+    }
+#define LOAD(field, name) *(void **)(&a.field) = sym(lib, name)
+    LOAD(instantiate, "fmi2Instantiate");
+    LOAD(free_instance, "fmi2FreeInstance");
+    LOAD(setup, "fmi2SetupExperiment");
+    LOAD(enter, "fmi2EnterInitializationMode");
+    LOAD(exit_init, "fmi2ExitInitializationMode");
+    LOAD(terminate, "fmi2Terminate");
+    LOAD(get_real, "fmi2GetReal");
+    LOAD(set_real, "fmi2SetReal");
+    LOAD(set_int, "fmi2SetInteger");
+    LOAD(set_bool, "fmi2SetBoolean");
+    LOAD(set_str, "fmi2SetString");
+    LOAD(do_step, "fmi2DoStep");
+    f = fopen(argv[4], "r");
+    if (!f) {
+        perror(argv[4]);
+        return 2;
+    }
+    while (nitems < MAXV && fgets(line, sizeof line, f)) {
+        Item *it = &items[nitems];
+        unsigned vr;
+        int n = 0;
+        line[strcspn(line, "\n")] = '\0';
+        if (sscanf(line, " %c %u %n", &it->kind, &vr, &n) < 2) continue;
+        it->vr = vr;
+        if (it->kind == 'S') snprintf(it->text, sizeof it->text, "%s", line + n);
+        else if (it->kind != 'O') it->value = strtod(line + n, NULL);
+        nitems++;
+    }
+    fclose(f);
+    cycles = atoi(argv[5]);
+    steps = atoi(argv[6]);
+    h = strtod(argv[7], NULL);
+    nthreads = atoi(argv[8]);
+    if (nthreads < 1 || nthreads > 64) nthreads = 1;
+    for (i = 0; i < nthreads; i++) {
+        Run r0 = {&a, argv[2], argv[3], items, nitems, steps, 0, h, {0}, 0};
+        runs[i] = r0;
+    }
+    for (i = 0; i < cycles; i++) {
+        if (run_once(&runs[0]) > fmi2Warning) {
+            fprintf(stderr, "cycle %d failed with status %d\n", i, runs[0].status);
+            return 1;
+        }
+    }
+    printf("cycles: %d ok\n", cycles);
+    for (j = 0; j < runs[0].nout; j++) printf("out %d %.17g\n", j, runs[0].out[j]);
+    if (nthreads > 1) {
+        pthread_t th[64];
+        Run seq = runs[0];
+        for (i = 0; i < nthreads; i++) pthread_create(&th[i], NULL, thread_main, &runs[i]);
+        for (i = 0; i < nthreads; i++) pthread_join(th[i], NULL);
+        for (i = 0; i < nthreads; i++) {
+            if (runs[i].status > fmi2Warning || runs[i].nout != seq.nout ||
+                memcmp(runs[i].out, seq.out, sizeof(double) * (size_t)seq.nout) != 0) {
+                fprintf(stderr, "thread %d differs from the sequential run\n", i);
+                bad = 1;
+            }
+        }
+        printf("threads: %d %s\n", nthreads, bad ? "DIFFERENT" : "identical");
+    }
+    dlclose(lib);
+    return bad;
+}
