@@ -1,0 +1,286 @@
+/* ABS core: parameter table, activation logic, inner pressure loop and the
+ * per-tick sequence estimator -> slip controller -> pressure PD -> valve.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "abs_core.h"
+#include "abs_params.h"
+
+enum { K_REAL, K_INT, K_BOOL };
+
+typedef struct {
+    const char *name;
+    size_t offset;
+    int kind;
+    double dflt, min, max;
+} ParamRow;
+
+#define ROW_R(n, f, d, lo, hi, u, du, desc) {n, offsetof(AbsParams, f), K_REAL, d, lo, hi},
+#define ROW_I(n, f, d, lo, hi, desc) {n, offsetof(AbsParams, f), K_INT, d, lo, hi},
+#define ROW_B(n, f, d, tun, desc) {n, offsetof(AbsParams, f), K_BOOL, d, 0, 1},
+static const ParamRow param_rows[] = {ABS_PARAM_LIST(ROW_R, ROW_I, ROW_B)};
+#define NROWS (sizeof param_rows / sizeof param_rows[0])
+
+static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+static double row_get(const AbsParams *p, const ParamRow *r)
+{
+    const char *base = (const char *)p + r->offset;
+    if (r->kind == K_REAL) {
+        double v;
+        memcpy(&v, base, sizeof v);
+        return v;
+    } else {
+        int v;
+        memcpy(&v, base, sizeof v);
+        return (double)v;
+    }
+}
+
+static void row_set(AbsParams *p, const ParamRow *r, double v)
+{
+    char *base = (char *)p + r->offset;
+    if (r->kind == K_REAL) {
+        memcpy(base, &v, sizeof v);
+    } else {
+        const int iv = (int)v;
+        memcpy(base, &iv, sizeof iv);
+    }
+}
+
+void abs_default_params(AbsParams *p)
+{
+    size_t k;
+    memset(p, 0, sizeof *p);
+    for (k = 0; k < NROWS; k++) row_set(p, &param_rows[k], param_rows[k].dflt);
+}
+
+static const ParamRow *find_row(const char *name)
+{
+    size_t k;
+    for (k = 0; k < NROWS; k++)
+        if (strcmp(param_rows[k].name, name) == 0) return &param_rows[k];
+    return NULL;
+}
+
+static int in_range(const ParamRow *r, double v)
+{
+    if (!(v >= r->min && v <= r->max)) return 0; /* NaN fails too */
+    return r->kind == K_REAL || v == floor(v);
+}
+
+int abs_param_set(AbsParams *p, const char *name, double value)
+{
+    const ParamRow *r = find_row(name);
+    if (!r) return -1;
+    if (!in_range(r, value)) return -2;
+    row_set(p, r, value);
+    return 0;
+}
+
+int abs_param_get(const AbsParams *p, const char *name, double *value)
+{
+    const ParamRow *r = find_row(name);
+    if (!r) return -1;
+    *value = row_get(p, r);
+    return 0;
+}
+
+static int check_mf(const double c[ABS_NT], const char *input, char *msg, size_t n)
+{
+    static const char *const term[ABS_NT] = {"NB", "NS", "ZE", "PS", "PB"};
+    int k;
+    for (k = 1; k < ABS_NT; k++) {
+        if (!(c[k] > c[k - 1])) {
+            snprintf(msg, n,
+                     "fz_%s_%s = %g must be greater than fz_%s_%s = %g (membership peaks must increase NB < NS < ZE < PS < PB)",
+                     input, term[k], c[k], input, term[k - 1], c[k - 1]);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+int abs_check_params(const AbsParams *p, char *msg, size_t n)
+{
+    size_t k;
+    for (k = 0; k < NROWS; k++) {
+        const ParamRow *r = &param_rows[k];
+        const double v = row_get(p, r);
+        if (!in_range(r, v)) {
+            snprintf(msg, n, "%s = %g is out of range: allowed %s[%g, %g]", r->name, v,
+                     r->kind == K_REAL ? "" : "integers in ", r->min, r->max);
+            return 1;
+        }
+    }
+    if (check_mf(p->fz_e_c, "e", msg, n) || check_mf(p->fz_de_c, "de", msg, n)) return 1;
+    if (p->act_p_off > p->act_p_on) {
+        snprintf(msg, n, "act_p_off = %g Pa must not exceed act_p_on = %g Pa (release below entry pressure)",
+                 p->act_p_off, p->act_p_on);
+        return 1;
+    }
+    if (p->thr_acc > p->thr_acc_high) {
+        snprintf(msg, n, "thr_acc = %g m/s2 must not exceed thr_acc_high = %g m/s2", p->thr_acc, p->thr_acc_high);
+        return 1;
+    }
+    if (p->slip_target + p->thr_slip_offset <= 0.0) {
+        snprintf(msg, n, "thr_slip_offset = %g makes the dump slip slip_target + thr_slip_offset = %g non-positive",
+                 p->thr_slip_offset, p->slip_target + p->thr_slip_offset);
+        return 1;
+    }
+    if (msg && n) msg[0] = '\0';
+    return 0;
+}
+
+static void seed(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    double v = 0.0;
+    int i;
+    for (i = 0; i < ABS_NW; i++) {
+        const double om = isfinite(in->omega[i]) ? in->omega[i] : 0.0;
+        const double vw = om * p->r_wheel;
+        if (vw > v) v = vw;
+        s->w[i].omega_prev = om;
+        s->w[i].slip = 0.0;
+        s->w[i].e_prev = p->slip_target;
+    }
+    s->v_hat = s->v_wref = v;
+    s->seeded = 1;
+}
+
+static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs *in, const double *u,
+                          AbsOutputs *out)
+{
+    int i;
+    out->v_ref = s->v_hat;
+    out->ax_bias = s->b_hat;
+    for (i = 0; i < ABS_NW; i++) {
+        const AbsWheelState *w = &s->w[i];
+        out->u_valve[i] = u ? u[i] : 1.0;
+        out->slip[i] = w->slip;
+        out->p_ref[i] = w->active ? w->p_ref : (in ? in->p_master : 0.0);
+        out->active[i] = w->active;
+        out->a_wheel[i] = w->a_w;
+        out->phase[i] = w->active && p->algorithm == ABS_ALG_THRESHOLD ? w->phase : -1;
+    }
+}
+
+void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *out)
+{
+    int i;
+    memset(s, 0, sizeof *s);
+    for (i = 0; i < ABS_NW; i++) s->w[i].phase = -1;
+    if (in) seed(p, s, in);
+    if (out) write_outputs(p, s, in, NULL, out);
+}
+
+double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master)
+{
+    const double e = p_ref - p_meas;
+    double u, d_raw;
+    /* A reference at driver pressure means "no modulation": pass through. */
+    if (p_ref >= p_master) {
+        s->e_prev = e;
+        s->d_filt = 0.0;
+        return 1.0;
+    }
+    d_raw = s->fresh ? 0.0 : (e - s->e_prev) / p->Ts; /* no derivative kick at entry */
+    s->fresh = 0;
+    s->e_prev = e;
+    s->d_filt = p->pd_tau_d > 0.0 ? s->d_filt + (d_raw - s->d_filt) * (1.0 - exp(-p->Ts / p->pd_tau_d)) : d_raw;
+    u = p->pd_kp * (e + p->pd_td * s->d_filt);
+    if (fabs(e) < p->pd_hold_band || !(u == u)) return 0.0;
+    /* Skip the valve dead-band so small corrections still move fluid. */
+    if (u > 0.0) u = p->pd_deadband + (1.0 - p->pd_deadband) * (u < 1.0 ? u : 1.0);
+    else if (u < 0.0) u = -(p->pd_deadband + (1.0 - p->pd_deadband) * (u > -1.0 ? -u : 1.0));
+    return clampd(u, -1.0, 1.0);
+}
+
+static int wants_entry(const AbsParams *p, const AbsState *s, const AbsWheelState *w, double p_master)
+{
+    if (!(p_master > p->act_p_on) || !(s->v_hat > p->v_min)) return 0;
+    return w->slip > p->act_slip || (w->a_w < -p->act_decel && w->slip > p->act_slip_decel);
+}
+
+static void enter(const AbsParams *p, AbsWheelState *w, double p_meas)
+{
+    w->active = 1;
+    abs_slip_enter(p, w, p_meas);
+    w->inner.e_prev = 0.0;
+    w->inner.d_filt = 0.0;
+    w->inner.fresh = 1;
+}
+
+/* A failed sensor reading must not poison filter states for good: hold the
+ * last wheel speed, trust no acceleration, and treat an unknown driver
+ * pressure as released (the valves then pass the driver's pressure through). */
+static void sanitize(const AbsState *s, const AbsInputs *raw, AbsInputs *in)
+{
+    int i;
+    *in = *raw;
+    if (!isfinite(in->p_master)) in->p_master = 0.0;
+    if (!isfinite(in->a_x)) in->a_x = 0.0;
+    for (i = 0; i < ABS_NW; i++) {
+        if (!isfinite(in->omega[i])) in->omega[i] = s->seeded ? s->w[i].omega_prev : 0.0;
+        if (!isfinite(in->p[i])) in->p[i] = in->p_master;
+    }
+}
+
+void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
+{
+    double u[ABS_NW];
+    AbsInputs in_ok;
+    const AbsInputs *in = &in_ok;
+    int released, i;
+
+    sanitize(s, raw, &in_ok);
+    released = in->p_master < p->act_p_off;
+
+    if (!s->seeded) seed(p, s, in);
+    abs_estimator_step(p, s, in);
+
+    for (i = 0; i < ABS_NW; i++) {
+        AbsWheelState *w = &s->w[i];
+        if (!p->abs_enabled) {
+            w->active = 0;
+        } else if (w->active) {
+            if (released || s->v_hat < p->v_min || (p->act_exit_time > 0.0 && w->t_full >= p->act_exit_time))
+                w->active = 0;
+        } else if (wants_entry(p, s, w, in->p_master)) {
+            enter(p, w, in->p[i]);
+        }
+    }
+    if (p->abs_enabled && p->select_low_rear && (s->w[ABS_RL].active || s->w[ABS_RR].active)) {
+        for (i = ABS_RL; i <= ABS_RR; i++)
+            if (!s->w[i].active && !released && s->v_hat >= p->v_min) enter(p, &s->w[i], in->p[i]);
+    }
+
+    for (i = 0; i < ABS_NW; i++) {
+        AbsWheelState *w = &s->w[i];
+        if (w->active) {
+            w->p_ref = abs_slip_control(p, w, i, s->v_hat, in->p[i], in->p_master);
+            w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : 0.0;
+        } else {
+            w->p_ref = in->p_master;
+            w->phase = -1;
+        }
+    }
+    if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active) {
+        const double lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
+        s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
+    }
+
+    for (i = 0; i < ABS_NW; i++) {
+        AbsWheelState *w = &s->w[i];
+        if (w->active) {
+            u[i] = abs_inner_step(p, &w->inner, w->p_ref, in->p[i], in->p_master);
+        } else {
+            u[i] = 1.0;
+            w->inner.e_prev = 0.0;
+            w->inner.d_filt = 0.0;
+        }
+    }
+    write_outputs(p, s, in, u, out);
+}

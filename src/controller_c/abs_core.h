@@ -1,0 +1,104 @@
+/* ABS controller core: estimator, slip controllers, inner pressure loop and
+ * activation logic on plain flat structs. No FMI, no allocation, no I/O:
+ * the same code compiles for an ECU or a HIL rig. The FMU glue is model.c.
+ *
+ * Conventions: wheel index 0 fl, 1 fr, 2 rl, 3 rr. SI units. a_x is the
+ * longitudinal accelerometer = dv_x/dt (negative while braking). Slip is
+ * (v - omega r)/v, positive while braking, 1 = locked.
+ */
+#ifndef ABS_CORE_H
+#define ABS_CORE_H
+
+#include <stddef.h>
+
+#define ABS_NW 4 /* wheels */
+#define ABS_NT 5 /* linguistic terms per fuzzy input: NB NS ZE PS PB */
+#define ABS_PI 3.14159265358979323846
+
+enum { ABS_FL = 0, ABS_FR = 1, ABS_RL = 2, ABS_RR = 3 };
+enum { ABS_ALG_FUZZY = 1, ABS_ALG_PID = 2, ABS_ALG_THRESHOLD = 3, ABS_ALG_SMC = 4 };
+
+/* Phases of the threshold algorithm. */
+enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, THR_BUILD_SLOW = 4 };
+
+typedef struct {
+    int abs_enabled, algorithm, select_low_rear;
+    double slip_target, Ts, r_wheel, v_min;
+    double est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;
+    double est_p_brake, est_v_eps, est_wacc_tau, est_srate_tau;
+    double act_p_on, act_p_off, act_slip, act_decel, act_slip_decel, act_exit_time, act_p_drop;
+    double pd_kp, pd_td, pd_tau_d, pd_hold_band, pd_deadband;
+    double sched_v, sched_min;
+    double fz_ke, fz_kde, fz_k_pi, fz_k_pd;
+    double fz_e_c[ABS_NT], fz_de_c[ABS_NT];
+    double tsk_r[ABS_NT][ABS_NT], tsk_p[ABS_NT][ABS_NT], tsk_q[ABS_NT][ABS_NT]; /* [e term][de term] */
+    double pid_kp, pid_ki, pid_kd;
+    double thr_slip_offset, thr_dec, thr_acc, thr_acc_high, thr_rate_fast, thr_rate_slow, thr_rate_dump;
+    double smc_k, smc_phi, smc_lambda, smc_J, smc_kb_front, smc_kb_rear;
+} AbsParams;
+
+typedef struct {
+    double omega[ABS_NW]; /* wheel speeds [rad/s] */
+    double a_x;           /* longitudinal accelerometer [m/s2] */
+    double p[ABS_NW];     /* caliper pressures [Pa] */
+    double p_master;      /* driver master-cylinder pressure [Pa] */
+} AbsInputs;
+
+typedef struct {
+    double u_valve[ABS_NW]; /* modulator command [-1, 1]: +1 apply, 0 hold, -1 dump */
+    double v_ref;           /* estimated vehicle speed [m/s] */
+    double slip[ABS_NW];    /* slip estimates [1] */
+    double p_ref[ABS_NW];   /* pressure references [Pa] (p_master when inactive) */
+    int active[ABS_NW];     /* ABS active on the wheel (0/1) */
+    double a_wheel[ABS_NW]; /* filtered wheel circumferential acceleration [m/s2] */
+    double ax_bias;         /* learned accelerometer bias [m/s2] */
+    int phase[ABS_NW];      /* threshold algorithm phase (THR_*), -1 when not in use */
+} AbsOutputs;
+
+/* Inner loop (pressure PD) memory of one wheel. */
+typedef struct {
+    double e_prev, d_filt;
+    int fresh; /* first tick after entry: no derivative sample yet */
+} AbsInnerState;
+
+typedef struct {
+    double omega_prev, a_w;  /* wheel acceleration estimate */
+    double slip, e_prev, de; /* slip, slip error, its filtered rate */
+    int active, phase;
+    double t_full;           /* time the reference has asked for full driver pressure */
+    double p_int;            /* integrator / pressure memory of the slip controller [Pa] */
+    double smc_int;          /* integral of slip error (sliding surface) [s] */
+    double p_filt;           /* caliper pressure filtered like the slip rate (sliding mode) [Pa] */
+    double p_ref;
+    AbsInnerState inner;
+} AbsWheelState;
+
+typedef struct {
+    AbsWheelState w[ABS_NW];
+    double v_hat, v_wref, b_hat;
+    int seeded;
+} AbsState;
+
+/* Parameter table access (defaults, ranges; names as in the FMU). */
+void abs_default_params(AbsParams *p);
+/* 0 when valid; else writes a message naming the parameter into msg and returns nonzero. */
+int abs_check_params(const AbsParams *p, char *msg, size_t msg_len);
+/* Set/get by FMU variable name; 0 ok, -1 unknown name, -2 outside range or NaN. */
+int abs_param_set(AbsParams *p, const char *name, double value);
+int abs_param_get(const AbsParams *p, const char *name, double *value);
+
+/* Reset state; seed the estimator from `in` and write idle outputs (in, out may be NULL). */
+void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *out);
+/* One controller tick of length p->Ts. */
+void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *out);
+
+/* Building blocks (used by abs_step, exposed for tests and reuse). */
+void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in);
+void abs_memberships(const double c[ABS_NT], double x, double mu[ABS_NT]);
+double abs_tsk(const AbsParams *p, double E, double dE);
+double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master);
+void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas);
+double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas,
+                        double p_master);
+
+#endif

@@ -1,0 +1,129 @@
+/* The ABS controller's parameter list: one source of truth for the core's
+ * defaults and range checks (abs_core.c) and the FMU variable table (model.c).
+ *
+ * X-macro rows, expanded by the includer:
+ *   XR(name, field, default, min, max, unit, display_unit, description)  Real  (double)
+ *   XI(name, field, default, min, max, description)                       Integer (int)
+ *   XB(name, field, default, tunable, description)                         Boolean (int 0/1)
+ * (tunable: may change during the simulation; every other parameter is fixed)
+ * `field` is a member designator of AbsParams (may carry array subscripts).
+ */
+#ifndef ABS_PARAMS_H
+#define ABS_PARAMS_H
+
+/* Default TSK consequent constant of rule (i, j): the classic diagonal
+ * (MacVicar-Whelan) PD table, output level L_i + L_j with L = -1..1, saturated. */
+#define ABS_SAT1(x) ((x) > 1.0 ? 1.0 : ((x) < -1.0 ? -1.0 : (x)))
+#define ABS_TSK_R0(i, j) ABS_SAT1(0.5 * ((i) - 2) + 0.5 * ((j) - 2))
+
+/* Rule rows of one consequent coefficient `c` (r, p or q) for e-term i. */
+#define ABS_TSK_ROW(XR, c, dflt, desc, i, I)                                                     \
+    XR("tsk_" #c "_" #I "_NB", tsk_##c[i][0], dflt(i, 0), -10.0, 10.0, "1", NULL, desc " e=" #I ", de=NB") \
+    XR("tsk_" #c "_" #I "_NS", tsk_##c[i][1], dflt(i, 1), -10.0, 10.0, "1", NULL, desc " e=" #I ", de=NS") \
+    XR("tsk_" #c "_" #I "_ZE", tsk_##c[i][2], dflt(i, 2), -10.0, 10.0, "1", NULL, desc " e=" #I ", de=ZE") \
+    XR("tsk_" #c "_" #I "_PS", tsk_##c[i][3], dflt(i, 3), -10.0, 10.0, "1", NULL, desc " e=" #I ", de=PS") \
+    XR("tsk_" #c "_" #I "_PB", tsk_##c[i][4], dflt(i, 4), -10.0, 10.0, "1", NULL, desc " e=" #I ", de=PB")
+
+#define ABS_TSK_TABLE(XR, c, dflt, desc)      \
+    ABS_TSK_ROW(XR, c, dflt, desc, 0, NB)     \
+    ABS_TSK_ROW(XR, c, dflt, desc, 1, NS)     \
+    ABS_TSK_ROW(XR, c, dflt, desc, 2, ZE)     \
+    ABS_TSK_ROW(XR, c, dflt, desc, 3, PS)     \
+    ABS_TSK_ROW(XR, c, dflt, desc, 4, PB)
+
+#define ABS_ZERO2(i, j) 0.0
+
+#define ABS_PARAM_LIST(XR, XI, XB)                                                                  \
+    /* --- general --- */                                                                          \
+    XB("abs_enabled", abs_enabled, 1, 1, "ABS on; when off every valve command is +1 (driver pressure passes through)") \
+    XI("algorithm", algorithm, 1, 1, 4,                                                             \
+       "Slip controller: 1 fuzzy PID-type TSK, 2 PID on slip, 3 threshold build/hold/dump, 4 sliding mode") \
+    XB("select_low_rear", select_low_rear, 0, 0,                                                      \
+       "Rear axle select-low: both rear wheels get the lower pressure reference of the two")         \
+    XR("slip_target", slip_target, 0.12, 0.02, 0.5, "1", NULL,                                     \
+       "Target longitudinal slip (just below the tyre's peak-friction slip, about 0.15 for the scaled R25B)") \
+    XR("Ts", Ts, 0.001, 1e-5, 0.1, "s", NULL, "Controller sample period; communication steps must be whole multiples") \
+    XR("r_wheel", r_wheel, 0.229, 0.1, 0.5, "m", NULL, "Rolling radius the controller assumes for wheel speed to road speed") \
+    XR("v_min", v_min, 2.0, 0.0, 20.0, "m/s", "km/h", "Speed below which ABS hands the brakes back to the driver") \
+    /* --- vehicle speed / slip estimator --- */                                                   \
+    XR("est_fc", est_fc, 1.0, 0.01, 50.0, "Hz", NULL,                                              \
+       "Complementary filter cut-off: below it wheel speeds are trusted, above it the accelerometer") \
+    XR("est_up_gain", est_up_gain, 4.0, 1.0, 100.0, "1", NULL,                                     \
+       "While braking: correction gain factor when the wheel reference reads above the estimate")    \
+    XR("est_down_gain", est_down_gain, 0.05, 0.0, 1.0, "1", NULL,                                  \
+       "While braking: correction gain factor when the wheel reference reads below the estimate (wheels slip)") \
+    XR("est_down_gain_abs", est_down_gain_abs, 0.0, 0.0, 1.0, "1", NULL,                          \
+       "As est_down_gain, while any wheel is in ABS (its wheels slip on purpose)")                  \
+    XR("est_a_tol_down", est_a_tol_down, 2.0, 0.0, 100.0, "m/s2", NULL,                            \
+       "Wheel reference may fall at most this much faster than the accelerometer says")             \
+    XR("est_a_tol_up", est_a_tol_up, 30.0, 0.0, 1000.0, "m/s2", NULL,                              \
+       "Wheel reference may rise at most this much faster than the accelerometer says")             \
+    XR("est_bias_tau", est_bias_tau, 10.0, 0.0, 1e4, "s", NULL,                                    \
+       "Time constant of accelerometer bias learning while not braking (0 = off)")                  \
+    XR("est_p_brake", est_p_brake, 2e5, 0.0, 1e7, "Pa", "bar",                                     \
+       "Driver pressure above which the estimator treats the wheels as braked")                     \
+    XR("est_v_eps", est_v_eps, 0.5, 0.01, 10.0, "m/s", NULL, "Lower bound of the speed in the slip denominator") \
+    XR("est_wacc_tau", est_wacc_tau, 0.005, 0.0, 1.0, "s", NULL, "Low-pass time constant of the wheel acceleration estimate") \
+    XR("est_srate_tau", est_srate_tau, 0.01, 0.0, 1.0, "s", NULL, "Low-pass time constant of the slip error rate") \
+    /* --- activation --- */                                                                       \
+    XR("act_p_on", act_p_on, 5e5, 0.0, 3e7, "Pa", "bar", "Driver pressure above which a wheel may enter ABS") \
+    XR("act_p_off", act_p_off, 2e5, 0.0, 3e7, "Pa", "bar", "Driver pressure below which ABS releases (driver let go)") \
+    XR("act_slip", act_slip, 0.14, 0.01, 1.0, "1", NULL, "Slip above which a braked wheel enters ABS") \
+    XR("act_decel", act_decel, 25.0, 1.0, 1000.0, "m/s2", NULL,                                    \
+       "Wheel circumferential deceleration above which a braked wheel enters ABS (with act_slip_decel)") \
+    XR("act_slip_decel", act_slip_decel, 0.06, 0.0, 1.0, "1", NULL,                                \
+       "Minimum slip for the deceleration entry criterion")                                         \
+    XR("act_exit_time", act_exit_time, 0.3, 0.0, 10.0, "s", NULL,                                  \
+       "A wheel leaves ABS after its reference has asked for full driver pressure this long (0 = never)") \
+    XR("act_p_drop", act_p_drop, 0.3, 0.0, 1.0, "1", NULL,                                         \
+       "Fraction of caliper pressure the reference starts below at ABS entry (fuzzy, PID)")          \
+    /* --- inner loop: PD on caliper pressure -> valve command --- */                              \
+    XR("pd_kp", pd_kp, 5e-7, 0.0, 1e-3, "1/Pa", "1/bar", "Inner loop proportional gain (valve duty per Pa of error)") \
+    XR("pd_td", pd_td, 0.004, 0.0, 1.0, "s", "ms", "Inner loop derivative time: u = pd_kp (e + pd_td de/dt)") \
+    XR("pd_tau_d", pd_tau_d, 0.002, 0.0, 1.0, "s", NULL, "Inner loop derivative low-pass time constant") \
+    XR("pd_hold_band", pd_hold_band, 2e4, 0.0, 1e7, "Pa", "bar", "Pressure error below which the valve holds (0)") \
+    XR("pd_deadband", pd_deadband, 0.0, 0.0, 0.9, "1", NULL,                                      \
+       "Valve duty below which the valve does not move; commands outside the hold band skip it")    \
+    /* --- speed scheduling of the slip controllers (slip dynamics scale with 1/v) --- */          \
+    XR("sched_v", sched_v, 10.0, 0.0, 100.0, "m/s", "km/h", "Below this speed slip controller gains scale with v (0 = off)") \
+    XR("sched_min", sched_min, 0.2, 0.01, 1.0, "1", NULL, "Lower bound of the speed gain scale")    \
+    /* --- 1: fuzzy PID-type TSK --- */                                                            \
+    XR("fz_ke", fz_ke, 20.0, 0.01, 1000.0, "1", NULL, "Slip error scaling gain: E = fz_ke (slip_target - slip)") \
+    XR("fz_kde", fz_kde, 0.05, 0.0, 10.0, "s", NULL, "Slip error rate scaling gain: dE = fz_kde de/dt") \
+    XR("fz_k_pi", fz_k_pi, 8e7, 0.0, 1e10, "Pa/s", "bar/s", "Incremental (PI-like) output gain of the fuzzy PID stage") \
+    XR("fz_k_pd", fz_k_pd, 2e6, 0.0, 1e9, "Pa", "bar", "Direct (PD-like) output gain of the fuzzy PID stage") \
+    XR("fz_e_NB", fz_e_c[0], -1.0, -1.0, 1.0, "1", NULL, "Peak of membership function NB of E (left shoulder)") \
+    XR("fz_e_NS", fz_e_c[1], -0.5, -1.0, 1.0, "1", NULL, "Peak of membership function NS of E") \
+    XR("fz_e_ZE", fz_e_c[2], 0.0, -1.0, 1.0, "1", NULL, "Peak of membership function ZE of E") \
+    XR("fz_e_PS", fz_e_c[3], 0.5, -1.0, 1.0, "1", NULL, "Peak of membership function PS of E") \
+    XR("fz_e_PB", fz_e_c[4], 1.0, -1.0, 1.0, "1", NULL, "Peak of membership function PB of E (right shoulder)") \
+    XR("fz_de_NB", fz_de_c[0], -1.0, -1.0, 1.0, "1", NULL, "Peak of membership function NB of dE (left shoulder)") \
+    XR("fz_de_NS", fz_de_c[1], -0.5, -1.0, 1.0, "1", NULL, "Peak of membership function NS of dE") \
+    XR("fz_de_ZE", fz_de_c[2], 0.0, -1.0, 1.0, "1", NULL, "Peak of membership function ZE of dE") \
+    XR("fz_de_PS", fz_de_c[3], 0.5, -1.0, 1.0, "1", NULL, "Peak of membership function PS of dE") \
+    XR("fz_de_PB", fz_de_c[4], 1.0, -1.0, 1.0, "1", NULL, "Peak of membership function PB of dE (right shoulder)") \
+    ABS_TSK_TABLE(XR, r, ABS_TSK_R0, "TSK consequent constant r of rule") \
+    ABS_TSK_TABLE(XR, p, ABS_ZERO2, "TSK consequent coefficient p (times E) of rule") \
+    ABS_TSK_TABLE(XR, q, ABS_ZERO2, "TSK consequent coefficient q (times dE) of rule") \
+    /* --- 2: PID on slip --- */                                                                   \
+    XR("pid_kp", pid_kp, 2.4e7, 0.0, 1e10, "Pa", "bar", "PID proportional gain (Pa per unit slip error)") \
+    XR("pid_ki", pid_ki, 1.6e9, 0.0, 1e12, "Pa/s", "bar/s", "PID integral gain (Pa/s per unit slip error)") \
+    XR("pid_kd", pid_kd, 8e4, 0.0, 1e9, "Pa.s", NULL, "PID derivative gain (Pa per unit slip error rate)") \
+    /* --- 3: threshold build/hold/dump --- */                                                     \
+    XR("thr_slip_offset", thr_slip_offset, 0.03, -0.2, 0.5, "1", NULL,                             \
+       "Dump when slip exceeds slip_target + thr_slip_offset")                                      \
+    XR("thr_dec", thr_dec, 20.0, 0.1, 1000.0, "m/s2", NULL, "Wheel deceleration threshold -a (hold, end of dump)") \
+    XR("thr_acc", thr_acc, 5.0, 0.0, 1000.0, "m/s2", NULL, "Wheel re-acceleration threshold +a (end of hold, slow build)") \
+    XR("thr_acc_high", thr_acc_high, 30.0, 0.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)") \
+    XR("thr_rate_fast", thr_rate_fast, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Fast pressure build rate") \
+    XR("thr_rate_slow", thr_rate_slow, 1e7, 0.0, 1e11, "Pa/s", "bar/s", "Slow (stepped) pressure build rate") \
+    XR("thr_rate_dump", thr_rate_dump, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Pressure dump rate") \
+    /* --- 4: sliding mode on slip --- */                                                          \
+    XR("smc_k", smc_k, 5.0, 0.0, 1e4, "1/s", NULL, "Sliding mode reaching gain (slip rate at the layer edge)") \
+    XR("smc_phi", smc_phi, 0.03, 1e-4, 1.0, "1", NULL, "Boundary layer half width in slip") \
+    XR("smc_lambda", smc_lambda, 10.0, 0.0, 1e4, "1/s", NULL, "Weight of the slip error integral in the sliding surface") \
+    XR("smc_J", smc_J, 0.3, 0.01, 10.0, "kg.m2", NULL, "Wheel spin inertia the sliding mode model assumes") \
+    XR("smc_kb_front", smc_kb_front, 5.3e-5, 1e-7, 1e-2, "N.m/Pa", "N.m/bar", "Front brake torque per caliper pressure the model assumes") \
+    XR("smc_kb_rear", smc_kb_rear, 3.2e-5, 1e-7, 1e-2, "N.m/Pa", "N.m/bar", "Rear brake torque per caliper pressure the model assumes")
+
+#endif

@@ -1,0 +1,122 @@
+/* Outer loop: slip controllers that turn the slip estimate of one wheel into
+ * a caliper pressure reference in [0, p_master]. All four share the
+ * estimator, the inner pressure loop and the activation logic.
+ */
+#include <math.h>
+
+#include "abs_core.h"
+
+static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* Slip dynamics scale with 1/v, so fixed gains would get too aggressive at
+ * low speed; scaling them with v keeps the loop gain roughly constant. */
+static double speed_scale(const AbsParams *p, double v)
+{
+    if (p->sched_v <= 0.0 || v >= p->sched_v) return 1.0;
+    return clampd(v / p->sched_v, p->sched_min, 1.0);
+}
+
+void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas)
+{
+    w->smc_int = 0.0;
+    w->p_filt = p_meas;
+    w->t_full = 0.0;
+    if (p->algorithm == ABS_ALG_THRESHOLD) {
+        /* Entry means the wheel is already running into lock or about to. */
+        w->p_int = p_meas;
+        w->phase = w->slip > p->slip_target + p->thr_slip_offset ? THR_DUMP : THR_HOLD_DEC;
+    } else {
+        w->p_int = p_meas * (1.0 - p->act_p_drop);
+        w->phase = -1;
+    }
+}
+
+static double fuzzy_pid(const AbsParams *p, AbsWheelState *w, double sc, double p_master)
+{
+    const double e = p->slip_target - w->slip;
+    const double E = clampd(p->fz_ke * e, -1.0, 1.0);
+    const double dE = clampd(p->fz_kde * w->de, -1.0, 1.0);
+    const double y = abs_tsk(p, E, dE);
+    /* Incremental output integrates to a PI-like action, direct output adds PD-like action. */
+    w->p_int = clampd(w->p_int + sc * p->fz_k_pi * y * p->Ts, 0.0, p_master);
+    return w->p_int + sc * p->fz_k_pd * y;
+}
+
+static double pid(const AbsParams *p, AbsWheelState *w, double sc, double p_master)
+{
+    const double e = p->slip_target - w->slip;
+    w->p_int = clampd(w->p_int + sc * p->pid_ki * e * p->Ts, 0.0, p_master);
+    return w->p_int + sc * (p->pid_kp * e + p->pid_kd * w->de);
+}
+
+static double threshold(const AbsParams *p, AbsWheelState *w, double p_master)
+{
+    const double s_dump = p->slip_target + p->thr_slip_offset;
+    const double a = w->a_w;
+    switch (w->phase) {
+    case THR_DUMP:
+        w->p_int -= p->thr_rate_dump * p->Ts;
+        /* Stop dumping once the wheel recovers: no longer decelerating hard and
+         * back under the slip threshold, or clearly re-accelerating. */
+        if ((a > -p->thr_dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
+        break;
+    case THR_HOLD_REACC:
+        if (a > p->thr_acc_high) w->phase = THR_BUILD_FAST;
+        else if (w->slip > s_dump && a < p->thr_acc) w->phase = THR_DUMP;
+        else if (a < p->thr_acc && w->slip < s_dump) w->phase = THR_BUILD_SLOW;
+        break;
+    case THR_BUILD_FAST:
+        w->p_int += p->thr_rate_fast * p->Ts;
+        if (a < p->thr_acc_high) w->phase = THR_HOLD_REACC;
+        break;
+    case THR_BUILD_SLOW:
+        w->p_int += p->thr_rate_slow * p->Ts;
+        if (w->slip > s_dump) w->phase = THR_DUMP;
+        else if (a < -p->thr_dec) w->phase = THR_HOLD_DEC;
+        break;
+    default: /* THR_HOLD_DEC */
+        if (w->slip > s_dump) w->phase = THR_DUMP;
+        else if (a > -p->thr_dec) w->phase = THR_BUILD_SLOW;
+        break;
+    }
+    w->p_int = clampd(w->p_int, 0.0, p_master);
+    return w->p_int;
+}
+
+/* Sliding mode on slip with an integral sliding surface
+ *   sigma = (s - s*) + lambda int (s - s*) dt,
+ * reaching law sigma' = -k sat(sigma / phi), and the equivalent control taken
+ * incrementally from the measured slip rate: ds/dt grows by r kb / (J v) per
+ * Pa of caliper pressure, so no tyre force model is needed. */
+static double smc(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas)
+{
+    const double err = w->slip - p->slip_target;
+    const double kb = wheel < 2 ? p->smc_kb_front : p->smc_kb_rear;
+    const double sdot = -w->de; /* e = s* - s */
+    double sigma, sdot_des, lim;
+    w->smc_int += err * p->Ts;
+    lim = p->smc_lambda > 0.0 ? p->smc_phi / p->smc_lambda : 0.0; /* anti-windup */
+    w->smc_int = clampd(w->smc_int, -lim, lim);
+    sigma = err + p->smc_lambda * w->smc_int;
+    sdot_des = -p->smc_k * clampd(sigma / p->smc_phi, -1.0, 1.0) - p->smc_lambda * err;
+    /* The slip rate is low-pass filtered; the pressure it responds to must be
+     * filtered alike, or the increment chases a stale rate and limit-cycles. */
+    w->p_filt = p->est_srate_tau > 0.0 ? w->p_filt + (p_meas - w->p_filt) * (1.0 - exp(-p->Ts / p->est_srate_tau))
+                                       : p_meas;
+    return w->p_filt + (sdot_des - sdot) * p->smc_J * v / (p->r_wheel * kb);
+}
+
+double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas,
+                        double p_master)
+{
+    const double sc = speed_scale(p, v);
+    double pr;
+    switch (p->algorithm) {
+    case ABS_ALG_PID: pr = pid(p, w, sc, p_master); break;
+    case ABS_ALG_THRESHOLD: pr = threshold(p, w, p_master); break;
+    case ABS_ALG_SMC: pr = smc(p, w, wheel, v, p_meas); break;
+    default: pr = fuzzy_pid(p, w, sc, p_master); break;
+    }
+    if (!(pr > 0.0)) pr = 0.0; /* NaN-safe */
+    return pr < p_master ? pr : p_master;
+}

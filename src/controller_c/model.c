@@ -1,0 +1,132 @@
+/* FMU glue of the ABS controller (model identifier AbsController): the core's
+ * flat structs form the FMU data, the variable table is expanded from the
+ * core's parameter list, and each communication step runs whole controller
+ * ticks of length Ts.
+ */
+#include <math.h>
+#include <stddef.h>
+
+#include "abs_core.h"
+#include "abs_params.h"
+#include "fmu.h"
+
+typedef struct {
+    AbsParams par;
+    AbsInputs in;
+    AbsOutputs out;
+    AbsState st;
+} ControllerData;
+
+#define OFF(f) offsetof(ControllerData, f)
+#define NOB FMU_NO_MIN, FMU_NO_MAX
+
+#define P_REAL(n, f, d, lo, hi, u, du, desc) \
+    {n, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, u, du, desc, NULL},
+#define P_INT(n, f, d, lo, hi, desc) \
+    {n, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, NULL, NULL, desc, NULL},
+#define P_BOOL(n, f, d, tun, desc) \
+    {n, FMU_BOOLEAN, CAUS_PARAMETER, (tun) ? VAR_TUNABLE : VAR_FIXED, OFF(par.f), d, 0, 1, 0.0, NULL, NULL, desc, NULL},
+
+#define IN_REAL(n, f, nom, u, du, desc) {n, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, OFF(in.f), 0.0, NOB, nom, u, du, desc, NULL},
+#define OUT_REAL(n, f, lo, hi, nom, u, du, desc) \
+    {n, FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, nom, u, du, desc, NULL},
+#define OUT_BOOL(n, f, desc) {n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, 0, 1, 0.0, NULL, NULL, desc, NULL},
+#define OUT_INT(n, f, lo, hi, desc) \
+    {n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, 0.0, NULL, NULL, desc, NULL},
+
+#define PER_WHEEL(M, ...) M(fl, 0, __VA_ARGS__) M(fr, 1, __VA_ARGS__) M(rl, 2, __VA_ARGS__) M(rr, 3, __VA_ARGS__)
+
+#define W_OMEGA(w, i, _) IN_REAL("omega_" #w, omega[i], 100.0, "rad/s", "rpm", "Wheel speed sensor " #w)
+#define W_P(w, i, _) IN_REAL("p_" #w, p[i], 5e6, "Pa", "bar", "Caliper pressure sensor " #w)
+#define W_U(w, i, _) \
+    OUT_REAL("u_valve_" #w, u_valve[i], -1.0, 1.0, 0.0, "1", NULL, \
+             "Modulator valve command " #w ": +1 apply, 0 hold, -1 dump, PWM duty between")
+#define W_SLIP(w, i, _) OUT_REAL("slip_est_" #w, slip[i], -1.0, 1.0, 0.0, "1", NULL, "Estimated longitudinal slip " #w)
+#define W_PREF(w, i, _) \
+    OUT_REAL("p_ref_" #w, p_ref[i], FMU_NO_MIN, FMU_NO_MAX, 5e6, "Pa", "bar", "Caliper pressure reference " #w " (p_master when ABS is inactive)")
+#define W_ACT(w, i, _) OUT_BOOL("abs_active_" #w, active[i], "ABS regulating wheel " #w)
+#define W_AW(w, i, _) \
+    OUT_REAL("a_wheel_" #w, a_wheel[i], FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Filtered wheel circumferential acceleration " #w)
+#define W_PH(w, i, _) \
+    OUT_INT("thr_phase_" #w, phase[i], -1, 4, \
+            "Threshold algorithm phase " #w ": 0 hold (decel), 1 dump, 2 hold (reaccel), 3 fast build, 4 slow build; -1 none")
+
+static const FmuVar vars[] = {
+    PER_WHEEL(W_OMEGA, 0)
+    IN_REAL("a_x", a_x, 10.0, "m/s2", "g", "Longitudinal accelerometer, dv_x/dt (negative while braking)")
+    PER_WHEEL(W_P, 0)
+    IN_REAL("p_master", p_master, 5e6, "Pa", "bar", "Driver master-cylinder pressure sensor")
+    PER_WHEEL(W_U, 0)
+    OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h", "Estimated vehicle speed")
+    PER_WHEEL(W_SLIP, 0)
+    PER_WHEEL(W_PREF, 0)
+    PER_WHEEL(W_ACT, 0)
+    PER_WHEEL(W_AW, 0)
+    OUT_REAL("ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Learned accelerometer bias")
+    PER_WHEEL(W_PH, 0)
+    ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
+};
+
+static const char *const source_files[] = {
+    "fmu_core.c", "fmu_md.c", "fmu_state.c",
+    "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c", "model.c",
+    NULL,
+};
+
+static const char *const wheel_name[ABS_NW] = {"fl", "fr", "rl", "rr"};
+
+static FmuStatus exit_init(FmuInstance *inst)
+{
+    ControllerData *d = fmu_data(inst);
+    char msg[512];
+    if (abs_check_params(&d->par, msg, sizeof msg) != 0) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "AbsController: invalid parameter: %s", msg);
+        return FMU_ERROR;
+    }
+    abs_init(&d->par, &d->st, &d->in, &d->out);
+    return FMU_OK;
+}
+
+static FmuStatus do_step(FmuInstance *inst, double t, double h)
+{
+    ControllerData *d = fmu_data(inst);
+    const double Ts = d->par.Ts;
+    const double ticks = floor(h / Ts + 0.5);
+    int was[ABS_NW], i;
+    long k, n;
+    if (!(ticks >= 1.0) || fabs(ticks * Ts - h) > 1e-9 * h) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+                "fmi2DoStep: communication step size %.17g s at t = %g is not a whole multiple of the controller "
+                "sample period Ts = %g s (to 1e-9 relative); use a step of k * Ts",
+                h, t, Ts);
+        return FMU_ERROR;
+    }
+    n = (long)ticks;
+    for (i = 0; i < ABS_NW; i++) was[i] = d->out.active[i];
+    for (k = 0; k < n; k++) abs_step(&d->par, &d->st, &d->in, &d->out);
+    for (i = 0; i < ABS_NW; i++)
+        if (d->out.active[i] != was[i])
+            fmu_log(inst, FMU_OK, LOG_EVENTS, "t = %.6f s: ABS %s on wheel %s (v_ref %.2f m/s, slip %.3f)", t + h,
+                    d->out.active[i] ? "entered" : "left", wheel_name[i], d->out.v_ref, d->out.slip[i]);
+    return FMU_OK;
+}
+
+const FmuModel fmu_model = {
+    .identifier = "AbsController",
+    .guid = NULL,
+    .description = "ABS controller for a Formula Student car: complementary-filter speed and slip estimation, "
+                   "per-wheel slip control (fuzzy PID-type TSK, PID, threshold rules or sliding mode) "
+                   "cascaded with a PD caliper pressure loop",
+    .author = "fs-abs-fmi project",
+    .version = "1.0",
+    .vars = vars,
+    .nvars = sizeof vars / sizeof vars[0],
+    .data_size = sizeof(ControllerData),
+    .can_handle_variable_step = 1,
+    .default_step = 0.001,
+    .default_stop = 3.0,
+    .default_tolerance = 0.0,
+    .source_files = source_files,
+    .exit_init = exit_init,
+    .do_step = do_step,
+};
