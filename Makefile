@@ -9,8 +9,9 @@ BUILD   := build
 MULTIARCH := $(shell gcc -print-multiarch 2>/dev/null || echo x86_64-linux-gnu)
 SUNDIALS_LIBDIR ?= /usr/lib/$(MULTIARCH)
 SUNDIALS_LIBS := $(addprefix $(SUNDIALS_LIBDIR)/libsundials_,cvode.a nvecserial.a sunlinsoldense.a sunmatrixdense.a generic.a)
-APT_PACKAGES := libsundials-dev
-APT_STAMP := $(BUILD)/.apt-ok
+APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
+# The stamp names the package list, so adding a package re-runs the check.
+APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
 # FMI 2.0 headers come from the installed fmpy wheel, never from the repo.
 FMI_HEADERS = $(shell $(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
@@ -22,7 +23,7 @@ LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench clean
+.PHONY: all setup venv apt fmus ssp default test lint bench fuzz memcheck cross-check clean
 
 all: fmus ssp default
 
@@ -48,6 +49,8 @@ $(APT_STAMP):
 	fi
 	@touch $@
 
+include mk/win64.mk
+
 # ---- FMUs: one template, one instance per model ----------------------------
 # $(1) model identifier, $(2) source folder, $(3) extra libraries, $(4) ship sources (yes/no)
 define FMU_template
@@ -64,21 +67,29 @@ $(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR
 	@mkdir -p $$(@D)
 	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
 
-fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/gen_md $$($(1)_RES)
-	@rm -rf $$($(1)_DIR) && mkdir -p $$($(1)_DIR)/binaries/linux64 fmus
+$(BUILD)/$(1)/$(1).dll: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call win64_deps,$(3))
+	@mkdir -p $$(@D)
+	$(WIN64_CC) $$(CFLAGS_W64) $(call win64_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_W64) $(call win64_libs,$(3)) -lm
+
+fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md $$($(1)_RES) $$(wildcard src/fmi/tools/*.py) $$(wildcard $(2)/doc/*)
+	@rm -rf $$($(1)_DIR) && mkdir -p $$($(1)_DIR)/binaries/linux64 $$($(1)_DIR)/binaries/win64 fmus
 	$(BUILD)/$(1)/gen_md $$($(1)_DIR)/modelDescription.xml
 	cp $(BUILD)/$(1)/$(1).so $$($(1)_DIR)/binaries/linux64/
+	cp $(BUILD)/$(1)/$(1).dll $$($(1)_DIR)/binaries/win64/
 	@if [ -n "$$($(1)_RES)" ]; then mkdir -p $$($(1)_DIR)/resources && cp $$($(1)_RES) $$($(1)_DIR)/resources/; fi
 	@if [ "$(4)" = yes ]; then mkdir -p $$($(1)_DIR)/sources && cp $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $$($(1)_SRC) $$($(1)_HDR) $$($(1)_DIR)/sources/; fi
+	@if [ -f src/fmi/tools/package_extras.py ]; then $(PY) src/fmi/tools/package_extras.py $(1) $$($(1)_DIR); fi
 	$(PY) -m zipfile -c $$@.tmp $$($(1)_DIR)/* && mv $$@.tmp $$@
 	@echo "built $$@"
 endef
 
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
+$(eval $(call FMU_template,Driver,src/driver_c,,no))
 
 FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
-        $(if $(wildcard src/controller_c/model.c),fmus/AbsController.fmu)
+        $(if $(wildcard src/controller_c/model.c),fmus/AbsController.fmu) \
+        $(if $(wildcard src/driver_c/model.c),fmus/Driver.fmu)
 
 fmus: $(FMUS)
 
@@ -99,6 +110,21 @@ lint: $(VENV)
 
 bench: fmus ssp
 	$(PY) -m co_sim.bench
+
+# The FMUs in the layout of the fmi-cross-check rules, validated by fmpy.
+cross-check: fmus
+	$(PY) src/fmi/tools/package_extras.py cross-check --fmus fmus --out $(BUILD)/cross-check
+	$(PY) -c 'import sys; from fmpy.cross_check.validate_vendor_repo import validate_test_fmu as v; import glob; \
+	  p = [x for d in glob.glob("$(BUILD)/cross-check/fmus/2.0/cs/linux64/*/*/*") for x in v(d)]; print("\n".join(p) or "cross-check layout: no problems"); sys.exit(bool(p))'
+
+# Long checks, not part of `make test`.
+fuzz: fmus
+	$(PY) tests/fuzz_run.py --sequences 10000
+
+memcheck: fmus
+	@command -v valgrind >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq valgrind >/dev/null; } \
+	  || { echo "make: valgrind is missing (sudo apt-get install valgrind)"; exit 1; }
+	$(PY) tests/lifecycle.py --cycles 1000
 
 clean:
 	rm -rf $(BUILD) fmus/*.fmu fmus/*.ssp out

@@ -172,7 +172,14 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     int i;
     memset(s, 0, sizeof *s);
     for (i = 0; i < ABS_NW; i++) s->w[i].phase = -1;
-    if (in) seed(p, s, in);
+    /* Importers that initialise all FMUs at once show the controller zero wheel
+     * speeds here; seeding then would start the estimate at 0 and rate-limit it
+     * up. Without a wheel signal, abs_step seeds on the first real sample. */
+    if (in) {
+        for (i = 0; i < ABS_NW; i++)
+            if (isfinite(in->omega[i]) && in->omega[i] > 0.0) break;
+        if (i < ABS_NW) seed(p, s, in);
+    }
     if (out) write_outputs(p, s, in, NULL, out);
 }
 

@@ -1,0 +1,194 @@
+"""Command line: python -m co_sim {default,run,compare,sweep,plot,tune,build-ssp}."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .kpi import format_table
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run_scenario(path: str, overrides: dict | None = None):
+    from .master import run
+    from .scenario import load_scenario
+
+    return run(load_scenario(path, overrides=overrides))
+
+
+def _write(out: Path, res, plots: bool, title: str) -> None:
+    from .results import write_run
+
+    write_run(out, res.data, res.kpis, res.meta)
+    if plots:
+        from .plots import plot_run
+
+        plot_run(res.data, out, title, res.meta)
+
+
+def cmd_default(a: argparse.Namespace) -> int:
+    from .plots import plot_overlay, plot_run
+
+    scn = a.scenario or str(ROOT / "scenarios" / "default.toml")
+    out = Path(a.out or ROOT / "out" / "default")
+    runs = {}
+    for label, on in (("ABS", True), ("no ABS", False)):
+        runs[label] = _run_scenario(scn, {"abs.enabled": on})
+    for label, res in runs.items():
+        sub = out / ("abs" if label == "ABS" else "no_abs")
+        _write(sub, res, False, label)
+    plot_run(runs["ABS"].data, out, "ABS", runs["ABS"].meta)
+    plot_overlay({k: r.data for k, r in runs.items()}, out, Path(scn).stem)
+    meta = runs["ABS"].meta
+    print(f"scenario {scn} ({meta['scenario']}: {meta['description']})" if meta["description"] else f"scenario {scn}")
+    print(format_table({k: r.kpis for k, r in runs.items()}))
+    for k, r in runs.items():
+        print(f"{k}: {r.meta['steps']} steps, real-time factor {r.meta['real_time_factor']:.0f}")
+    print(f"results and plots in {out}/")
+    return 0
+
+
+def cmd_run(a: argparse.Namespace) -> int:
+    res = _run_scenario(a.scenario)
+    out = Path(a.out)
+    _write(out, res, a.plots, Path(a.scenario).stem)
+    print(format_table({res.meta["scenario"]: res.kpis}))
+    print(f"{res.meta['steps']} steps in {res.meta['wall_s']:.2f} s (real-time factor "
+          f"{res.meta['real_time_factor']:.0f}); wrote {out / 'result.csv'}, {out / 'kpi.json'}")
+    return 0
+
+
+def cmd_compare(a: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+
+    # validate both before running either
+    load_scenario(a.a)
+    load_scenario(a.b)
+    ra, rb = _run_scenario(a.a), _run_scenario(a.b)
+    la, lb = Path(a.a).stem, Path(a.b).stem
+    if la == lb:
+        la, lb = a.a, a.b
+    print(format_table({la: ra.kpis, lb: rb.kpis}))
+    if a.out:
+        from .plots import plot_overlay
+
+        out = Path(a.out)
+        _write(out / "a", ra, False, la)
+        _write(out / "b", rb, False, lb)
+        plot_overlay({la: ra.data, lb: rb.data}, out, f"{la} vs {lb}")
+        print(f"wrote {out}/")
+    return 0
+
+
+def cmd_sweep(a: argparse.Namespace) -> int:
+    from .sweep import run_sweep
+
+    recs = run_sweep(a.sweep, a.out, workers=a.workers, scheduler=a.scheduler, save_csv=a.save_csv)
+    ok = sum(1 for r in recs.values() if r["status"] == "ok")
+    bad = [r for r in recs.values() if r["status"] != "ok"]
+    print(f"{ok} case(s) ok, {len(bad)} failed; summary in {Path(a.out) / 'summary.csv'}")
+    for r in bad:
+        print(f"  failed {r['case']}: {r.get('error', '')[:300]}")
+    return 0 if not bad else 1
+
+
+def cmd_plot(a: argparse.Namespace) -> int:
+    from .plots import plot_overlay, plot_run
+    from .results import read_csv
+
+    d = Path(a.dir)
+    runs = sorted(p.parent for p in d.glob("*/result.csv"))
+    if (d / "result.csv").is_file():
+        runs.insert(0, d)
+    if not runs:
+        print(f"error: no result.csv in {d} or its subfolders", file=sys.stderr)
+        return 2
+    data = {}
+    for r in runs:
+        meta = {}
+        if (r / "kpi.json").is_file():
+            meta = json.loads((r / "kpi.json").read_text()).get("meta", {})
+        data[r.name] = read_csv(r / "result.csv")
+        for p in plot_run(data[r.name], r, r.name, meta):
+            print(f"wrote {p}")
+    if len(data) > 1:
+        print(f"wrote {plot_overlay(data, d, d.name)}")
+    return 0
+
+
+def cmd_tune(a: argparse.Namespace) -> int:
+    from .tune import tune
+
+    tune(a.sweep)
+    return 0
+
+
+def cmd_build_ssp(a: argparse.Namespace) -> int:
+    from .ssp import build_system
+
+    print(f"wrote {build_system(a.fmus, a.out, a.with_driver)}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m co_sim", description="ABS co-simulation master (FMI 2.0, SSP)")
+    sub = ap.add_subparsers(dest="cmd")
+    p = sub.add_parser("default", help="default.toml with and without ABS, KPI table, plots in out/default/")
+    p.add_argument("--scenario", default=None)
+    p.add_argument("--out", default=None)
+    p.set_defaults(func=cmd_default)
+    p = sub.add_parser("run", help="run one scenario")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True)
+    p.add_argument("--plots", action="store_true", help="also write the PNG plots")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("compare", help="run two scenarios, KPI table side by side")
+    p.add_argument("a")
+    p.add_argument("b")
+    p.add_argument("--out", default=None)
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("sweep", help="run a sweep on dask.distributed")
+    p.add_argument("sweep")
+    p.add_argument("--out", required=True)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--scheduler", default=None, help="address of an existing dask scheduler")
+    p.add_argument("--save-csv", action="store_true", help="keep each case's result.csv under OUT/cases/")
+    p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("plot", help="plots of the runs in DIR")
+    p.add_argument("dir")
+    p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("tune", help="optimise the fuzzy controller's gains")
+    p.add_argument("sweep")
+    p.set_defaults(func=cmd_tune)
+    p = sub.add_parser("build-ssp", help="write fmus/AbsSystem.ssp from the built FMUs")
+    p.add_argument("--fmus", default=str(ROOT / "fmus"))
+    p.add_argument("--out", default=None)
+    p.add_argument("--with-driver", action="store_true", help="also include fmus/Driver.fmu as component 'driver'")
+    p.set_defaults(func=cmd_build_ssp)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .kpi import KpiError
+    from .master import SimulationError
+    from .scenario import ScenarioError
+    from .system import SystemError_
+
+    ap = parser()
+    a = ap.parse_args(argv)
+    if a.cmd is None:
+        a = ap.parse_args(["default"])
+    try:
+        return a.func(a)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except (SimulationError, SystemError_, KpiError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    except OSError as e:  # e.g. an output folder that cannot be written
+        print(f"error: cannot write {e.filename}: {e.strerror}" if e.filename else f"error: {e}", file=sys.stderr)
+        return 4

@@ -1,0 +1,95 @@
+"""Result files: CSV per the fmi-cross-check rules, kpi.json, atomic writes.
+
+CSV: first line the quoted column names, `"time"` first, then
+`"<component>.<variable>"`; one row per communication point, values
+comma-separated, full double precision (`%.17g`), Booleans as 0/1.
+Every file is written to a temporary file in the same directory and moved into
+place with os.replace, so a failing run never leaves a half-written file or
+clobbers an earlier result.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from .kpi import jsonable
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def csv_bytes(data: np.ndarray) -> bytes:
+    """CSV text of a structured array whose first field is `time`."""
+    names = list(data.dtype.names or ())
+    if not names or names[0] != "time":
+        raise ValueError("result must be a structured array whose first column is 'time'")
+    buf = io.StringIO()
+    buf.write(",".join(f'"{n}"' for n in names) + "\n")
+    mat = np.column_stack([np.asarray(data[n], dtype=float) for n in names])
+    np.savetxt(buf, mat, fmt="%.17g", delimiter=",")
+    return buf.getvalue().encode("ascii")
+
+
+def write_csv(path: str | os.PathLike, data: np.ndarray) -> None:
+    atomic_write_bytes(path, csv_bytes(data))
+
+
+def read_csv(path: str | os.PathLike) -> np.ndarray:
+    """Read a result CSV back into a structured float array (names unquoted)."""
+    with open(path, encoding="ascii") as f:
+        header = f.readline().rstrip("\n")
+        names = [h.strip().strip('"') for h in header.split(",")]
+        mat = np.loadtxt(f, delimiter=",", ndmin=2)
+    if mat.shape[1] != len(names):
+        raise ValueError(f"{path}: {len(names)} column names but {mat.shape[1]} values per row")
+    out = np.empty(mat.shape[0], dtype=[(n, "f8") for n in names])
+    for i, n in enumerate(names):
+        out[n] = mat[:, i]
+    return out
+
+
+def kpi_document(kpis: Mapping[str, object], meta: Mapping[str, object]) -> dict[str, object]:
+    return {"kpi": jsonable(kpis), "meta": dict(meta)}
+
+
+def write_kpi_json(path: str | os.PathLike, kpis: Mapping[str, object], meta: Mapping[str, object]) -> None:
+    atomic_write_text(path, json.dumps(kpi_document(kpis, meta), indent=2, sort_keys=False, default=str) + "\n")
+
+
+def read_kpi_json(path: str | os.PathLike) -> dict[str, object]:
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def write_run(out_dir: str | os.PathLike, data: np.ndarray, kpis: Mapping[str, object],
+              meta: Mapping[str, object]) -> None:
+    """result.csv and kpi.json into out_dir (both produced before either is moved in)."""
+    out = Path(out_dir)
+    csv = csv_bytes(data)
+    doc = json.dumps(kpi_document(kpis, meta), indent=2, default=str) + "\n"
+    atomic_write_bytes(out / "result.csv", csv)
+    atomic_write_text(out / "kpi.json", doc)

@@ -1,0 +1,501 @@
+"""Scenario files (TOML) and their strict validation.
+
+A scenario names the initial speed, the road, the driver input, ABS on/off and
+algorithm, parameter overrides for any FMU, sensor imperfections and the stop
+condition. Every key is checked before anything runs: an unknown key, an
+unknown `<component>.<variable>`, a value of the wrong type or out of range
+(for FMU variables: against min/max in the FMU's modelDescription.xml) or a
+missing file raises ScenarioError naming the file, the key and what is allowed.
+
+Example (all keys optional; defaults in brackets)::
+
+    name = "dry asphalt"                 # [file stem]
+    description = "..."
+    include = ["tuned_gains.toml"]       # parameter files ([parameters]/[scale] only), relative to this file
+    system = "../fmus/AbsSystem.ssp"     # [<project>/fmus/AbsSystem.ssp]
+    v0_kmh = 100.0                       # initial speed [plant.v0 bound in the SSP]
+
+    [abs]
+    enabled = true                       # [SSP binding / FMU start]
+    algorithm = "fuzzy"                  # fuzzy | pid | threshold | sliding_mode, or 1..4
+
+    [driver]                             # master-cylinder pressure ramp, steering held
+    pressure_bar = 100.0                 # [100]
+    t_brake = 0.1                        # ramp start [s] [0.1]
+    ramp_s = 0.1                         # ramp duration [s] [0.1]
+    steer_deg = 0.0                      # front road-wheel angle [deg] [0]
+
+    [road]
+    tire_model = "mf"                    # mf | burckhardt [FMU start]
+    reference = "dry_asphalt"            # Burckhardt reference surface [grippiest named surface]
+    segments = [{start = 0.0, surface = "dry_asphalt"},
+                {start = 30.0, left = "dry_asphalt", right = "ice"}]   # surface: name or friction scale
+    # or: checkerboard = {length = 5.0, surfaces = ["dry_asphalt", "snow"], split = true}
+
+    [sensors]
+    accel_bias = 0.0                     # added to the accelerometer [m/s2]
+    accel_noise = 0.0                    # white-noise standard deviation [m/s2]
+    seed = 0                             # noise RNG seed
+    wheel_speed_resolution = 0.0         # wheel-speed quantisation step [rad/s], 0 = ideal
+    ecu_delay_samples = 0                # extra controller delay in whole samples
+
+    [stop]
+    v_min = 0.1                          # [m/s]
+    t_max = 20.0                         # [s]
+
+    [parameters]                         # any FMU parameter by <component>.<variable>
+    "abs.slip_target" = 0.12
+
+    [scale]                              # multiply an FMU parameter's start value
+    "plant.m" = 1.2
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .road import BURCKHARDT, SURFACE_IDS, TIRE_MODELS, RoadError, RoadMap, road_from_dict
+from .system import System, SystemError_, default_system_path, load_system
+
+Value = float | int | bool | str
+
+ALGORITHMS = {"fuzzy": 1, "pid": 2, "threshold": 3, "sliding_mode": 4}
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names file, key and what is allowed."""
+
+
+# ---------------------------------------------------------------- schema
+NUM = "number"
+
+
+@dataclass(frozen=True)
+class Key:
+    kind: str                       # number | int | bool | str | list_str | algorithm | table
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    doc: str = ""
+
+
+SCHEMA: dict[str, Any] = {
+    "name": Key("str"),
+    "description": Key("str"),
+    "include": Key("list_str"),
+    "system": Key("str"),
+    "v0_kmh": Key(NUM, 0.0, 300.0, lo_open=True, doc="km/h"),
+    "abs": {
+        "enabled": Key("bool"),
+        "algorithm": Key("algorithm"),
+    },
+    "driver": {
+        "pressure_bar": Key(NUM, 0.0, 250.0, doc="bar"),
+        "t_brake": Key(NUM, 0.0, 60.0, doc="s"),
+        "ramp_s": Key(NUM, 0.0, 10.0, doc="s"),
+        "steer_deg": Key(NUM, -45.0, 45.0, doc="deg"),
+    },
+    "road": {
+        "tire_model": Key("str"),
+        "reference": Key("str"),
+        "segments": Key("segments"),
+        "checkerboard": {
+            "length": Key(NUM, 0.0, 1e4, lo_open=True, doc="m"),
+            "surfaces": Key("surfaces"),
+            "split": Key("bool"),
+            "start": Key(NUM, -1e4, 1e4, doc="m"),
+        },
+    },
+    "sensors": {
+        "accel_bias": Key(NUM, -20.0, 20.0, doc="m/s2"),
+        "accel_noise": Key(NUM, 0.0, 20.0, doc="m/s2"),
+        "seed": Key("int", 0, 2**32 - 1),
+        "wheel_speed_resolution": Key(NUM, 0.0, 50.0, doc="rad/s"),
+        "ecu_delay_samples": Key("int", 0, 100),
+    },
+    "stop": {
+        "v_min": Key(NUM, 0.0, 50.0, lo_open=True, doc="m/s"),
+        "t_max": Key(NUM, 0.0, 600.0, lo_open=True, doc="s"),
+    },
+    "parameters": Key("fmu_values"),
+    "scale": Key("fmu_scales"),
+}
+SEGMENT_KEYS = ("start", "surface", "left", "right")
+INCLUDE_KEYS = ("description", "parameters", "scale")
+
+# FMU parameters the sections set; overriding them in [parameters] would be ambiguous.
+SECTION_PARAMS = {
+    "plant.v0": "v0_kmh",
+    "plant.tire_model": "road.tire_model",
+    "plant.surface": "road.reference (or the road's surfaces)",
+    "abs.abs_enabled": "abs.enabled",
+    "abs.algorithm": "abs.algorithm",
+}
+
+
+@dataclass(frozen=True)
+class Driver:
+    pressure: float = 100e5     # Pa
+    t_brake: float = 0.1        # s
+    ramp: float = 0.1           # s
+    steer: float = 0.0          # rad
+
+    def p_master(self, t: float) -> float:
+        if t < self.t_brake:
+            return 0.0
+        if self.ramp <= 0.0 or t >= self.t_brake + self.ramp:
+            return self.pressure
+        return self.pressure * (t - self.t_brake) / self.ramp
+
+    def p_master_array(self, t: np.ndarray) -> np.ndarray:
+        """p_master at many times (same values as p_master(t) one by one)."""
+        t = np.asarray(t, dtype=float)
+        if self.ramp <= 0.0:
+            return np.where(t < self.t_brake, 0.0, self.pressure)
+        ramp = self.pressure * (t - self.t_brake) / self.ramp
+        return np.where(t < self.t_brake, 0.0, np.where(t >= self.t_brake + self.ramp, self.pressure, ramp))
+
+
+@dataclass(frozen=True)
+class Sensors:
+    accel_bias: float = 0.0
+    accel_noise: float = 0.0
+    seed: int = 0
+    wheel_speed_resolution: float = 0.0
+    ecu_delay_samples: int = 0
+
+
+@dataclass
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    system: System
+    driver: Driver
+    road: RoadMap
+    road_reference: str | None
+    tire_model: int
+    sensors: Sensors
+    v_stop: float
+    t_max: float
+    parameters: dict[str, dict[str, Value]]   # final values per component (SSP bindings + scenario)
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def step(self) -> float:
+        return float(self.parameters["abs"]["Ts"])
+
+    @property
+    def v0(self) -> float:
+        return float(self.parameters["plant"]["v0"])
+
+    @property
+    def abs_enabled(self) -> bool:
+        return bool(self.parameters["abs"]["abs_enabled"])
+
+
+# ---------------------------------------------------------------- helpers
+def _allowed(keys) -> str:
+    return ", ".join(keys)
+
+
+def _suggest(word: str, options) -> str:
+    m = difflib.get_close_matches(word, list(options), n=3, cutoff=0.6)
+    return f" (did you mean {', '.join(repr(x) for x in m)}?)" if m else ""
+
+
+def _is_num(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _range_text(k: Key) -> str:
+    lo = "" if k.lo is None else f"{k.lo:g} {'<' if k.lo_open else '<='} "
+    hi = "" if k.hi is None else f" <= {k.hi:g}"
+    unit = f" [{k.doc}]" if k.doc else ""
+    return f"{lo}value{hi}{unit}"
+
+
+class _Checker:
+    def __init__(self, file: Path):
+        self.file = file
+
+    def fail(self, key: str, msg: str) -> None:
+        raise ScenarioError(f"{self.file}: key '{key}': {msg}")
+
+    def table(self, d: dict, schema: dict, prefix: str) -> None:
+        for k, v in d.items():
+            key = f"{prefix}{k}"
+            if k not in schema:
+                self.fail(key, f"unknown key{_suggest(k, schema)}; allowed here: {_allowed(schema)}")
+            spec = schema[k]
+            if isinstance(spec, dict):
+                if not isinstance(v, dict):
+                    self.fail(key, f"expected a table with keys {_allowed(spec)}")
+                self.table(v, spec, key + ".")
+            else:
+                self.value(v, spec, key)
+
+    def value(self, v: object, k: Key, key: str) -> None:
+        if k.kind == NUM or k.kind == "int":
+            if k.kind == "int" and not (isinstance(v, int) and not isinstance(v, bool)):
+                self.fail(key, f"expected an integer, got {v!r}")
+            if not _is_num(v) or math.isnan(float(v)):
+                self.fail(key, f"expected a number, got {v!r}")
+            x = float(v)
+            bad = (k.lo is not None and (x < k.lo or (k.lo_open and x <= k.lo))) or (k.hi is not None and x > k.hi)
+            if bad:
+                self.fail(key, f"{v!r} is out of range; allowed: {_range_text(k)}")
+        elif k.kind == "bool":
+            if not isinstance(v, bool):
+                self.fail(key, f"expected true or false, got {v!r}")
+        elif k.kind == "str":
+            if not isinstance(v, str):
+                self.fail(key, f"expected a string, got {v!r}")
+        elif k.kind == "list_str":
+            if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+                self.fail(key, "expected a list of file names")
+        elif k.kind == "algorithm":
+            ok = (isinstance(v, str) and v in ALGORITHMS) or (isinstance(v, int) and not isinstance(v, bool)
+                                                              and v in ALGORITHMS.values())
+            if not ok:
+                self.fail(key, f"unknown algorithm {v!r}; allowed: "
+                               + ", ".join(f"{n} ({i})" for n, i in ALGORITHMS.items()))
+        elif k.kind == "segments":
+            if not isinstance(v, list) or not v:
+                self.fail(key, "expected a non-empty list of tables {start = x, surface = ...}")
+            for i, s in enumerate(v):
+                if not isinstance(s, dict):
+                    self.fail(f"{key}[{i}]", "expected a table {start = x, surface = ...}")
+                for sk in s:
+                    if sk not in SEGMENT_KEYS:
+                        self.fail(f"{key}[{i}].{sk}", f"unknown key{_suggest(sk, SEGMENT_KEYS)}; "
+                                                      f"allowed here: {_allowed(SEGMENT_KEYS)}")
+        elif k.kind == "surfaces":
+            if not isinstance(v, list) or len(v) != 2:
+                self.fail(key, f"expected two surfaces (names: {_allowed(BURCKHARDT)}, or friction scales)")
+        elif k.kind in ("fmu_values", "fmu_scales"):
+            if not isinstance(v, dict):
+                self.fail(key, 'expected a table of "<component>.<variable>" = value')
+
+
+def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
+    if not path.is_file():
+        where = f"{referrer}: key '{key}': " if referrer else ""
+        raise ScenarioError(f"{where}file not found: {path}" if referrer else f"{path}: {key} file not found")
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from e
+
+
+# ---------------------------------------------------------------- FMU variables
+def _fmu_value(c: _Checker, system: System, key: str, name: str, value: object, base_dir: Path,
+               scale: bool = False) -> tuple[str, str, Value]:
+    comp, _, var = name.partition(".")
+    if comp not in system.components or not var:
+        c.fail(key, f"unknown component '{comp}'{_suggest(comp, system.components)}; allowed: "
+                    f"<component>.<variable> with component one of {_allowed(system.components)}")
+    variables = system.components[comp].variables
+    params = [n for n, v in variables.items() if v.causality == "parameter"]
+    if var not in variables or variables[var].causality != "parameter":
+        what = "not a parameter" if var in variables else "unknown variable"
+        c.fail(key, f"{what} '{var}' of component '{comp}'{_suggest(var, params)}; allowed: the parameters of "
+                    f"{system.components[comp].md.modelName}: {_allowed(sorted(params))}")
+    if name in SECTION_PARAMS:
+        c.fail(key, f"'{name}' is set by the scenario key '{SECTION_PARAMS[name]}'; use that instead")
+    sv = variables[var]
+    typ = sv.type
+    if scale:
+        if typ != "Real" or not _is_num(value):
+            c.fail(key, f"a scale needs a Real parameter and a number; '{name}' is {typ}, value {value!r}")
+        start = system.components[comp].bindings.get(var, sv.start)
+        if start is None:
+            c.fail(key, f"'{name}' has no start value to scale")
+        value = float(start) * float(value)
+    if typ == "Real":
+        if not _is_num(value) or math.isnan(float(value)):
+            c.fail(key, f"expected a number for Real parameter '{name}', got {value!r}")
+        value = float(value)
+    elif typ in ("Integer", "Enumeration"):
+        if not (isinstance(value, int) and not isinstance(value, bool)):
+            c.fail(key, f"expected an integer for {typ} parameter '{name}', got {value!r}")
+    elif typ == "Boolean":
+        if not isinstance(value, bool):
+            c.fail(key, f"expected true or false for Boolean parameter '{name}', got {value!r}")
+    elif typ == "String":
+        if not isinstance(value, str):
+            c.fail(key, f"expected a string for String parameter '{name}', got {value!r}")
+        if var.endswith("file") or var.endswith("_path"):
+            p = Path(value)
+            if not p.is_absolute():
+                p = (base_dir / p).resolve()
+            if not p.is_file():
+                c.fail(key, f"file not found: {p} (relative paths are taken from {base_dir})")
+            value = str(p)
+    if typ in ("Real", "Integer", "Enumeration"):
+        _check_fmu_range(c, key, name, sv, float(value))
+    return comp, var, value
+
+
+def _check_fmu_range(c: _Checker, key: str, name: str, sv, x: float) -> None:
+    lo = float(sv.min) if sv.min is not None else -math.inf
+    hi = float(sv.max) if sv.max is not None else math.inf
+    if not (lo <= x <= hi):
+        unit = f" [{sv.unit}]" if getattr(sv, "unit", None) else ""
+        c.fail(key, f"{x:g} is out of range; allowed: {lo:g} <= {name} <= {hi:g}{unit} (modelDescription.xml)")
+
+
+# ---------------------------------------------------------------- loading
+def load_scenario(path: str | os.PathLike, overrides: dict[str, Any] | None = None,
+                  system: System | None = None) -> Scenario:
+    """Read and validate a scenario file; `overrides` maps dotted keys to values (sweep grids)."""
+    p = Path(path)
+    data = _read_toml(p, "scenario", None)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return scenario_from_dict(data, p, system=system)
+
+
+def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
+    """Set dotted keys: "abs.enabled", "v0_kmh", "parameters.plant.m" ("parameters."/"scale." take the rest whole)."""
+    out = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        if parts[0] in ("parameters", "scale") and len(parts) > 1:
+            parts = [parts[0], ".".join(parts[1:])]
+        d = out
+        for part in parts[:-1]:
+            d = d.setdefault(part, {})
+            if not isinstance(d, dict):
+                raise ScenarioError(f"override '{dotted}': '{part}' is not a table")
+        d[parts[-1]] = value
+    return out
+
+
+def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> Scenario:
+    path = Path(path)
+    base = path.parent
+    c = _Checker(path)
+    c.table(data, SCHEMA, "")
+
+    if system is None:
+        sys_path = Path(data["system"]) if "system" in data else default_system_path()
+        if not sys_path.is_absolute() and "system" in data:
+            sys_path = (base / sys_path).resolve()
+        if not sys_path.is_file():
+            c.fail("system", f"file not found: {sys_path} (build it with `make`, or give the path of an .ssp)")
+        try:
+            system = load_system(sys_path)
+        except SystemError_ as e:
+            c.fail("system", str(e))
+    for need in ("plant", "abs"):
+        if need not in system.components:
+            c.fail("system", f"{system.path} has no component '{need}'; it has {_allowed(system.components)}")
+
+    params: dict[str, dict[str, Value]] = {n: dict(comp.bindings) for n, comp in system.components.items()}
+    for n, comp in system.components.items():
+        for v in comp.md.modelVariables:
+            if v.causality == "parameter" and v.name not in params[n] and v.start is not None:
+                params[n][v.name] = v._python_type(v.start) if v.type != "Boolean" else v.start in ("true", "1")
+
+    def set_param(key: str, comp: str, var: str, value: Value) -> None:
+        variables = system.components[comp].variables
+        if var not in variables:
+            c.fail(key, f"the {comp} FMU has no parameter '{var}' that this key sets")
+        sv = variables[var]
+        if sv.type in ("Real", "Integer"):
+            _check_fmu_range(c, key, f"{comp}.{var}", sv, float(value))
+        params[comp][var] = value
+
+    # includes first, then the file's own [parameters]/[scale]
+    layers: list[tuple[str, dict, Path]] = []
+    for i, inc in enumerate(data.get("include", [])):
+        ip = Path(inc) if Path(inc).is_absolute() else (base / inc)
+        idata = _read_toml(ip, f"include[{i}]", path)
+        ic = _Checker(ip)
+        for k in idata:
+            if k not in INCLUDE_KEYS:
+                ic.fail(k, f"unknown key{_suggest(k, INCLUDE_KEYS)}; a parameter file may hold only "
+                           f"{_allowed(INCLUDE_KEYS)}")
+        ic.table(idata, {k: SCHEMA[k] for k in INCLUDE_KEYS if k in SCHEMA}, "")
+        layers.append((str(ip), idata, ip.parent))
+    layers.append((str(path), data, base))
+    for file, d, ldir in layers:
+        lc = _Checker(Path(file))
+        for name, value in d.get("parameters", {}).items():
+            comp, var, val = _fmu_value(lc, system, f'parameters."{name}"', name, value, ldir)
+            params[comp][var] = val
+        for name, value in d.get("scale", {}).items():
+            comp, var, val = _fmu_value(lc, system, f'scale."{name}"', name, value, ldir, scale=True)
+            params[comp][var] = val
+
+    if "v0_kmh" in data:
+        set_param("v0_kmh", "plant", "v0", float(data["v0_kmh"]) / 3.6)
+    ab = data.get("abs", {})
+    if "enabled" in ab:
+        set_param("abs.enabled", "abs", "abs_enabled", bool(ab["enabled"]))
+    if "algorithm" in ab:
+        a = ab["algorithm"]
+        set_param("abs.algorithm", "abs", "algorithm", ALGORITHMS[a] if isinstance(a, str) else int(a))
+
+    rd = data.get("road", {})
+    if "tire_model" in rd:
+        if rd["tire_model"] not in TIRE_MODELS:
+            c.fail("road.tire_model", f"unknown tyre model {rd['tire_model']!r}; allowed: {_allowed(TIRE_MODELS)}")
+        set_param("road.tire_model", "plant", "tire_model", TIRE_MODELS[rd["tire_model"]])
+    try:
+        road, reference = road_from_dict(rd)
+    except RoadError as e:
+        raise ScenarioError(f"{path}: key '{str(e).split(':')[0]}': {':'.join(str(e).split(':')[1:]).strip()}") from e
+    tire_model = int(params["plant"].get("tire_model", 1))
+    if tire_model == TIRE_MODELS["burckhardt"]:
+        ref = reference or road.grippiest_surface() or "dry_asphalt"
+        set_param("road.reference", "plant", "surface", SURFACE_IDS[ref])
+        reference = ref
+
+    compiled = road.compile(tire_model, reference)
+    scales = np.concatenate([compiled.left, compiled.right, [compiled.other] if compiled.cell > 0 else []])
+    for w in ("fl", "fr", "rl", "rr"):
+        sv = system.components["plant"].variables.get(f"mu_{w}")
+        if sv is not None:
+            lo = float(sv.min) if sv.min is not None else -math.inf
+            hi = float(sv.max) if sv.max is not None else math.inf
+            if scales.min() < lo or scales.max() > hi:
+                c.fail("road", f"friction scales {scales.min():.3g}..{scales.max():.3g} relative to the reference "
+                               f"surface '{compiled.reference}' leave plant.mu_{w} range [{lo:g}, {hi:g}]; "
+                               "choose another road.reference")
+            break
+
+    dr = data.get("driver", {})
+    driver = Driver(pressure=float(dr.get("pressure_bar", 100.0)) * 1e5, t_brake=float(dr.get("t_brake", 0.1)),
+                    ramp=float(dr.get("ramp_s", 0.1)), steer=math.radians(float(dr.get("steer_deg", 0.0))))
+    if "p_master" in system.components["plant"].variables:
+        sv = system.components["plant"].variables["p_master"]
+        if sv.max is not None and driver.pressure > float(sv.max):
+            c.fail("driver.pressure_bar", f"{driver.pressure / 1e5:g} bar exceeds plant.p_master max "
+                                          f"{float(sv.max) / 1e5:g} bar (modelDescription.xml)")
+    se = data.get("sensors", {})
+    sensors = Sensors(float(se.get("accel_bias", 0.0)), float(se.get("accel_noise", 0.0)), int(se.get("seed", 0)),
+                      float(se.get("wheel_speed_resolution", 0.0)), int(se.get("ecu_delay_samples", 0)))
+    st = data.get("stop", {})
+    if "Ts" not in params["abs"]:
+        c.fail("system", "the abs component has no parameter Ts (controller period)")
+    ts = float(params["abs"]["Ts"])
+    if not ts > 0:
+        c.fail('parameters."abs.Ts"', f"controller period must be > 0, got {ts}")
+    return Scenario(
+        path=path, name=str(data.get("name", path.stem)), description=str(data.get("description", "")),
+        system=system, driver=driver, road=road, road_reference=reference, tire_model=tire_model,
+        sensors=sensors, v_stop=float(st.get("v_min", 0.1)), t_max=float(st.get("t_max", 20.0)),
+        parameters=params, raw=data,
+    )

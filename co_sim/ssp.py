@@ -1,0 +1,211 @@
+"""Write the system file fmus/AbsSystem.ssp (SSP 1.0).
+
+The archive holds `SystemStructure.ssd` at its root and the FMUs under
+`resources/`. The SSD keeps to the subset that independent importers read
+(fmpy's SSP reader, libcosim): components with declared, typed connectors
+(`ssc:Real` ...), component-to-component connections only (no system-level
+connectors), component-level parameter bindings with inline
+`ssv:ParameterSet`s that all carry the same set name (Ecos applies one named
+set), and a DefaultExperiment carrying the OSP fixed-step annotation with the
+controller period as base step.
+
+Wiring (names are the FMU interface contract):
+  plant.omega_* / a_x / p_*  ->  abs.omega_* / a_x / p_*       (sensors)
+  abs.u_valve_*              ->  plant.u_valve_*               (valve commands)
+  driver outputs             ->  plant.p_master, abs.p_master, plant.steer
+                                 (only when a driver component exists; until then
+                                 the master feeds these inputs from the scenario)
+The road friction inputs plant.mu_* are fed by the master from the road map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import zipfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from fmpy import read_model_description
+
+from .results import atomic_write_bytes
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+WHEELS = ("fl", "fr", "rl", "rr")
+SENSOR_SIGNALS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
+COMMAND_SIGNALS = [f"u_valve_{w}" for w in WHEELS]
+DRIVER_SIGNALS = {"p_master": ("plant", "abs"), "steer": ("plant",)}
+
+Value = float | int | bool | str
+PARAMETER_SET = "default"
+
+
+@dataclass
+class ComponentSpec:
+    name: str
+    fmu_path: Path
+    connectors: list[tuple[str, str, str]]  # (variable, kind, ssc type)
+    parameters: dict[str, tuple[str, Value]] = field(default_factory=dict)  # name -> (type, value)
+
+    @property
+    def source(self) -> str:
+        return f"resources/{self.fmu_path.name}"
+
+
+@dataclass
+class Connection:
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+
+
+def _fmt(typ: str, value: Value) -> str:
+    if typ == "Boolean":
+        return "true" if value else "false"
+    if typ == "Integer":
+        return str(int(value))
+    if typ == "Real":
+        return repr(float(value))
+    return str(value)
+
+
+def ssd_xml(name: str, components: Iterable[ComponentSpec], connections: Iterable[Connection],
+            start_time: float, stop_time: float, step_size: float) -> str:
+    """The SystemStructure.ssd text."""
+    out = io.StringIO()
+    w = out.write
+    w('<?xml version="1.0" encoding="UTF-8"?>\n')
+    xmlns = " ".join(f'xmlns:{k}="{v}"' for k, v in NS.items())
+    w(f'<ssd:SystemStructureDescription {xmlns} version="1.0" name={quoteattr(name)} generationTool="co_sim">\n')
+    w(f'  <ssd:System name={quoteattr(name)} description="ABS co-simulation: vehicle plant and ABS controller">\n')
+    w("    <ssd:Elements>\n")
+    for c in components:
+        w(f'      <ssd:Component name={quoteattr(c.name)} type="application/x-fmu-sharedlibrary" '
+          f'source={quoteattr(c.source)}>\n')
+        w("        <ssd:Connectors>\n")
+        for var, kind, typ in c.connectors:
+            w(f'          <ssd:Connector name={quoteattr(var)} kind="{kind}"><ssc:{typ}/></ssd:Connector>\n')
+        w("        </ssd:Connectors>\n")
+        if c.parameters:
+            w("        <ssd:ParameterBindings>\n          <ssd:ParameterBinding>\n            <ssd:ParameterValues>\n")
+            # one set name for all components: Ecos merges inline sets by name and applies one at init
+            w(f'              <ssv:ParameterSet version="1.0" name={quoteattr(PARAMETER_SET)}>\n')
+            w("                <ssv:Parameters>\n")
+            for pname, (typ, value) in c.parameters.items():
+                w(f'                  <ssv:Parameter name={quoteattr(pname)}><ssv:{typ} '
+                  f'value={quoteattr(_fmt(typ, value))}/></ssv:Parameter>\n')
+            w("                </ssv:Parameters>\n              </ssv:ParameterSet>\n")
+            w("            </ssd:ParameterValues>\n          </ssd:ParameterBinding>\n")
+            w("        </ssd:ParameterBindings>\n")
+        w("      </ssd:Component>\n")
+    w("    </ssd:Elements>\n    <ssd:Connections>\n")
+    for k in connections:
+        w(f'      <ssd:Connection startElement={quoteattr(k.start_element)} '
+          f'startConnector={quoteattr(k.start_connector)} endElement={quoteattr(k.end_element)} '
+          f'endConnector={quoteattr(k.end_connector)}/>\n')
+    w("    </ssd:Connections>\n  </ssd:System>\n")
+    w(f'  <ssd:DefaultExperiment startTime="{start_time!r}" stopTime="{stop_time!r}">\n')
+    w('    <ssd:Annotations>\n      <ssc:Annotation type="com.opensimulationplatform">\n')
+    w(f'        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{step_size!r}"/></osp:Algorithm>\n')
+    w("      </ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:DefaultExperiment>\n")
+    w("</ssd:SystemStructureDescription>\n")
+    return out.getvalue()
+
+
+def write_ssp(path: str | os.PathLike, name: str, components: list[ComponentSpec], connections: list[Connection],
+              start_time: float = 0.0, stop_time: float = 5.0, step_size: float = 1e-3) -> None:
+    """Write the SSP archive atomically (SSD at the root, FMUs under resources/)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("SystemStructure.ssd", ssd_xml(name, components, connections, start_time, stop_time, step_size))
+        for c in components:
+            zf.write(c.fmu_path, c.source)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _kind(v) -> str | None:
+    if v.causality in ("input", "output"):
+        return v.causality
+    if v.causality == "parameter":
+        return "parameter"
+    if v.causality == "calculatedParameter":
+        return "calculatedParameter"
+    return None
+
+
+def component_spec(name: str, fmu: Path, parameters: Mapping[str, Value] | None = None) -> ComponentSpec:
+    """Connectors for every input and output of the FMU and for each bound parameter."""
+    md = read_model_description(str(fmu))
+    by_name = {v.name: v for v in md.modelVariables}
+    bound: dict[str, tuple[str, Value]] = {}
+    for pname, value in (parameters or {}).items():
+        v = by_name.get(pname)
+        if v is None or v.causality != "parameter":
+            raise ValueError(f"{fmu}: '{pname}' is not a parameter of {md.modelName}")
+        bound[pname] = (v.type, value)
+    conns = [(v.name, _kind(v), v.type) for v in md.modelVariables
+             if v.causality in ("input", "output") or v.name in bound]
+    return ComponentSpec(name, Path(fmu), conns, bound)
+
+
+def default_connections(specs: Mapping[str, ComponentSpec]) -> list[Connection]:
+    have = {n: {c[0]: c[1] for c in s.connectors} for n, s in specs.items()}
+
+    def link(a: str, av: str, b: str, bv: str) -> Connection:
+        if have[a].get(av) != "output" or have[b].get(bv) != "input":
+            raise ValueError(f"cannot connect {a}.{av} -> {b}.{bv}: the FMUs do not declare "
+                             f"that output and input (interface contract of issues 2 and 3)")
+        return Connection(a, av, b, bv)
+
+    conns = [link("plant", s, "abs", s) for s in SENSOR_SIGNALS]
+    conns += [link("abs", s, "plant", s) for s in COMMAND_SIGNALS]
+    if "driver" in specs:
+        for sig, targets in DRIVER_SIGNALS.items():
+            conns += [link("driver", sig, t, sig) for t in targets]
+    return conns
+
+
+def build_system(fmu_dir: str | os.PathLike = "fmus", out: str | os.PathLike | None = None,
+                 with_driver: bool = False) -> Path:
+    """Build fmus/AbsSystem.ssp from the FMUs in fmu_dir (the driver FMU only when asked: the
+    straight-line master feeds the driver inputs itself until it runs a driver component)."""
+    fmu_dir = Path(fmu_dir)
+    out = Path(out) if out is not None else fmu_dir / "AbsSystem.ssp"
+    files = {"plant": fmu_dir / "VehiclePlant.fmu", "abs": fmu_dir / "AbsController.fmu",
+             "driver": fmu_dir / "Driver.fmu"}
+    for n in ("plant", "abs"):
+        if not files[n].is_file():
+            raise FileNotFoundError(f"{files[n]} not found: build the FMUs first (make fmus)")
+    abs_md = read_model_description(str(files["abs"]))
+    ts_var = next((v for v in abs_md.modelVariables if v.name == "Ts"), None)
+    ts = float(ts_var.start) if ts_var is not None and ts_var.start is not None else 1e-3
+    specs = {
+        "plant": component_spec("plant", files["plant"], {"v0": 100.0 / 3.6}),
+        "abs": component_spec("abs", files["abs"], {"Ts": ts, "abs_enabled": True}),
+    }
+    if with_driver:
+        if not files["driver"].is_file():
+            raise FileNotFoundError(f"{files['driver']} not found")
+        specs["driver"] = component_spec("driver", files["driver"])
+    write_ssp(out, "AbsSystem", list(specs.values()), default_connections(specs), 0.0, 5.0, ts)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="co_sim build-ssp", description="write fmus/AbsSystem.ssp from the built FMUs")
+    ap.add_argument("--fmus", default="fmus", help="folder with VehiclePlant.fmu and AbsController.fmu")
+    ap.add_argument("--out", default=None, help="output .ssp (default FMUS/AbsSystem.ssp)")
+    ap.add_argument("--with-driver", action="store_true", help="include fmus/Driver.fmu as component 'driver'")
+    a = ap.parse_args(argv)
+    path = build_system(a.fmus, a.out, a.with_driver)
+    print(f"wrote {path}")
+    return 0

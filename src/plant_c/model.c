@@ -1,0 +1,449 @@
+/* FMI glue of the VehiclePlant FMU: the flat data struct, its variable table
+ * and the framework hooks. Physics lives in vehicle.c, tire.c, hydraulics.c;
+ * the CVODE driver in plant_solver.c. */
+#include <math.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmu.h"
+#include "hydraulics.h"
+#include "plant_solver.h"
+#include "tire.h"
+#include "vehicle.h"
+
+/* Default relative tolerance (no tolerance in fmi2SetupExperiment): the global error
+ * against a 1e-9 reference in an ABS-like test is about 50 rtol (0.5 % of the peak
+ * pressures and slips at 1e-4, 5 % at 1e-3), at about 2 internal steps per 1 ms. */
+#define DEFAULT_RTOL 1e-4
+#define PEAK_DFZ 2.5e-3 /* relative load change that triggers a new mu_peak search */
+
+typedef struct {
+    PlantSys sys;            /* parameters, inputs, modes, states (see plant_solver.h) */
+    /* parameters handled here */
+    double v0;
+    double mu_scale_tire;
+    int tire_model;
+    int mf_offsets;
+    int surface;
+    int max_steps;
+    int analytic_jac;
+    int fast_kernels;
+    char tire_file[FMU_STRLEN];
+    /* outputs */
+    double v_x, v_y, yaw_rate, a_x, a_y, x, y, psi, s;
+    double heave, pitch, roll;
+    double omega[4], slip[4], p[4], Fx[4], Fy[4], Fz[4], T_brake[4];
+    double mu_peak[4], slip_peak[4], px[4], py[4];
+    PlantStats stats;
+    double peak_Fz[4], peak_mu[4]; /* load and road scale at which mu_peak/slip_peak were computed */
+    int initialized;         /* exit_init done: the solver can be rebuilt from this data */
+} PlantData;
+
+#define OFF(f) offsetof(PlantData, f)
+#define HP(f) offsetof(PlantData, sys.hp.f)
+#define VP(f) offsetof(PlantData, sys.vp.f)
+#define NOMIN FMU_NO_MIN
+#define NOMAX FMU_NO_MAX
+
+#define PAR(n, off, st, lo, hi, u, du, d) {n, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, off, st, lo, hi, 0, u, du, d, NULL}
+#define IPAR(n, off, st, lo, hi, d) {n, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, off, st, lo, hi, 0, NULL, NULL, d, NULL}
+#define IN(n, off, st, lo, hi, nom, u, du, d) {n, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, off, st, lo, hi, nom, u, du, d, NULL}
+#define OUT(n, off, lo, hi, u, du, d) {n, FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, off, 0, lo, hi, 0, u, du, d, NULL}
+#define IOUT(n, off, d) {n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, off, 0, NOMIN, NOMAX, 0, NULL, NULL, d, NULL}
+#define BOUT(n, off, d) {n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, off, 0, NOMIN, NOMAX, 0, NULL, NULL, d, NULL}
+
+#define WHEEL_OUT(base, field, lo, hi, u, du, d)                                                            \
+    OUT(base "_fl", OFF(field[0]), lo, hi, u, du, d " (front left)"),                                        \
+    OUT(base "_fr", OFF(field[1]), lo, hi, u, du, d " (front right)"),                                       \
+    OUT(base "_rl", OFF(field[2]), lo, hi, u, du, d " (rear left)"),                                         \
+    OUT(base "_rr", OFF(field[3]), lo, hi, u, du, d " (rear right)")
+
+static const FmuVar VARS[] = {
+    /* ---- inputs ---- */
+    IN("p_master", OFF(sys.p_master), 0.0, 0.0, 3e7, 1e6, "Pa", "bar", "Driver master-cylinder pressure"),
+    IN("steer", OFF(sys.vin.steer), 0.0, -0.7, 0.7, 0, "rad", "deg", "Front road-wheel steering angle (positive left)"),
+    IN("T_drive_rl", OFF(sys.vin.T_drive[2]), 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear left wheel"),
+    IN("T_drive_rr", OFF(sys.vin.T_drive[3]), 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear right wheel"),
+    IN("u_valve_fl", OFF(sys.u_valve[0]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_fr", OFF(sys.u_valve[1]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_rl", OFF(sys.u_valve[2]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_rr", OFF(sys.u_valve[3]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("mu_fl", OFF(sys.vin.mu[0]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front left tyre (1 = reference surface)"),
+    IN("mu_fr", OFF(sys.vin.mu[1]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front right tyre (1 = reference surface)"),
+    IN("mu_rl", OFF(sys.vin.mu[2]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear left tyre (1 = reference surface)"),
+    IN("mu_rr", OFF(sys.vin.mu[3]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear right tyre (1 = reference surface)"),
+
+    /* ---- outputs ---- */
+    OUT("v_x", OFF(v_x), NOMIN, NOMAX, "m/s", "km/h", "Forward speed (body frame)"),
+    OUT("v_y", OFF(v_y), NOMIN, NOMAX, "m/s", "km/h", "Lateral speed (body frame, positive left)"),
+    OUT("yaw_rate", OFF(yaw_rate), NOMIN, NOMAX, "rad/s", "deg/s", "Yaw rate (positive left)"),
+    OUT("a_x", OFF(a_x), NOMIN, NOMAX, "m/s2", "g", "Longitudinal acceleration at the CG (body frame)"),
+    OUT("a_y", OFF(a_y), NOMIN, NOMAX, "m/s2", "g", "Lateral acceleration at the CG (body frame)"),
+    OUT("x", OFF(x), NOMIN, NOMAX, "m", NULL, "World X position of the CG"),
+    OUT("y", OFF(y), NOMIN, NOMAX, "m", NULL, "World Y position of the CG"),
+    OUT("psi", OFF(psi), NOMIN, NOMAX, "rad", "deg", "Heading (yaw angle)"),
+    OUT("s", OFF(s), 0.0, NOMAX, "m", NULL, "Distance travelled by the CG"),
+    OUT("heave", OFF(heave), NOMIN, NOMAX, "m", "mm", "Sprung-mass heave from static equilibrium at rest (up)"),
+    OUT("pitch", OFF(pitch), NOMIN, NOMAX, "rad", "deg", "Sprung-mass pitch (positive nose down)"),
+    OUT("roll", OFF(roll), NOMIN, NOMAX, "rad", "deg", "Sprung-mass roll (positive left side up)"),
+    WHEEL_OUT("omega", omega, 0.0, NOMAX, "rad/s", "rpm", "Wheel spin speed"),
+    WHEEL_OUT("slip", slip, NOMIN, NOMAX, "1", NULL, "Longitudinal slip (v - omega R)/|v|: positive braking, 1 locked"),
+    WHEEL_OUT("p", p, 0.0, NOMAX, "Pa", "bar", "Caliper pressure"),
+    WHEEL_OUT("Fx", Fx, NOMIN, NOMAX, "N", NULL, "Longitudinal tyre force (tyre frame, positive forward)"),
+    WHEEL_OUT("Fy", Fy, NOMIN, NOMAX, "N", NULL, "Lateral tyre force (tyre frame, positive left)"),
+    WHEEL_OUT("Fz", Fz, 0.0, NOMAX, "N", NULL, "Vertical tyre force"),
+    WHEEL_OUT("T_brake", T_brake, 0.0, NOMAX, "N.m", NULL, "Brake friction torque capacity"),
+    WHEEL_OUT("mu_peak", mu_peak, 0.0, NOMAX, "1", NULL, "Peak longitudinal braking friction coefficient at the current load and surface"),
+    WHEEL_OUT("slip_peak", slip_peak, 0.0, 1.0, "1", NULL, "Braking slip at which mu_peak occurs"),
+    OUT("x_fl", OFF(px[0]), NOMIN, NOMAX, "m", NULL, "World X of the front left contact patch"),
+    OUT("y_fl", OFF(py[0]), NOMIN, NOMAX, "m", NULL, "World Y of the front left contact patch"),
+    OUT("x_fr", OFF(px[1]), NOMIN, NOMAX, "m", NULL, "World X of the front right contact patch"),
+    OUT("y_fr", OFF(py[1]), NOMIN, NOMAX, "m", NULL, "World Y of the front right contact patch"),
+    OUT("x_rl", OFF(px[2]), NOMIN, NOMAX, "m", NULL, "World X of the rear left contact patch"),
+    OUT("y_rl", OFF(py[2]), NOMIN, NOMAX, "m", NULL, "World Y of the rear left contact patch"),
+    OUT("x_rr", OFF(px[3]), NOMIN, NOMAX, "m", NULL, "World X of the rear right contact patch"),
+    OUT("y_rr", OFF(py[3]), NOMIN, NOMAX, "m", NULL, "World Y of the rear right contact patch"),
+    BOUT("locked_fl", OFF(sys.locked[0]), "Front left wheel held by the brake at omega = 0"),
+    BOUT("locked_fr", OFF(sys.locked[1]), "Front right wheel held by the brake at omega = 0"),
+    BOUT("locked_rl", OFF(sys.locked[2]), "Rear left wheel held by the brake at omega = 0"),
+    BOUT("locked_rr", OFF(sys.locked[3]), "Rear right wheel held by the brake at omega = 0"),
+    IOUT("n_steps", OFF(stats.n_steps), "CVODE internal steps (cumulative)"),
+    IOUT("n_rhs", OFF(stats.n_rhs), "Right-hand-side evaluations incl. Jacobian difference quotients (cumulative)"),
+    IOUT("n_jac", OFF(stats.n_jac), "Jacobian evaluations (cumulative)"),
+    IOUT("n_reinit", OFF(stats.n_reinit), "CVodeReInit calls (cumulative)"),
+    IOUT("n_roots", OFF(stats.n_roots), "Wheel lock/unlock events (cumulative)"),
+    IOUT("n_lsetups", OFF(stats.n_lsetups), "Newton matrix factorisations (cumulative)"),
+    IOUT("n_nliters", OFF(stats.n_nliters), "Newton iterations (cumulative)"),
+    IOUT("n_errfails", OFF(stats.n_errfails), "Local error test failures (cumulative)"),
+    IOUT("n_convfails", OFF(stats.n_convfails), "Newton convergence failures (cumulative)"),
+
+    /* ---- run parameters ---- */
+    PAR("v0", OFF(v0), 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h", "Initial forward speed, wheels rolling freely, ride in equilibrium"),
+    IPAR("tire_model", OFF(tire_model), 1, 1, 2, "Tyre force model: 1 Magic Formula 6.1 (tire_file), 2 Burckhardt (surface)"),
+    IPAR("surface", OFF(surface), 1, 1, 7, "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, 7 ice"),
+    {"tire_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(tire_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
+     "MF 6.1 .tir file; a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
+    IPAR("mf_offsets", OFF(mf_offsets), 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
+    PAR("mu_scale_tire", OFF(mu_scale_tire), 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road)"),
+    IPAR("max_steps", OFF(max_steps), 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
+    IPAR("analytic_jac", OFF(analytic_jac), 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences), 0: CVODE difference quotients"),
+    IPAR("fast_kernels", OFF(fast_kernels), 1, 0, 1, "1: optimised dense LU and vector kernels (same algorithms as SUNDIALS'), 0: SUNDIALS' own"),
+    PAR("reinit_du", OFF(sys.thr.du), 1.5, 0.0, 3.0, "1", NULL, "Valve command jump that re-initialises the solver (smaller changes are smoothed by the valve lag)"),
+    PAR("reinit_dp", OFF(sys.thr.dp), 1e6, 0.0, 1e8, "Pa", "bar", "Master pressure jump that re-initialises the solver"),
+    PAR("reinit_dsteer", OFF(sys.thr.dsteer), 0.02, 0.0, 10.0, "rad", "deg", "Steering jump that re-initialises the solver"),
+    PAR("reinit_dT", OFF(sys.thr.dT), 20.0, 0.0, 1e5, "N.m", NULL, "Drive torque jump that re-initialises the solver"),
+    PAR("reinit_dmu", OFF(sys.thr.dmu), 0.05, 0.0, 10.0, "1", NULL, "Road friction scale jump that re-initialises the solver"),
+
+    /* ---- vehicle parameters ---- */
+    PAR("m", VP(m), 280.0, 50.0, 2000.0, "kg", NULL, "Total mass with driver"),
+    PAR("h_cg", VP(h_cg), 0.28, 0.05, 2.0, "m", NULL, "Total CG height above ground"),
+    PAR("wheelbase", VP(wheelbase), 1.57, 0.5, 5.0, "m", NULL, "Wheelbase"),
+    PAR("weight_front", VP(weight_front), 0.47, 0.05, 0.95, "1", "%", "Static front axle share of the total weight"),
+    PAR("track_f", VP(track_f), 1.22, 0.3, 3.0, "m", NULL, "Front track"),
+    PAR("track_r", VP(track_r), 1.19, 0.3, 3.0, "m", NULL, "Rear track"),
+    PAR("Izz", VP(Izz), 110.0, 1.0, 1e5, "kg.m2", NULL, "Total yaw inertia"),
+    PAR("Iyy_s", VP(Iyy_s), 85.0, 1.0, 1e5, "kg.m2", NULL, "Sprung-mass pitch inertia"),
+    PAR("Ixx_s", VP(Ixx_s), 22.0, 0.5, 1e5, "kg.m2", NULL, "Sprung-mass roll inertia"),
+    PAR("m_u_f", VP(m_u_f), 10.0, 0.5, 200.0, "kg", NULL, "Unsprung mass per front corner"),
+    PAR("m_u_r", VP(m_u_r), 11.0, 0.5, 200.0, "kg", NULL, "Unsprung mass per rear corner"),
+    PAR("R_wheel", VP(R), 0.229, 0.1, 1.0, "m", "mm", "Effective rolling radius (= wheel-centre height)"),
+    PAR("J_wheel_f", VP(J_f), 0.3, 0.01, 20.0, "kg.m2", NULL, "Spin inertia of a front wheel"),
+    PAR("J_wheel_r", VP(J_r), 0.3, 0.01, 20.0, "kg.m2", NULL, "Spin inertia of a rear wheel incl. drivetrain"),
+    PAR("k_tire", VP(k_t), 100e3, 1e3, 1e7, "N/m", "N/mm", "Tyre vertical stiffness"),
+    PAR("c_tire", VP(c_t), 50.0, 0.0, 1e5, "N.s/m", NULL, "Tyre vertical damping"),
+    PAR("Crr", VP(Crr), 0.015, 0.0, 0.2, "1", NULL, "Rolling resistance coefficient"),
+    PAR("sigma_kappa", VP(sigma_k), 0.10, 0.005, 2.0, "m", "mm", "Longitudinal relaxation length at small slip"),
+    PAR("sigma_alpha", VP(sigma_a), 0.25, 0.005, 2.0, "m", "mm", "Lateral relaxation length at small slip"),
+    PAR("kappa_half", VP(kappa_half), 0.1, 0.005, 100.0, "1", NULL, "Longitudinal slip at which the relaxation length has halved (sliding patch)"),
+    PAR("alpha_half", VP(alpha_half), 0.1, 0.005, 100.0, "1", NULL, "Lateral slip (tan alpha) at which the relaxation length has halved"),
+    PAR("v_low", VP(v_low), 0.3, 0.01, 5.0, "m/s", "km/h", "Slip regularisation speed (slip decay at standstill)"),
+    PAR("v_slip_damp", VP(v_sd), 3.0, 0.01, 1e6, "m/s", NULL, "Low-speed slip damping: slip added = slip velocity / v_slip_damp (large = off)"),
+    PAR("v_damp", VP(v_damp), 1.0, 0.01, 10.0, "m/s", "km/h", "Speed below which the low-speed slip damping fades in"),
+    PAR("k_spring_f", VP(k_s_f), 28e3, 100.0, 1e7, "N/m", "N/mm", "Front suspension wheel rate"),
+    PAR("k_spring_r", VP(k_s_r), 30e3, 100.0, 1e7, "N/m", "N/mm", "Rear suspension wheel rate"),
+    PAR("c_damper_f", VP(c_s_f), 1500.0, 0.0, 1e6, "N.s/m", NULL, "Front damper rate at the wheel"),
+    PAR("c_damper_r", VP(c_s_r), 1600.0, 0.0, 1e6, "N.s/m", NULL, "Rear damper rate at the wheel"),
+    PAR("k_arb_f", VP(k_arb_f), 17e3, 0.0, 1e7, "N.m/rad", "N.m/deg", "Front anti-roll bar roll stiffness"),
+    PAR("k_arb_r", VP(k_arb_r), 12e3, 0.0, 1e7, "N.m/rad", "N.m/deg", "Rear anti-roll bar roll stiffness"),
+    PAR("rho_air", VP(rho_air), 1.2, 0.0, 2.0, "kg/m3", NULL, "Air density"),
+    PAR("CdA", VP(CdA), 1.3, 0.0, 10.0, "m2", NULL, "Drag area"),
+    PAR("ClA", VP(ClA), 3.2, -5.0, 20.0, "m2", NULL, "Downforce area (positive = downforce)"),
+    PAR("aero_balance", VP(aero_bal), 0.45, 0.0, 1.0, "1", "%", "Front share of the downforce"),
+    PAR("h_cp", VP(h_cp), 0.40, 0.0, 3.0, "m", NULL, "Height at which the drag acts"),
+    PAR("g", VP(g), 9.81, 1.0, 30.0, "m/s2", NULL, "Gravitational acceleration"),
+
+    /* ---- hydraulics parameters (hydraulics.h) ---- */
+    PAR("rho_fluid", HP(rho), 1050.0, 500.0, 2000.0, "kg/m3", NULL, "Brake fluid density"),
+    PAR("dp_lam", HP(dp_lam), 1e4, 1.0, 1e6, "Pa", "bar", "Orifice turbulent/laminar transition pressure difference"),
+    PAR("ratio_f", HP(ratio_f), 1.0, 0.0, 5.0, "1", NULL, "Front circuit pressure / master pressure"),
+    PAR("ratio_r", HP(ratio_r), 1.0, 0.0, 5.0, "1", NULL, "Rear circuit pressure / master pressure below the proportioning knee"),
+    PAR("p_prop_knee", HP(p_prop_knee), 3e6, 0.0, 1e8, "Pa", "bar", "Rear proportioning valve knee pressure"),
+    PAR("prop_slope", HP(prop_slope), 1.0, 0.0, 1.0, "1", NULL, "Rear pressure slope above the knee (1 = no proportioning)"),
+    PAR("dp_prop_smooth", HP(dp_prop_smooth), 2e5, 0.0, 1e7, "Pa", "bar", "Rounding width of the proportioning knee"),
+    PAR("Cd_in", HP(Cd_in), 0.65, 0.0, 1.0, "1", NULL, "Inlet valve discharge coefficient"),
+    PAR("Cd_out", HP(Cd_out), 0.65, 0.0, 1.0, "1", NULL, "Outlet valve discharge coefficient"),
+    PAR("d_in_f", HP(d_in_f), 0.68e-3, 0.0, 0.01, "m", "mm", "Front inlet effective orifice diameter (valve and line)"),
+    PAR("d_in_r", HP(d_in_r), 0.56e-3, 0.0, 0.01, "m", "mm", "Rear inlet effective orifice diameter (valve and line)"),
+    PAR("d_out_f", HP(d_out_f), 0.70e-3, 0.0, 0.01, "m", "mm", "Front outlet valve orifice diameter"),
+    PAR("d_out_r", HP(d_out_r), 0.60e-3, 0.0, 0.01, "m", "mm", "Rear outlet valve orifice diameter"),
+    PAR("tau_in", HP(tau_in), 3e-3, 1e-5, 0.1, "s", "ms", "Inlet valve magnetic lag time constant"),
+    PAR("tau_out", HP(tau_out), 3e-3, 1e-5, 0.1, "s", "ms", "Outlet valve magnetic lag time constant"),
+    IPAR("pwm_mode", HP(pwm_mode), 0, 0, 1, "Valve duty: 0 averaged opening, 1 simulate PWM switching edges"),
+    PAR("f_pwm", HP(f_pwm), 200.0, 0.0, 1e5, "Hz", NULL, "Valve PWM frequency (pwm_mode 1)"),
+    PAR("C0_f", HP(C0_f), 1.31e-13, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Front caliper low-pressure compliance part"),
+    PAR("C0_r", HP(C0_r), 0.89e-13, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Rear caliper low-pressure compliance part"),
+    PAR("Cinf_f", HP(Cinf_f), 1.0e-14, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Front caliper/hose pressure-independent compliance"),
+    PAR("Cinf_r", HP(Cinf_r), 0.7e-14, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Rear caliper/hose pressure-independent compliance"),
+    PAR("p_c_f", HP(p_c_f), 1.5e6, 0.0, 1e8, "Pa", "bar", "Front compliance stiffening pressure"),
+    PAR("p_c_r", HP(p_c_r), 1.5e6, 0.0, 1e8, "Pa", "bar", "Rear compliance stiffening pressure"),
+    PAR("A_piston_f", HP(A_piston_f), 6.55e-4, 0.0, 0.01, "m2", "cm2", "Front piston area on one side of the disc"),
+    PAR("A_piston_r", HP(A_piston_r), 4.45e-4, 0.0, 0.01, "m2", "cm2", "Rear piston area on one side of the disc"),
+    PAR("mu_pad_f", HP(mu_pad_f), 0.45, 0.0, 2.0, "1", NULL, "Front pad friction coefficient"),
+    PAR("mu_pad_r", HP(mu_pad_r), 0.45, 0.0, 2.0, "1", NULL, "Rear pad friction coefficient"),
+    PAR("r_eff_f", HP(r_eff_f), 0.090, 0.0, 0.5, "m", "mm", "Front effective friction radius"),
+    PAR("r_eff_r", HP(r_eff_r), 0.080, 0.0, 0.5, "m", "mm", "Rear effective friction radius"),
+    PAR("p_acc_pre", HP(p_acc_pre), 2e5, 0.0, 5e6, "Pa", "bar", "Low-pressure accumulator spring preload pressure"),
+    PAR("k_acc", HP(k_acc), 1e11, 0.0, 1e16, "Pa/m3", NULL, "Low-pressure accumulator spring rate"),
+    PAR("V_acc_max", HP(V_acc_max), 3e-6, 0.0, 1e-4, "m3", "cm3", "Low-pressure accumulator capacity (end stop)"),
+    PAR("k_acc_stop", HP(k_acc_stop), 1e14, 0.0, 1e18, "Pa/m3", NULL, "Low-pressure accumulator end-stop stiffness"),
+    PAR("V_acc_eps", HP(V_acc_eps), 1e-8, 0.0, 1e-6, "m3", "cm3", "Smoothing volume of accumulator preload and end stop"),
+    PAR("Q_pump_max", HP(Q_pump_max), 4e-6, 0.0, 1e-3, "m3/s", "cm3/s", "Return pump delivery per circuit"),
+    PAR("V_pump_eps", HP(V_pump_eps), 2e-8, 0.0, 1e-5, "m3", "cm3", "Accumulator volume below which the pump delivery fades"),
+};
+
+/* ---- outputs -------------------------------------------------------------- */
+
+static void update_outputs(PlantData *d)
+{
+    PlantSys *s = &d->sys;
+    const double *x = s->x;
+    double xdot[PLANT_NX];
+    VehOut o;
+    int i;
+    plant_rhs(s, x, xdot, &o);
+    d->v_x = x[VX_VX];
+    d->v_y = x[VX_VY];
+    d->yaw_rate = x[VX_R];
+    d->a_x = o.a_x;
+    d->a_y = o.a_y;
+    d->x = x[VX_X];
+    d->y = x[VX_Y];
+    d->psi = x[VX_PSI];
+    d->s = x[VX_S];
+    d->heave = x[VX_Z];
+    d->pitch = x[VX_TH];
+    d->roll = x[VX_PH];
+    hyd_brake_torque(&s->hp, x + PLANT_IX_HYD, d->T_brake);
+    veh_patch_positions(&s->vd, x, d->px, d->py);
+    for (i = 0; i < 4; i++) {
+        d->omega[i] = x[VX_OM0 + i];
+        d->slip[i] = o.slip[i];
+        d->p[i] = hyd_caliper_pressure(x + PLANT_IX_HYD, i);
+        d->Fx[i] = o.Fx[i];
+        d->Fy[i] = o.Fy[i];
+        d->Fz[i] = o.Fz[i];
+        /* The peak search costs several tyre evaluations: redo it only when the load moved by
+         * more than PEAK_DFZ (the peak's load sensitivity makes that < 0.1 % in mu_peak) or the
+         * road scale changed. The cache is part of the data, so FMU states reproduce it. */
+        if (!(fabs(o.Fz[i] - d->peak_Fz[i]) <= PEAK_DFZ * d->peak_Fz[i]) || s->vin.mu[i] != d->peak_mu[i]) {
+            tire_peak_long(&s->tire, o.Fz[i], s->vin.mu[i], &d->mu_peak[i], &d->slip_peak[i]);
+            d->peak_Fz[i] = o.Fz[i];
+            d->peak_mu[i] = s->vin.mu[i];
+        }
+    }
+}
+
+/* ---- hooks ---------------------------------------------------------------- */
+
+static FmuStatus plant_instantiate(FmuInstance *inst)
+{
+    void *ps = fmu_calloc(inst, 1, ps_sizeof());
+    if (!ps) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "out of memory for the solver workspace");
+        return FMU_ERROR;
+    }
+    fmu_set_priv(inst, ps);
+    return FMU_OK;
+}
+
+static void plant_free_priv(FmuInstance *inst)
+{
+    PlantSolver *ps = (PlantSolver *)fmu_priv(inst);
+    if (!ps) return;
+    ps_free(ps);
+    fmu_free(inst, ps);
+    fmu_set_priv(inst, NULL);
+}
+
+static double solver_rtol(FmuInstance *inst)
+{
+    const struct FmuInstanceView *v = fmu_view(inst);
+    return (v->tolerance_defined && v->tolerance > 0.0) ? v->tolerance : DEFAULT_RTOL;
+}
+
+static FmuStatus setup_solver(FmuInstance *inst)
+{
+    PlantData *d = (PlantData *)fmu_data(inst);
+    PlantSolver *ps = (PlantSolver *)fmu_priv(inst);
+    PlantSolverOpts o;
+    char err[600];
+    if (!ps) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "no solver workspace");
+        return FMU_ERROR;
+    }
+    o.rtol = solver_rtol(inst);
+    o.max_steps = d->max_steps;
+    o.analytic_jac = d->analytic_jac;
+    o.fast_kernels = d->fast_kernels;
+    if (ps_setup(ps, &d->sys, &o, err, sizeof err) != 0) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s", err);
+        return FMU_ERROR;
+    }
+    ps_set_stats_base(ps, &d->stats);
+    fmu_log(inst, FMU_OK, LOG_SOLVER, "CVODE BDF/Newton/dense, %d states, rtol %g (%s), %s Jacobian", PLANT_NX,
+            o.rtol, fmu_view(inst)->tolerance_defined ? "fmi2SetupExperiment" : "default",
+            o.analytic_jac ? "structured" : "difference-quotient");
+    return FMU_OK;
+}
+
+static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
+{
+    PlantSys *s = &d->sys;
+    char err[1200];
+    if (d->tire_model == TIRE_MF) {
+        char path[2 * FMU_STRLEN];
+        MfCoeffs mf;
+        const char *rd = fmu_view(inst)->resource_dir;
+        if (d->tire_file[0] == '\0') {
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: empty file name (tire_model = 1 needs a .tir file)");
+            return FMU_ERROR;
+        }
+        if (d->tire_file[0] == '/' || !rd || !rd[0])
+            snprintf(path, sizeof path, "%s", d->tire_file);
+        else
+            snprintf(path, sizeof path, "%s%s", rd, d->tire_file);
+        tire_mf_defaults(&mf);
+        if (tire_load_tir(path, &mf, err, sizeof err) != 0) {
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: %s", err);
+            return FMU_ERROR;
+        }
+        tire_mf_scale_friction(&mf, d->mu_scale_tire, d->mu_scale_tire);
+        if (!d->mf_offsets) tire_mf_remove_offsets(&mf);
+        tire_set_mf(&s->tire, &mf);
+        s->tire.surface = d->surface;
+        fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: MF 6.1 from %s, LMUX = LMUY = %g", path, d->mu_scale_tire);
+    } else {
+        if (tire_set_burckhardt(&s->tire, d->surface) != 0) {
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "surface: %d is not a Burckhardt surface (allowed 1..7)",
+                    d->surface);
+            return FMU_ERROR;
+        }
+        fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: Burckhardt, %s", tire_surface_name(d->surface));
+    }
+    return FMU_OK;
+}
+
+static FmuStatus plant_exit_init(FmuInstance *inst)
+{
+    PlantData *d = (PlantData *)fmu_data(inst);
+    PlantSys *s = &d->sys;
+    const char *msg;
+    size_t i;
+    FmuStatus st;
+    /* every Real parameter once more (start values, or set before init) */
+    for (i = 0; i < sizeof VARS / sizeof VARS[0]; i++) {
+        const FmuVar *v = &VARS[i];
+        if (v->type == FMU_REAL && (v->causality == CAUS_PARAMETER || v->causality == CAUS_INPUT) &&
+            fmu_check_real(inst, v, *(const double *)((const char *)d + v->offset)) != FMU_OK)
+            return FMU_ERROR;
+    }
+    if ((msg = veh_check_params(&s->vp)) != NULL) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "inconsistent vehicle parameters: %s", msg);
+        return FMU_ERROR;
+    }
+    if ((msg = hyd_check_params(&s->hp)) != NULL) {
+        /* hydraulics.c names its fields; only "rho" is exposed under another name */
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "hydraulics parameter: %s%s", msg,
+                strncmp(msg, "rho", 3) == 0 && msg[3] != '_' ? " (variable rho_fluid)" : "");
+        return FMU_ERROR;
+    }
+    if ((st = load_tire(inst, d)) != FMU_OK) return st;
+    veh_derive(&s->vp, &s->vd);
+    s->vin.T_drive[0] = s->vin.T_drive[1] = 0.0;
+    s->t = fmu_time(inst);
+    plant_initial_state(s, d->v0);
+    memset(&d->stats, 0, sizeof d->stats);
+    for (i = 0; i < 4; i++) d->peak_Fz[i] = -1.0; /* force the first search */
+    if ((st = setup_solver(inst)) != FMU_OK) return st;
+    d->initialized = 1;
+    update_outputs(d);
+    return FMU_OK;
+}
+
+static FmuStatus plant_do_step(FmuInstance *inst, double t, double h)
+{
+    PlantData *d = (PlantData *)fmu_data(inst);
+    PlantSolver *ps = (PlantSolver *)fmu_priv(inst);
+    char err[800];
+    (void)t;
+    if (!ps || !d->initialized) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2DoStep: plant not initialised");
+        return FMU_ERROR;
+    }
+    if (ps_advance(ps, &d->sys, t + h, &d->stats, err, sizeof err) != 0) {
+        fmu_log(inst, FMU_DISCARD, LOG_STATUS_ERROR, "%s", err);
+        return FMU_DISCARD;
+    }
+    update_outputs(d);
+    return FMU_OK;
+}
+
+static void plant_reset(FmuInstance *inst)
+{
+    PlantSolver *ps = (PlantSolver *)fmu_priv(inst);
+    if (ps) ps_free(ps);
+}
+
+static void plant_state_saved(FmuInstance *inst)
+{
+    /* see plant_solver.h: both the saving and any restoring instance restart
+     * the solver history at the next step, so they continue bit-identically */
+    PlantData *d = (PlantData *)fmu_data(inst);
+    ps_request_reinit(&d->sys);
+}
+
+static FmuStatus plant_state_restored(FmuInstance *inst)
+{
+    PlantData *d = (PlantData *)fmu_data(inst);
+    PlantSolver *ps = (PlantSolver *)fmu_priv(inst);
+    if (!d->initialized) {
+        if (ps) ps_free(ps);
+        return FMU_OK;
+    }
+    return setup_solver(inst);
+}
+
+const FmuModel fmu_model = {
+    "VehiclePlant",
+    NULL,
+    "FS electric car: body, ride, wheels, MF 6.1 / Burckhardt tyres, ABS brake hydraulics; CVODE inside",
+    "FS ABS toolchain",
+    "1.0",
+    VARS,
+    sizeof VARS / sizeof VARS[0],
+    sizeof(PlantData),
+    1,
+    1e-3,
+    3.0,
+    DEFAULT_RTOL,
+    NULL,
+    plant_instantiate,
+    plant_free_priv,
+    plant_exit_init,
+    plant_do_step,
+    NULL,
+    plant_reset,
+    plant_state_saved,
+    plant_state_restored,
+};

@@ -1,0 +1,152 @@
+"""Bad parameters, bad tyre files and illegal call sequences give fmi2Error with a
+message that names the culprit, and nothing crashes."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from fmpy.fmi1 import FMICallException
+from plant_run import REPO, Plant, PlantFmu
+
+TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"
+
+
+@pytest.fixture(scope="module")
+def fmu() -> PlantFmu:
+    f = PlantFmu()
+    yield f
+    f.cleanup()
+
+
+@pytest.fixture()
+def plant(fmu: PlantFmu) -> Plant:
+    p = Plant(fmu, "bad_inputs")
+    yield p
+    p.free()
+
+
+def errors(p: Plant) -> str:
+    return "\n".join(m for s, _, m in p.log if s >= 3)
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [("m", -1.0), ("h_cg", math.nan), ("wheelbase", 100.0), ("mu_scale_tire", 0.0), ("p_c_f", -5.0),
+     ("v0", math.inf)],
+)
+def test_out_of_range_real_parameter(plant: Plant, name: str, value: float) -> None:
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        plant.set(**{name: value})
+    msg = errors(plant)
+    assert name in msg
+    v = plant.fmu.vars[name]
+    assert f"{float(v.min):g}" in msg or str(v.min) in msg  # the allowed range is stated
+    # fmi2Error leaves the instance in the error state; fmi2Reset makes it usable again
+    plant.slave.reset()
+    plant.init()
+    assert plant.get(name)[0] == pytest.approx(plant.fmu.start(name))
+
+
+@pytest.mark.parametrize("name, value", [("tire_model", 3), ("surface", 0), ("pwm_mode", 2)])
+def test_out_of_range_integer_parameter(plant: Plant, name: str, value: int) -> None:
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        plant.set(**{name: value})
+    assert name in errors(plant)
+
+
+def test_nan_input_rejected(plant: Plant) -> None:
+    plant.init()
+    with pytest.raises(FMICallException):
+        plant.set(p_master=math.nan)
+    assert "p_master" in errors(plant)
+    plant.slave.reset()
+    plant.init()
+    plant.step(1e-3)  # usable again after fmi2Reset
+
+
+def test_inconsistent_parameters(plant: Plant) -> None:
+    """Each value in range, but unsprung masses heavier than the car: rejected at init."""
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    plant.set(m=60.0, m_u_f=20.0, m_u_r=20.0)
+    with pytest.raises(FMICallException):
+        plant.slave.exitInitializationMode()
+    assert "m_u_f" in errors(plant)
+
+
+def test_unreadable_tire_file(plant: Plant) -> None:
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    plant.set(tire_file="no_such_tyre.tir")
+    with pytest.raises(FMICallException):
+        plant.slave.exitInitializationMode()
+    msg = errors(plant)
+    assert "tire_file" in msg and "no_such_tyre.tir" in msg
+
+
+def test_bad_number_in_tire_file(plant: Plant, tmp_path: Path) -> None:
+    lines = TIR.read_text().splitlines()
+    k = next(i for i, s in enumerate(lines) if s.startswith("PDX1"))
+    lines[k] = "PDX1                         = 2.47x22"
+    bad = tmp_path / "bad.tir"
+    bad.write_text("\n".join(lines) + "\n")
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    plant.set(tire_file=str(bad))
+    with pytest.raises(FMICallException):
+        plant.slave.exitInitializationMode()
+    msg = errors(plant)
+    assert "bad.tir" in msg and "PDX1" in msg and str(k + 1) in msg
+
+
+def test_missing_section_in_tire_file(plant: Plant, tmp_path: Path) -> None:
+    text = TIR.read_text().replace("[LONGITUDINAL_COEFFICIENTS]", "[SOMETHING_ELSE]")
+    bad = tmp_path / "nosection.tir"
+    bad.write_text(text)
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    plant.set(tire_file=str(bad))
+    with pytest.raises(FMICallException):
+        plant.slave.exitInitializationMode()
+    assert "nosection.tir" in errors(plant) and "LONGITUDINAL_COEFFICIENTS" in errors(plant)
+
+
+def test_other_tire_file_loads(plant: Plant) -> None:
+    """A relative name is looked up in the FMU's resources (the second shipped fit)."""
+    plant.init(tire_file="Hoosier_6.0-18.0-10_LC0.tir", v0=0.0)
+    lc0 = plant.get("mu_peak_fl")[0]
+    q = Plant(plant.fmu, "default_tyre")
+    try:
+        q.init(v0=0.0)
+        r25b = q.get("mu_peak_fl")[0]
+    finally:
+        q.free()
+    assert lc0 != r25b and 1.2 < lc0 < 2.2
+
+
+def test_illegal_call_sequences(plant: Plant) -> None:
+    with pytest.raises(FMICallException):
+        plant.slave.doStep(0.0, 1e-3)  # before initialisation
+    assert "illegal call sequence" in errors(plant)
+    plant.slave.reset()
+    plant.init()
+    plant.log.clear()
+    with pytest.raises(FMICallException):
+        plant.set(m=300.0)  # a fixed parameter after initialisation
+    assert "m" in errors(plant)
+    plant.slave.reset()
+    plant.init()
+    with pytest.raises(FMICallException):
+        plant.slave.doStep(0.5, 1e-3)  # wrong current time
+    plant.slave.reset()
+    plant.init()
+    plant.step(1e-3)
+    plant.slave.terminate()
+    with pytest.raises(FMICallException):
+        plant.slave.doStep(plant.t, 1e-3)  # after terminate
