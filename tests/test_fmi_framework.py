@@ -55,8 +55,19 @@ def test_model_description_is_valid_and_complete(fmu: Path) -> None:
 def test_result_matches_closed_form(fmu: Path) -> None:
     u = np.array([(0.0, 1.5)], dtype=[("time", float), ("u", float)])
     r = simulate_fmu(str(fmu), stop_time=0.5, step_size=0.01, output_interval=0.01, start_values={"k": 3.0}, input=u)
-    np.testing.assert_allclose(r["y"], 3.0 * 1.5 * r["time"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r["y"], 3.0 * 1.5 * (r["time"] + 1.0), rtol=1e-12, atol=1e-12)
     assert r["n"][-1] == 50
+
+
+def test_outputs_reflect_inputs_in_initialization_mode(inst: LoggedSlave) -> None:
+    inst.slave.setupExperiment()
+    inst.slave.enterInitializationMode()
+    inst.set(k=3.0, u=2.0)
+    assert inst.real("y") == [6.0]
+    inst.set(u=-1.0)
+    assert inst.real("y") == [-3.0]  # recomputed after every set
+    inst.slave.exitInitializationMode()
+    assert inst.real("y") == [-3.0]
 
 
 def test_out_of_range_and_nan_are_rejected_by_name(inst: LoggedSlave) -> None:

@@ -383,4 +383,5 @@ const FmuModel fmu_model = {
     NULL,
     NULL,
     NULL,
+    NULL, /* init_outputs */
 };

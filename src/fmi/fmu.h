@@ -92,6 +92,11 @@ typedef struct {
     void (*reset)(FmuInstance *inst);                   /* before data is reset to start values */
     void (*state_saved)(FmuInstance *inst);             /* after the data was copied into an FMU state */
     FmuStatus (*state_restored)(FmuInstance *inst);     /* after data was restored from an FMU state */
+    /* Initialization mode: outputs must already reflect the parameters and
+     * inputs (importers such as libcosim read them before ExitInitialization).
+     * Called before a getter in that mode whenever a value was set since the
+     * last call; must be repeatable without leaking. */
+    FmuStatus (*init_outputs)(FmuInstance *inst);
 } FmuModel;
 
 /* The one model an FMU binary contains; defined by the model's model.c. */

@@ -295,6 +295,7 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     FmuInstance *inst = c;
     if (!fmu_allowed(inst, "fmi2EnterInitializationMode", ST_INSTANTIATED)) return fmu_fail(inst);
     inst->state = ST_INIT_MODE;
+    inst->init_outputs_stale = 1;
     return fmi2OK;
 }
 
@@ -394,11 +395,20 @@ FmuStatus fmu_check_real(FmuInstance *inst, const FmuVar *v, double x) {
 
 #define SET_ACCESS (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE)
 
+/* Getters in initialization mode see outputs computed from what was set so far. */
+static int refresh_init_outputs(FmuInstance *inst) {
+    if (inst->state != ST_INIT_MODE || !inst->init_outputs_stale || !inst->model->init_outputs) return 1;
+    if (inst->model->init_outputs(inst) > FMU_WARNING) return 0;
+    inst->init_outputs_stale = 0;
+    return 1;
+}
+
 FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     FmuInstance *inst = c;
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetReal", READABLE) || !check_args(inst, "fmi2GetReal", vr, nvr, value))
         return fmu_fail(inst);
+    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetReal", vr[i], FMU_REAL);
         if (!v) return fmu_fail(inst);
@@ -413,6 +423,7 @@ FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference 
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetInteger", READABLE) || !check_args(inst, "fmi2GetInteger", vr, nvr, value))
         return fmu_fail(inst);
+    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetInteger", vr[i], FMU_INTEGER);
         if (!v) return fmu_fail(inst);
@@ -427,6 +438,7 @@ FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference 
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetBoolean", READABLE) || !check_args(inst, "fmi2GetBoolean", vr, nvr, value))
         return fmu_fail(inst);
+    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetBoolean", vr[i], FMU_BOOLEAN);
         if (!v) return fmu_fail(inst);
@@ -441,6 +453,7 @@ FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference v
     size_t i;
     if (!fmu_allowed(inst, "fmi2GetString", READABLE) || !check_args(inst, "fmi2GetString", vr, nvr, value))
         return fmu_fail(inst);
+    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2GetString", vr[i], FMU_STRING);
         if (!v) return fmu_fail(inst);
@@ -455,6 +468,7 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetReal", SET_ACCESS) || !check_args(inst, "fmi2SetReal", vr, nvr, value))
         return fmu_fail(inst);
+    inst->init_outputs_stale = 1;
     /* Check everything first so a rejected call changes nothing. */
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetReal", vr[i], FMU_REAL);
@@ -471,6 +485,7 @@ FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference 
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetInteger", SET_ACCESS) || !check_args(inst, "fmi2SetInteger", vr, nvr, value))
         return fmu_fail(inst);
+    inst->init_outputs_stale = 1;
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetInteger", vr[i], FMU_INTEGER);
         char lo[32], hi[32];
@@ -493,6 +508,7 @@ FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference 
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetBoolean", SET_ACCESS) || !check_args(inst, "fmi2SetBoolean", vr, nvr, value))
         return fmu_fail(inst);
+    inst->init_outputs_stale = 1;
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetBoolean", vr[i], FMU_BOOLEAN);
         if (!v || !settable(inst, "fmi2SetBoolean", v)) return fmu_fail(inst);
@@ -507,6 +523,7 @@ FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
     size_t i;
     if (!fmu_allowed(inst, "fmi2SetString", SET_ACCESS) || !check_args(inst, "fmi2SetString", vr, nvr, value))
         return fmu_fail(inst);
+    inst->init_outputs_stale = 1;
     for (i = 0; i < nvr; i++) {
         const FmuVar *v = lookup(inst, "fmi2SetString", vr[i], FMU_STRING);
         if (!v || !settable(inst, "fmi2SetString", v)) return fmu_fail(inst);

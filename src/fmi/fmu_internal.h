@@ -28,6 +28,7 @@ struct FmuInstance {
     char *resources;
     void *data;
     double last_successful_time;
+    int init_outputs_stale; /* a value was set in initialization mode since init_outputs ran */
 };
 
 #define FMU_STATE_MAGIC 0x53554d4642534241ULL /* "ABSFMUS" */

@@ -446,4 +446,5 @@ const FmuModel fmu_model = {
     plant_reset,
     plant_state_saved,
     plant_state_restored,
+    NULL, /* init_outputs */
 };

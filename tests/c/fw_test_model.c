@@ -25,8 +25,18 @@ static const FmuVar vars[] = {
      "tunable output gain", NULL},
 };
 
+/* The initial output y(0) = k u(0), visible already in initialization mode. */
+static FmuStatus init_outputs(FmuInstance *inst) {
+    TestData *d = fmu_data(inst);
+    d->y = d->k * d->u;
+    d->n = -1; /* marks that outputs were computed during initialization */
+    return FMU_OK;
+}
+
 static FmuStatus exit_init(FmuInstance *inst) {
     TestData *d = fmu_data(inst);
+    init_outputs(inst);
+    d->n = 0;
     fmu_log(inst, FMU_OK, LOG_EVENTS, "label is '%s'", d->label);
     return FMU_OK;
 }
@@ -41,5 +51,5 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
 
 const FmuModel fmu_model = {
     "FwTest", NULL, "framework test model", "tests", "1.0", vars, sizeof vars / sizeof *vars, sizeof(TestData), 1,
-    0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL,
+    0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL, init_outputs,
 };
