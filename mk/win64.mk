@@ -17,9 +17,10 @@ CFLAGS_W64  = $(filter-out -fPIC,$(CFLAGS_FMU)) -D__USE_MINGW_ANSI_STDIO=1
 LDFLAGS_W64 = -shared -s -static -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined
 
 # ---- SUNDIALS for mingw-w64 -------------------------------------------------
-SUNDIALS_W64_VERSION := $(shell dpkg-query -W -f='$${source:Version}' libsundials-dev 2>/dev/null)
+# Recursive: read when a recipe runs, i.e. after the apt step may have installed libsundials-dev.
+SUNDIALS_W64_VERSION = $(shell dpkg-query -W -f='$${source:Version}' libsundials-dev 2>/dev/null)
 SUNDIALS_W64_PREFIX  := $(WIN64_DIR)/sundials
-SUNDIALS_W64_STAMP   := $(SUNDIALS_W64_PREFIX)/.built-$(subst :,_,$(SUNDIALS_W64_VERSION))-cvode-dense
+SUNDIALS_W64_STAMP   := $(SUNDIALS_W64_PREFIX)/.built-cvode-dense
 SUNDIALS_W64_LIBS    := $(addprefix $(SUNDIALS_W64_PREFIX)/lib/libsundials_,cvode.a nvecserial.a sunlinsoldense.a sunmatrixdense.a generic.a)
 SUNDIALS_W64_CFLAGS  := -I$(SUNDIALS_W64_PREFIX)/include
 WIN64_TOOLCHAIN      := $(WIN64_DIR)/mingw-w64.cmake
@@ -80,7 +81,7 @@ $(SUNDIALS_W64_STAMP): $(WIN64_DIR)/dl/.fetched | $(APT_STAMP)
 	  || { echo "make: the SUNDIALS win64 build failed, see $(WIN64_DIR)/sundials-build.log"; exit 1; }
 	@for l in $(SUNDIALS_W64_LIBS); do test -f $$l || { echo "make: $$l was not built"; exit 1; }; done
 	@rm -rf $(WIN64_DIR)/sundials-src $(WIN64_DIR)/sundials-build
-	@touch $@
+	@echo "SUNDIALS $(SUNDIALS_W64_VERSION) for win64 (mingw-w64 $$($(WIN64_CC) -dumpversion))" >$@
 
 .PHONY: sundials-win64 win64-apt-recheck
 win64-apt-recheck: ;

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import FMICallException
+
 from plant_run import REPO, Plant, PlantFmu
 
 TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
+
 from plant_run import REPO, WHEELS, plant_fmu_path
 
 W = WHEELS

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plant_run import REPO, WHEELS, Plant, PlantFmu, simulate
 from scipy.integrate import solve_ivp
+
+from plant_run import REPO, WHEELS, Plant, PlantFmu, simulate
 
 TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"
 

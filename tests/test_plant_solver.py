@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from plant_run import REPO, WHEELS, Plant, PlantFmu
 
 OUT = ["v_x", "s", "a_x", "pitch"] + [f"{q}_{w}" for q in ("omega", "p", "Fx", "Fz", "slip") for w in WHEELS]

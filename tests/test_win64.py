@@ -6,7 +6,8 @@ linux64 binary driven by the same harness (tests/c/win_harness.c).
 Band: Reals agree to 1e-9 relative to each signal's largest magnitude over
 the run (MinGW's libm differs from glibc in the last bit of some functions,
 which CVODE and the filters carry along); Integers and Booleans exactly.
-Measured on the project FMUs: worst 4e-14 (plant), bit-identical elsewhere.
+Measured on the project FMUs: worst 7e-13 (plant, CVODE), <= 5e-16 for the
+controller and driver.
 Tests that need wine skip with the reason when wine64 is missing and cannot
 be installed (not root, or apt-get failed)."""
 
@@ -28,8 +29,7 @@ from fmpy import read_model_description
 from fmu_build import FMI_HEADERS, ROOT, build_fmu
 
 MODELS = ("VehiclePlant", "AbsController", "Driver")
-FMU_DIR = Path(os.environ.get("FMU_DIR", ROOT / "fmus"))  # another folder of built FMUs, e.g. a release
-FMUS = [p for p in (FMU_DIR / f"{m}.fmu" for m in MODELS) if p.exists()]
+FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in MODELS) if p.exists()]
 MINGW = "x86_64-w64-mingw32-gcc"
 OBJDUMP = "x86_64-w64-mingw32-objdump"
 SYSTEM_DLLS = re.compile(r"^(kernel32|msvcrt|ucrtbase|api-ms-win-[a-z0-9-]+)\.dll$", re.IGNORECASE)
@@ -346,7 +346,7 @@ def test_scenario_under_wine_matches_linux64(fmu: Path, tmp_path: Path, wine: Wi
 
 def test_plant_scenario_is_physical(tmp_path: Path, wine: Wine, harness: Harness) -> None:
     """The compared plant run is a real brake stop: speed falls, distance is the integral of speed."""
-    fmu = FMU_DIR / "VehiclePlant.fmu"
+    fmu = ROOT / "fmus" / "VehiclePlant.fmu"
     if not fmu.exists():
         pytest.skip("VehiclePlant.fmu not built")
     tree = unpack(fmu, tmp_path)
@@ -364,7 +364,7 @@ def test_plant_scenario_is_physical(tmp_path: Path, wine: Wine, harness: Harness
 # ---- resource-location URIs on Windows (the framework's _WIN32 branch) ---------
 
 @pytest.fixture(scope="module")
-def res_fmu(tmp_path_factory: pytest.TempPathFactory, wine: Wine) -> tuple[Path, str]:
+def res_fmu(tmp_path_factory: pytest.TempPathFactory, wine: Wine) -> tuple[Path, str, str]:
     """WinRes FMU (tests/c/win_res_model.c) unpacked under a folder whose name needs percent-encoding."""
     work = tmp_path_factory.mktemp("winres")
     build_fmu("WinRes", [ROOT / "tests" / "c" / "win_res_model.c"], work)
@@ -381,15 +381,14 @@ def res_fmu(tmp_path_factory: pytest.TempPathFactory, wine: Wine) -> tuple[Path,
     res = subprocess.run([MINGW, *cflags, "-o", str(tree / "binaries" / "win64" / "WinRes.dll"), *map(str, src),
                           *ldflags, "-lm"], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
-    guid, _ = model_vrs(tree / "modelDescription.xml")
-    return tree, guid
+    guid, vrs = model_vrs(tree / "modelDescription.xml")
+    # 64 steps of 2^-10 s at rate 2.5, printing value, y and path_len at the start and the end.
+    scenario, _ = Scenario(2.0**-10, 64, 64, {"rate": 2.5}, [], ["value", "y", "path_len"]).text(vrs)
+    return tree, guid, scenario
 
 
-RES_SCENARIO = "h 0x1p-10\nn 64\nevery 64\np 2 2.5\no 1\no 3\noi 4\n"
-
-
-def test_resource_uri_forms_under_wine(res_fmu: tuple[Path, str], wine: Wine, harness: Harness) -> None:
-    tree, guid = res_fmu
+def test_resource_uri_forms_under_wine(res_fmu: tuple[Path, str, str], wine: Wine, harness: Harness) -> None:
+    tree, guid, scenario = res_fmu
     dll = win_path(tree / "binaries" / "win64" / "WinRes.dll")
     res_dir = tree.resolve() / "resources"
     expected_path = "Z:" + str(res_dir) + "/value.txt"  # the framework keeps '/', which Windows accepts
@@ -397,23 +396,23 @@ def test_resource_uri_forms_under_wine(res_fmu: tuple[Path, str], wine: Wine, ha
     encoded = file_uri(res_dir, True)
     forms = [encoded, encoded.replace("file:///", "file:/", 1), encoded.replace("file:///", "file://localhost/", 1)]
     for uri in forms:
-        out = wine.run([str(harness.win), dll, uri, guid], RES_SCENARIO)
+        out = wine.run([str(harness.win), dll, uri, guid], scenario)
         assert out.returncode == 0, f"{uri}: {out.stderr[-1500:]}"
         run = parse(out.stdout)
-        # 64 steps of 2^-10 s at rate 2.5: y is exactly 64 * value * 2.5 * 2^-10 up to rounding of the sum.
+        # y = sum of 64 equal terms value * 2.5 * 2^-10, up to the rounding of the running sum.
         assert run.end == 64 and run.rows[-1][1] == value
         assert run.rows[-1][2] == pytest.approx(64 * value * 2.5 / 1024, rel=1e-14)
         assert int(run.rows[-1][3]) == len(expected_path), f"{uri}: resolved path length"
     lin = subprocess.run([str(harness.linux), str(tree / "binaries" / "linux64" / "WinRes.so"),
-                          file_uri(res_dir, False), guid], input=RES_SCENARIO, capture_output=True, text=True)
+                          file_uri(res_dir, False), guid], input=scenario, capture_output=True, text=True)
     assert lin.returncode == 0, lin.stderr
     assert parse(lin.stdout).rows[-1][1:3] == run.rows[-1][1:3]
 
 
-def test_missing_resource_folder_is_an_initialization_error(res_fmu: tuple[Path, str], wine: Wine,
+def test_missing_resource_folder_is_an_initialization_error(res_fmu: tuple[Path, str, str], wine: Wine,
                                                             harness: Harness) -> None:
-    tree, guid = res_fmu
+    tree, guid, scenario = res_fmu
     out = wine.run([str(harness.win), win_path(tree / "binaries" / "win64" / "WinRes.dll"),
-                    file_uri(tree / "no such folder", True), guid], RES_SCENARIO)
+                    file_uri(tree / "no such folder", True), guid], scenario)
     assert out.returncode == 4
     assert "cannot open 'Z:" in out.stderr and "no such folder/value.txt" in out.stderr

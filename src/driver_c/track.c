@@ -162,25 +162,6 @@ static int parser_end(Parser *p) {
     return 0;
 }
 
-int track_parse(Track *t, const char *text, const char *name, int closed_mode, char *err, size_t errlen) {
-    Parser p;
-    char buf[LINE_MAX_CHARS];
-    const char *c = text;
-    int r;
-    parser_init(&p, t, name, closed_mode, err, errlen);
-    while (*c) {
-        const char *e = strchr(c, '\n');
-        size_t len = e ? (size_t)(e - c) : strlen(c);
-        p.line++;
-        if (len >= sizeof buf) return fail(&p, p.line, "line longer than %d characters", LINE_MAX_CHARS - 1);
-        memcpy(buf, c, len);
-        buf[len] = '\0';
-        if ((r = feed_line(&p, buf)) != 0) return r;
-        c += len + (e ? 1 : 0);
-    }
-    return parser_end(&p);
-}
-
 int track_load(Track *t, const char *path, int closed_mode, char *err, size_t errlen) {
     Parser p;
     char buf[LINE_MAX_CHARS];

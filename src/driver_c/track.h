@@ -30,16 +30,13 @@ typedef struct {
     double kappa[TRK_MAX_PTS]; /* signed curvature, + = left (circle through neighbours) [1/m] */
 } Track;
 
-/* Parses CSV text. `name` is used in messages. closed_mode: TRK_AUTO (closed when
+/* Reads and checks the track file at `path`. closed_mode: TRK_AUTO (closed when
  * the end gap is at most 2.5 times the mean spacing), TRK_CLOSED or TRK_OPEN.
  * Returns 0 on success, else the offending line number (or -1 for file-level
- * errors) and writes "<name> line N: reason" to err. */
-int track_parse(Track *t, const char *text, const char *name, int closed_mode, char *err, size_t errlen);
-
-/* Reads the file at `path` and parses it (err names the path). */
+ * errors) and writes "track file '<path>' line N: reason" to err. */
 int track_load(Track *t, const char *path, int closed_mode, char *err, size_t errlen);
 
-/* Derived geometry (stations, headings, curvature); called by track_parse. */
+/* Derived geometry (stations, headings, curvature); called by track_load. */
 void track_finish(Track *t);
 
 /* Wraps a station into [0, length) for closed tracks, clamps for open ones. */

@@ -344,7 +344,9 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
     return FMU_OK;
 }
 
-static FmuStatus plant_exit_init(FmuInstance *inst)
+/* Checks parameters, loads the tyre and sets the initial state and outputs:
+ * shared by initialization-mode getters and fmi2ExitInitializationMode. */
+static FmuStatus prepare_initial_state(FmuInstance *inst)
 {
     PlantData *d = (PlantData *)fmu_data(inst);
     PlantSys *s = &d->sys;
@@ -375,6 +377,17 @@ static FmuStatus plant_exit_init(FmuInstance *inst)
     plant_initial_state(s, d->v0);
     memset(&d->stats, 0, sizeof d->stats);
     for (i = 0; i < 4; i++) d->peak_Fz[i] = -1.0; /* force the first search */
+    update_outputs(d);
+    return FMU_OK;
+}
+
+static FmuStatus plant_init_outputs(FmuInstance *inst) { return prepare_initial_state(inst); }
+
+static FmuStatus plant_exit_init(FmuInstance *inst)
+{
+    PlantData *d = (PlantData *)fmu_data(inst);
+    FmuStatus st;
+    if ((st = prepare_initial_state(inst)) != FMU_OK) return st;
     if ((st = setup_solver(inst)) != FMU_OK) return st;
     d->initialized = 1;
     update_outputs(d);
@@ -446,5 +459,5 @@ const FmuModel fmu_model = {
     plant_reset,
     plant_state_saved,
     plant_state_restored,
-    NULL, /* init_outputs */
+    plant_init_outputs,
 };

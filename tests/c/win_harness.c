@@ -8,7 +8,7 @@
  * strtod syntax, hex floats such as 0x1.4p+4 give exact values on both sides):
  *   h <step size>        n <number of steps>      every <print every k steps>
  *   p <vr> <real>        i <vr> <int>             b <vr> <0|1>   (set before initialization)
- *   u <step> <vr> <real> (set the Real input before doStep number <step>)
+ *   u <step> <vr> <real> (set the Real input before doStep number <step>; in step order)
  *   o <vr>  oi <vr>  ob <vr>   (outputs to print: Real, Integer, Boolean)
  * Output: "row <t> <outputs...>" (Reals with %.17g), "status <step> <fmi2Status>"
  * when a step does not return fmi2OK, and "end <steps done>". Exit 0 unless
@@ -257,7 +257,7 @@ int main(int argc, char **argv)
     }
     if (!rc && step == s.n) print_row(&api, c, &s, (double)s.n * s.h);
     if (!rc) printf("end %ld\n", step);
-    api.terminate(c);
+    if (!rc) api.terminate(c);
     api.free_instance(c);
     fflush(stdout);
     return rc;

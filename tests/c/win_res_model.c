@@ -57,7 +57,18 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
     return FMU_OK;
 }
 
+/* Designated initializers: hooks added to FmuModel later stay NULL. */
 const FmuModel fmu_model = {
-    "WinRes", NULL, "resource-location test model", "tests", "1.0", vars, sizeof vars / sizeof *vars,
-    sizeof(ResData), 1, 0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL,
+    .identifier = "WinRes",
+    .description = "resource-location test model",
+    .author = "tests",
+    .version = "1.0",
+    .vars = vars,
+    .nvars = sizeof vars / sizeof *vars,
+    .data_size = sizeof(ResData),
+    .can_handle_variable_step = 1,
+    .default_step = 0.001,
+    .default_stop = 1.0,
+    .exit_init = exit_init,
+    .do_step = do_step,
 };

@@ -1,0 +1,238 @@
+"""Independent importers run fmus/AbsSystem.ssp and agree with the project's master.
+
+libcosim (Open Simulation Platform, C++ with the FMI Library inside, via libcosimpy) and Ecos (via ecospy)
+each load the SSP themselves. The default ABS stop (scenarios/default.toml: 100 km/h, dry asphalt, ABS on)
+is run in each and compared with co_sim's master:
+
+- against the master with one extra sample of ECU delay (what a Jacobi fixed-step importer does, see
+  tests/importers.py) and against the master as it runs by default (Gauss-Seidel, no extra delay): every
+  compared signal within fmpy's band (validate_signal) with no outlier at all (the fmi-cross-check
+  acceptance allows 10 %), and the KPIs within 1 %;
+- libcosim against Ecos likewise.
+KPIs are computed with co_sim's KPI module from each importer's own recorded signals.
+
+Not compared sample by sample: the raw valve commands abs.u_valve_* (a PWM duty that dithers between hold
+and dump while ABS regulates, so two correct runs differ in which millisecond a switch falls; their effect is
+compared through the caliper pressures plant.p_* and the references abs.p_ref_*), and for the same reason the
+KPI valve_switches (the count of hold/dump crossings), which is reported by the test but not held to 1 %.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from co_sim import master
+from co_sim.kpi import KPI_NAMES, compute_kpis
+from co_sim.scenario import load_scenario
+from importers import (
+    CONTINUOUS_KPIS,
+    PHYSICAL,
+    Stimulus,
+    W,
+    common,
+    kpi_differences,
+    max_relative_deviation,
+    outlier_fractions,
+    read_ssp,
+    run_ecos,
+    run_libcosim,
+    signal_map,
+    stimulus_from_scenario,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SSP = Path(os.environ.get("ABS_SSP", ROOT / "fmus" / "AbsSystem.ssp"))  # ABS_SSP: test another SSP file
+DEFAULT = ROOT / "scenarios" / "default.toml"
+IMPORTERS = {"libcosim": run_libcosim, "ecos": run_ecos}
+
+pytestmark = pytest.mark.skipif(not SSP.is_file(), reason="fmus/AbsSystem.ssp not built (make ssp)")
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, object]:
+    scn0 = load_scenario(DEFAULT, {"system": str(SSP)})
+    scn1 = load_scenario(DEFAULT, {"system": str(SSP), "sensors.ecu_delay_samples": 1})
+    ref0, ref1 = master.run(scn0), master.run(scn1)
+    ssp = read_ssp(SSP)
+    stim = stimulus_from_scenario(scn1, ssp, len(ref1.data))
+    out: dict[str, object] = {"master": ref0.data, "master_delay1": ref1.data, "stim": stim, "ssp": ssp,
+                              "v_stop": scn0.v_stop}
+    for name, fn in IMPORTERS.items():
+        try:
+            out[name] = fn(SSP, stim)
+        except Exception as e:  # reported by each test that needs this importer
+            out[name] = e
+    return out
+
+
+def _result(runs, importer: str) -> np.ndarray:
+    r = runs[importer]
+    if isinstance(r, Exception):
+        pytest.fail(f"{importer} could not run {SSP}: {r}")
+    return r
+
+
+def test_compared_kpis_are_co_sims():
+    assert set(CONTINUOUS_KPIS) | {"valve_switches"} == set(KPI_NAMES)
+
+
+def test_ssp_parameter_bindings_form_one_named_set(runs):
+    """Ecos merges inline parameter sets by name and applies one named set at init: one name for all."""
+    names = runs["ssp"].parameter_sets
+    assert len(names) == 1, (f"{SSP}: inline ssv:ParameterSet names {sorted(names)}; Ecos can apply only one "
+                             "of them, so every component's parameter set must carry the same name")
+
+
+def test_ssp_alone_expresses_the_default_scenario(runs):
+    """The default scenario adds nothing to the SSP but the driver's pressure ramp and the road friction."""
+    stim = runs["stim"]
+    assert stim.initial == {}, f"scenario parameters the SSP does not bind: {stim.initial}"
+    fed = {f"{c}.{n}" for c, n in stim.inputs}
+    assert {"plant.p_master", "abs.p_master"} <= fed
+    assert fed <= {"plant.p_master", "abs.p_master", "plant.steer"} | {f"plant.mu_{w}" for w in W}
+
+
+@pytest.mark.parametrize("importer", list(IMPORTERS))
+def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
+    res, ref = common(_result(runs, importer), runs["master_delay1"][1:])
+    frac = outlier_fractions(res, ref, PHYSICAL)
+    bad = {n: f for n, f in frac.items() if f > 0.0}
+    assert not bad, f"{importer} vs master (ECU delay 1): signals outside fmpy's band: {bad}"
+    dev = max_relative_deviation(res[["time"] + PHYSICAL], ref[["time"] + PHYSICAL])
+    assert max(dev[n] for n in ("plant.v_x", "plant.s")) < 0.01, dev
+    k_res, k_ref = compute_kpis(signal_map(res), runs["v_stop"]), compute_kpis(signal_map(ref), runs["v_stop"])
+    assert k_res["stopped"] and k_ref["stopped"]
+    diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
+    assert max(diff.values()) < 0.01, f"{importer}: KPI relative differences {diff}"
+
+
+@pytest.mark.parametrize("importer", list(IMPORTERS))
+def test_default_stop_agrees_with_default_master(runs, importer: str):
+    res, ref = common(_result(runs, importer), runs["master"][1:])
+    frac = outlier_fractions(res, ref, PHYSICAL)
+    bad = {n: f for n, f in frac.items() if f > 0.0}
+    assert not bad, f"{importer} vs master (Gauss-Seidel): signals outside fmpy's band: {bad}"
+    k_res, k_ref = compute_kpis(signal_map(res), runs["v_stop"]), compute_kpis(signal_map(ref), runs["v_stop"])
+    diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
+    assert max(diff.values()) < 0.01, f"{importer}: KPI relative differences {diff}"
+
+
+def test_importers_agree_with_each_other(runs):
+    a, b = common(_result(runs, "libcosim"), _result(runs, "ecos"))
+    frac = outlier_fractions(a, b, PHYSICAL)
+    bad = {n: f for n, f in frac.items() if f > 0.0}
+    assert not bad, f"libcosim vs ecos: {bad}"
+    diff = kpi_differences(compute_kpis(signal_map(a)), compute_kpis(signal_map(b)), CONTINUOUS_KPIS)
+    assert max(diff.values()) < 0.01, diff
+
+
+def _variant_ssp(tmp: Path, component: str, parameter: str, value: str) -> Path:
+    """A copy of the SSP with one parameter binding's value changed (edited here with lxml)."""
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    out = tmp / "variant.ssp"
+    with zipfile.ZipFile(SSP) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        root = etree.fromstring(zin.read("SystemStructure.ssd"))
+        (comp,) = root.xpath(f".//ssd:Component[@name='{component}']", namespaces=ns)
+        (par,) = comp.xpath(f".//ssv:Parameter[@name='{parameter}']", namespaces=ns)
+        par[0].set("value", value)
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                buf = io.BytesIO()
+                etree.ElementTree(root).write(buf, xml_declaration=True, encoding="UTF-8")
+                data = buf.getvalue()
+            zout.writestr(item, data)
+    return out
+
+
+@pytest.mark.parametrize("importer", list(IMPORTERS))
+def test_importer_applies_parameter_bindings(tmp_path: Path, importer: str, runs):
+    """Change the SSP's plant.v0 binding to 60 km/h: each importer must start the car at that speed."""
+    assert "v0" in runs["ssp"].components["plant"].bindings, "the SSP binds no plant.v0"
+    v0 = 60.0 / 3.6
+    ssp = _variant_ssp(tmp_path, "plant", "v0", repr(v0))
+    stim = runs["stim"]
+    short = Stimulus({k: f for k, f in stim.inputs.items() if k[1] != "p_master"}, {}, stim.h, 40)  # no braking
+    res = IMPORTERS[importer](ssp, short)
+    # coasting from v0 for 39 ms: drag and rolling resistance take well under 0.1 m/s
+    assert abs(res["plant.v_x"][0] - v0) < 0.05, f"{importer} ignored the v0 binding: v_x = {res['plant.v_x'][0]}"
+    assert abs(res["abs.v_ref"][-1] - v0) < 0.1
+
+
+@pytest.mark.parametrize("importer", list(IMPORTERS))
+def test_importer_applies_boolean_binding(tmp_path: Path, importer: str, runs):
+    """abs_enabled bound to false in the SSP: the controller never regulates, the wheels lock under 100 bar."""
+    assert "abs_enabled" in runs["ssp"].components["abs"].bindings, "the SSP binds no abs.abs_enabled"
+    ssp = _variant_ssp(tmp_path, "abs", "abs_enabled", "false")
+    stim = runs["stim"]
+    res = IMPORTERS[importer](ssp, Stimulus(stim.inputs, {}, stim.h, 700))
+    assert not np.any(res["abs.abs_active_fl"] > 0.5)
+    assert np.all(res["abs.u_valve_fl"] == 1.0) and np.all(res["plant.u_valve_fl"] == 1.0)
+    assert np.max(res["plant.slip_fl"]) > 0.95, "without ABS a 100 bar stop on dry asphalt locks the front wheels"
+
+
+# ------------------------------------------------------------------ FSG lap (plant + controller + driver)
+LAP_WIRING = ([("plant", s, "driver", s) for s in ("x", "y", "psi", "v_x", "s")]
+              + [("driver", s, "plant", s) for s in ("p_master", "steer", "T_drive_rl", "T_drive_rr")]
+              + [("driver", "p_master", "abs", "p_master")])
+LAP_SIGNALS = ["plant.v_x", "plant.x", "plant.y", "plant.psi", "plant.s", "plant.p_master", "plant.steer",
+               "driver.s_track"]
+LAP_SECONDS = 32.0
+
+
+@pytest.fixture(scope="module")
+def lap(tmp_path_factory) -> dict[str, object]:
+    """The SSP with the driver (written by co_sim's own SSP writer), run in both importers over an FSG lap."""
+    if not (ROOT / "fmus" / "Driver.fmu").is_file():
+        pytest.skip("fmus/Driver.fmu not built")
+    from co_sim.ssp import build_system
+
+    path = build_system(ROOT / "fmus", tmp_path_factory.mktemp("lap") / "lap.ssp", with_driver=True)
+    ssp = read_ssp(path)
+    missing = [c for c in LAP_WIRING if c not in ssp.connections]
+    assert not missing, (f"co_sim's SSP with the driver lacks the connections {missing}: without them no importer "
+                         "can drive the lap from the SSP alone")
+    h = float(ssp.components["abs"].bindings.get("Ts", 1e-3))
+    stim = Stimulus({("plant", f"mu_{w}"): (lambda t: 1.0) for w in W}, {}, h, int(round(LAP_SECONDS / h)))
+    out: dict[str, object] = {"ssp": ssp, "path": path}
+    for name, fn in IMPORTERS.items():
+        out[name] = fn(path, stim)
+    return out
+
+
+def _lap_time(r: np.ndarray) -> float:
+    done = np.flatnonzero(np.asarray(r["driver.lap_count"]) >= 1)
+    assert done.size, "the car did not complete the lap"
+    return float(r["driver.last_lap_time"][-1])
+
+
+def test_fsg_lap_in_both_importers(lap):
+    a, b = common(lap["libcosim"], lap["ecos"])
+    for r in (a, b):
+        assert 15.0 < _lap_time(r) < 60.0
+        # on the track all lap long: the CG stays within the narrowest FSG half-width (1.5 m)
+        lap_rows = np.asarray(r["driver.lap_count"]) < 1
+        assert np.max(np.abs(np.asarray(r["driver.lateral_error"])[lap_rows])) < 1.5
+    assert abs(_lap_time(a) - _lap_time(b)) / _lap_time(b) < 0.01
+    frac = outlier_fractions(a, b, LAP_SIGNALS)
+    assert max(frac.values()) == 0.0, f"libcosim vs ecos over the lap: {frac}"
+
+
+def test_fsg_lap_agrees_with_master(lap):
+    scn_file = ROOT / "scenarios" / "fsg_lap.toml"
+    if not scn_file.is_file():
+        pytest.skip("no scenarios/fsg_lap.toml: co_sim's master does not run the lap with the driver yet")
+    ref = master.run(load_scenario(scn_file, {"system": str(lap["path"])})).data
+    for name in IMPORTERS:
+        a, b = common(lap[name], ref[1:])
+        assert abs(_lap_time(a) - _lap_time(b)) / _lap_time(b) < 0.01
+        frac = outlier_fractions(a, b, [n for n in LAP_SIGNALS if n in b.dtype.names])
+        assert max(frac.values()) == 0.0, f"{name} vs master over the lap: {frac}"
