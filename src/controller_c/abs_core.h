@@ -22,9 +22,12 @@ enum { ABS_ALG_FUZZY = 1, ABS_ALG_PID = 2, ABS_ALG_THRESHOLD = 3, ABS_ALG_SMC = 
 enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, THR_BUILD_SLOW = 4 };
 
 typedef struct {
-    int abs_enabled, algorithm, select_low_rear;
-    double slip_target, Ts, r_wheel, v_min;
+    int abs_enabled, algorithm, select_low_rear, gma, est_anchor;
+    double gma_dp0, gma_rate;
+    double slip_target, Ts, r_wheel, v_min, v_min_margin;
     double est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;
+    double est_a_max, est_anchor_dv, est_bias_unc, est_bias_floor, est_anchor_gain, est_anchor_period_min;
+    double est_anchor_vmin, est_anchor_p, est_anchor_slip, est_anchor_eps, est_anchor_settle, est_anchor_tmax;
     double est_p_brake, est_v_eps, est_wacc_tau, est_srate_tau;
     double act_p_on, act_p_off, act_slip, act_decel, act_slip_decel, act_exit_time, act_p_drop;
     double pd_kp, pd_td, pd_tau_d, pd_hold_band, pd_deadband;
@@ -73,10 +76,28 @@ typedef struct {
     AbsInnerState inner;
 } AbsWheelState;
 
+/* Reference-wheel re-anchoring (one rear wheel released briefly while the
+ * others are in ABS, so the estimate gets a free-rolling wheel again). */
+typedef struct {
+    int wheel;         /* released wheel, -1 when none */
+    int next;          /* rear wheel to release next (alternates) */
+    int have;          /* a candidate measurement exists */
+    int n_ok;          /* accepted anchors in this stop */
+    double t_since;    /* time since the estimate was last anchored (or ABS began) [s] */
+    double t_run;      /* time into the current release [s] */
+    double best;       /* max of the released wheel's speed over the estimate [m/s] */
+    double t_flat;     /* time the released wheel's speed has stopped rising [s] */
+    double sig_b;      /* accelerometer bias uncertainty [m/s2] */
+    double last_dv;    /* last accepted correction [m/s] */
+} AbsAnchor;
+
 typedef struct {
     AbsWheelState w[ABS_NW];
     double v_hat, v_wref, b_hat;
     int seeded;
+    int was_braking;
+    AbsAnchor anc;
+    double gma_dp;     /* front pressure-reference difference allowed now [Pa] */
 } AbsState;
 
 /* Parameter table access (defaults, ranges; names as in the FMU). */

@@ -38,13 +38,21 @@
     XB("abs_enabled", abs_enabled, 1, 1, "ABS on; when off every valve command is +1 (driver pressure passes through)") \
     XI("algorithm", algorithm, 1, 1, 4,                                                             \
        "Slip controller: 1 fuzzy PID-type TSK, 2 PID on slip, 3 threshold build/hold/dump, 4 sliding mode") \
-    XB("select_low_rear", select_low_rear, 0, 0,                                                      \
+    XB("select_low_rear", select_low_rear, 1, 0,                                                      \
        "Rear axle select-low: both rear wheels get the lower pressure reference of the two")         \
+    XB("gma", gma, 1, 0,                                                                            \
+       "Front axle yaw-moment build-up limitation: the pressure difference between the front wheels may grow only at gma_rate") \
+    XR("gma_dp0", gma_dp0, 10e5, 0.0, 3e7, "Pa", "bar",                                             \
+       "Front pressure-reference difference always allowed (no yaw moment limitation below it)")   \
+    XR("gma_rate", gma_rate, 20e5, 0.0, 1e10, "Pa/s", "bar/s",                                      \
+       "Rate at which the allowed front pressure-reference difference may grow (yaw moment build-up)") \
     XR("slip_target", slip_target, 0.12, 0.02, 0.5, "1", NULL,                                     \
        "Target longitudinal slip (just below the tyre's peak-friction slip, about 0.15 for the scaled R25B)") \
     XR("Ts", Ts, 0.001, 1e-5, 0.1, "s", NULL, "Controller sample period; communication steps must be whole multiples") \
     XR("r_wheel", r_wheel, 0.229, 0.1, 0.5, "m", NULL, "Rolling radius the controller assumes for wheel speed to road speed") \
     XR("v_min", v_min, 2.0, 0.0, 20.0, "m/s", "km/h", "Speed below which ABS hands the brakes back to the driver") \
+    XR("v_min_margin", v_min_margin, 0.05, 0.0, 1.0, "1", NULL,                                    \
+       "Hand-back on a conservative speed: ABS hands back once max(v_ref (1 + v_min_margin), fastest wheel) < v_min") \
     /* --- vehicle speed / slip estimator --- */                                                   \
     XR("est_fc", est_fc, 1.0, 0.01, 50.0, "Hz", NULL,                                              \
        "Complementary filter cut-off: below it wheel speeds are trusted, above it the accelerometer") \
@@ -60,6 +68,32 @@
        "Wheel reference may rise at most this much faster than the accelerometer says")             \
     XR("est_bias_tau", est_bias_tau, 10.0, 0.0, 1e4, "s", NULL,                                    \
        "Time constant of accelerometer bias learning while not braking (0 = off)")                  \
+    XR("est_a_max", est_a_max, 30.0, 1.0, 1000.0, "m/s2", NULL,                                    \
+       "Plausibility bound of the corrected accelerometer (mu_max g plus margin); while braking it is also held <= 0") \
+    XB("est_anchor", est_anchor, 1, 0,                                                              \
+       "Reference-wheel re-anchoring: while wheels are in ABS, briefly release one rear wheel and take its free-rolling speed") \
+    XR("est_anchor_dv", est_anchor_dv, 0.02, 0.001, 0.5, "1", NULL,                                \
+       "Relative speed error the bias uncertainty may build up before the next re-anchoring")       \
+    XR("est_bias_unc", est_bias_unc, 0.5, 0.01, 10.0, "m/s2", NULL,                                \
+       "Accelerometer bias uncertainty assumed at the start of a stop (schedules re-anchoring)")     \
+    XR("est_bias_floor", est_bias_floor, 0.1, 0.001, 10.0, "m/s2", NULL,                           \
+       "Lower bound of the bias uncertainty after re-anchorings (unmodelled drift, pitch)")         \
+    XR("est_anchor_gain", est_anchor_gain, 0.7, 0.0, 1.0, "1", NULL,                               \
+       "Fraction of the bias implied by an anchor's speed correction that is learned (also the uncertainty reduction)") \
+    XR("est_anchor_period_min", est_anchor_period_min, 0.3, 0.01, 100.0, "s", NULL,              \
+       "Shortest time between two re-anchorings")                                                   \
+    XR("est_anchor_vmin", est_anchor_vmin, 4.0, 0.0, 100.0, "m/s", NULL,                          \
+       "No re-anchoring below this speed estimate")                                                 \
+    XR("est_anchor_p", est_anchor_p, 3e5, 0.0, 1e7, "Pa", "bar",                                   \
+       "Caliper pressure below which the released reference wheel counts as unbraked")              \
+    XR("est_anchor_slip", est_anchor_slip, 0.005, 0.0, 0.1, "1", NULL,                             \
+       "Slip an unbraked wheel still carries while the car decelerates (wheel inertia, drag)")      \
+    XR("est_anchor_eps", est_anchor_eps, 0.03, 0.0, 1.0, "m/s", NULL,                              \
+       "The released wheel counts as spun up once its speed over the estimate rises less than this in est_anchor_settle") \
+    XR("est_anchor_settle", est_anchor_settle, 0.01, 0.0, 1.0, "s", NULL,                         \
+       "Settling window of the released reference wheel")                                           \
+    XR("est_anchor_tmax", est_anchor_tmax, 0.3, 0.001, 5.0, "s", NULL,                             \
+       "Longest release of the reference wheel (no measurement if it has not spun up by then)")     \
     XR("est_p_brake", est_p_brake, 2e5, 0.0, 1e7, "Pa", "bar",                                     \
        "Driver pressure above which the estimator treats the wheels as braked")                     \
     XR("est_v_eps", est_v_eps, 0.5, 0.01, 10.0, "m/s", NULL, "Lower bound of the speed in the slip denominator") \

@@ -87,6 +87,8 @@ static FmuStatus exit_init(FmuInstance *inst)
     return FMU_OK;
 }
 
+#define ABS_MAX_TICKS_PER_STEP 10000000
+
 static FmuStatus do_step(FmuInstance *inst, double t, double h)
 {
     ControllerData *d = fmu_data(inst);
@@ -99,6 +101,14 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h)
                 "fmi2DoStep: communication step size %.17g s at t = %g is not a whole multiple of the controller "
                 "sample period Ts = %g s (to 1e-9 relative); use a step of k * Ts",
                 h, t, Ts);
+        return FMU_ERROR;
+    }
+    /* Bounded work per call, and the count stays within a 32-bit long (win64). */
+    if (ticks > ABS_MAX_TICKS_PER_STEP) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+                "fmi2DoStep: communication step size %.17g s at t = %g is %.0f controller ticks; at most %d ticks "
+                "(%g s at Ts = %g s) per step are allowed",
+                h, t, ticks, ABS_MAX_TICKS_PER_STEP, ABS_MAX_TICKS_PER_STEP * Ts, Ts);
         return FMU_ERROR;
     }
     n = (long)ticks;

@@ -126,18 +126,17 @@ static int hexval(char c) {
     return -1;
 }
 
-/* file:///a/b%20c/ -> /a/b c/ (always with a trailing slash); anything else -> "". */
+/* file:///a/b%20c/ -> /a/b c/ (always with a trailing slash); anything else -> "".
+ * Percent-decoding comes first, so file:///C%3A/x works on Windows like file:///C:/x. */
 static char *resources_path(FmuInstance *inst, const char *uri) {
     const char *p;
     char *out;
     size_t n, j = 0;
     if (!uri || strncmp(uri, "file:", 5) != 0) return dup_string(inst, "");
     p = uri + 5;
-    if (strncmp(p, "///", 3) == 0) p += 2;
-    else if (strncmp(p, "//localhost/", 12) == 0) p += 11;
-#ifdef _WIN32
-    if (p[0] == '/' && p[1] && p[2] == ':') p++;
-#endif
+    if (strncmp(p, "//localhost/", 12) == 0) p += 11;
+    else if (strncmp(p, "///", 3) == 0) p += 2;
+    else if (strncmp(p, "//", 2) == 0) p += 1; /* file://C:/x, seen in the wild: an authority that is a drive */
     n = strlen(p);
     out = fmu_calloc(inst, n + 2, 1);
     if (!out) return NULL;
@@ -149,7 +148,11 @@ static char *resources_path(FmuInstance *inst, const char *uri) {
             out[j++] = *p++;
         }
     }
-    if (j > 0 && out[j - 1] != '/') out[j++] = '/';
+    out[j] = '\0';
+#ifdef _WIN32
+    if (out[0] == '/' && out[1] && out[2] == ':') memmove(out, out + 1, j--); /* /C:/x -> C:/x */
+#endif
+    if (j > 0 && out[j - 1] != '/' && out[j - 1] != '\\') out[j++] = '/';
     out[j] = '\0';
     return out;
 }
