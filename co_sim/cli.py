@@ -57,7 +57,7 @@ def cmd_run(a: argparse.Namespace) -> int:
     _write(out, res, a.plots, Path(a.scenario).stem)
     print(format_table({res.meta["scenario"]: res.kpis}))
     print(f"{res.meta['steps']} steps in {res.meta['wall_s']:.2f} s (real-time factor "
-          f"{res.meta['real_time_factor']:.0f}); wrote {out / 'result.csv'}, {out / 'kpi.json'}")
+          f"{res.meta['real_time_factor']:.0f}); wrote {out / 'result.csv'}, {out / 'kpi.json'}, {out / 'timing.json'}")
     return 0
 
 

@@ -89,11 +89,19 @@ def read_kpi_json(path: str | os.PathLike) -> dict[str, object]:
         return json.load(f)
 
 
+# Wall-clock figures of a run: kept out of kpi.json so that running a scenario
+# twice gives byte-identical result files.
+TIMING_KEYS = ("wall_s", "loop_s", "init_s", "real_time_factor")
+
+
 def write_run(out_dir: str | os.PathLike, data: np.ndarray, kpis: Mapping[str, object],
               meta: Mapping[str, object]) -> None:
-    """result.csv and kpi.json into out_dir (both produced before either is moved in)."""
+    """result.csv, kpi.json and timing.json into out_dir (all produced before any is moved in)."""
     out = Path(out_dir)
     csv = csv_bytes(data)
-    doc = json.dumps(kpi_document(kpis, meta), indent=2, default=str) + "\n"
+    fixed = {k: v for k, v in meta.items() if k not in TIMING_KEYS}
+    timing = {k: meta[k] for k in TIMING_KEYS if k in meta}
+    doc = json.dumps(kpi_document(kpis, fixed), indent=2, default=str) + "\n"
     atomic_write_bytes(out / "result.csv", csv)
     atomic_write_text(out / "kpi.json", doc)
+    atomic_write_text(out / "timing.json", json.dumps(jsonable(timing), indent=2) + "\n")

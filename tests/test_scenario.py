@@ -196,7 +196,7 @@ def test_bad_scenarios_leave_earlier_output_intact(tmp_path):
     r = cli("run", str(good), "--out", str(out))
     assert r.returncode == 0, r.stderr
     before = digest(out)
-    assert set(before) == {"result.csv", "kpi.json"}
+    assert set(before) == {"result.csv", "kpi.json", "timing.json"}
     bad_cases = {
         "unknown_key.toml": ("v0_kmh = 30\nspeed = 3\n", "'speed'"),
         "unknown_var.toml": ('[parameters]\n"abs.gain" = 3\n', "unknown variable 'gain'"),
