@@ -1,7 +1,9 @@
 """ABS activation logic of the core: a truth table of driver pressure, slip, wheel
 deceleration and speed against the resulting activity and valve command, including
 the hand-back to the driver below v_min, release hysteresis, the exit once the
-reference asks for full pressure, and rear select-low.
+reference asks for full pressure, rear select-low and the front-axle partner of GMA
+(yaw-moment build-up limitation: when one front wheel enters ABS the other front wheel
+is modulated too, so its pressure can be held within the allowed difference).
 
 Defaults used (read back from the core): act_p_on 5 bar, act_p_off 2 bar, act_slip 0.14,
 act_decel 25 m/s^2 with act_slip_decel 0.06, v_min 2 m/s.
@@ -73,7 +75,9 @@ def test_truth_table(case: str, enabled: int, v: float, pm: float, slip: float, 
     rig = Rig(v, abs_enabled=enabled)
     out = rig.run(ramp(slip, t_ramp), pm * BAR, t_ramp + 0.003)
     assert out.active[0] == active, case
-    assert all(out.active[i] == 0 for i in (1, 2, 3))
+    # GMA (default on) takes the other front wheel along; the rears stay out
+    assert out.active[1] == (active if rig.core.get("gma") else 0)
+    assert all(out.active[i] == 0 for i in (2, 3))
     if active:
         assert out.p_ref[0] <= pm * BAR
         if slip > rig.core.get("slip_target"):
@@ -82,7 +86,11 @@ def test_truth_table(case: str, enabled: int, v: float, pm: float, slip: float, 
             assert out.u_valve[0] < 0.0
     else:
         assert out.u_valve[0] == 1.0 and out.p_ref[0] == pm * BAR
-    assert all(out.u_valve[i] == 1.0 for i in (1, 2, 3))
+    assert all(out.u_valve[i] == 1.0 for i in (2, 3))
+    if active:
+        # the partner's reference may exceed the ABS wheel's only by gma_dp0 (+ growth so far)
+        t_active = t_ramp + 0.003
+        assert out.p_ref[1] <= out.p_ref[0] + rig.core.get("gma_dp0") + rig.core.get("gma_rate") * t_active + 1e-6
 
 
 def test_release_hysteresis_and_driver_release() -> None:
@@ -96,10 +104,15 @@ def test_release_hysteresis_and_driver_release() -> None:
 
 
 def test_hand_back_below_v_min() -> None:
-    """Active in a stop at 10 m/s^2; once the estimate falls below v_min the wheel is
-    handed back (u = +1, p_ref = p_master) and does not re-enter although it slips."""
+    """Active in a stop at 10 m/s^2; once a conservative (upper-bound) speed
+    max(v_ref (1 + v_min_margin), fastest wheel) falls below v_min the wheel is handed
+    back (u = +1, p_ref = p_master) and does not re-enter although it slips.
+    (Changed: the hand-back used to be decided on v_ref itself; a v_ref reading low
+    then handed a car still above v_min back to the driver, who locked the wheels.)
+    The other wheels here roll at slip 0, so the fastest wheel reads the true speed:
+    the hand-back waits for the true speed as well."""
     rig = Rig(4.0)
-    v_min = rig.core.get("v_min")
+    v_min = rig.core.get("v_min") / (1.0 + rig.core.get("v_min_margin"))
     out = rig.run(ramp(0.3, 0.03), 50 * BAR, 0.04, decel=10.0)
     assert out.active[0] == 1
     seen_active_below, handed_back_at = False, None

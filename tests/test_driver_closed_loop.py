@@ -235,3 +235,21 @@ def test_brake_test_mode_holds_v0_then_ramps_the_pressure():
     assert np.allclose(r[ramp, 2], expected, rtol=0, atol=1.0)
     assert (r[r[:, 0] > t_brake + t_ramp, 2] == p_brake).all()
     assert (r[~before, 4] == 0).all()
+
+
+def test_outputs_in_initialization_mode_match_those_after_it():
+    # importers such as libcosim read outputs before fmi2ExitInitializationMode
+    drv = LoggedSlave(FMU)
+    try:
+        names = ("steer", "p_master", "T_drive_rl", "v_target", "lateral_error", "s_track", "track_length")
+        drv.set(track_file="rules_layout.csv")
+        drv.slave.setupExperiment(startTime=0.0)
+        drv.slave.enterInitializationMode()
+        drv.set(v_x=10.0, y=0.3, x=2.0)
+        during = drv.real(*names)
+        drv.slave.exitInitializationMode()
+        after = drv.real(*names)
+        assert during == after
+        assert during[2] > 0 and during[4] == pytest.approx(0.3) and during[5] == pytest.approx(2.0)
+    finally:
+        drv.free()

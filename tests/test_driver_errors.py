@@ -137,3 +137,18 @@ def test_good_file_by_absolute_and_cwd_relative_path(tmp_path, monkeypatch):
             assert d.real("track_length")[0] == pytest.approx(16.0)
         finally:
             d.free()
+
+
+def test_bad_track_in_initialization_mode_reads_zeros_then_fails(tmp_path):
+    d = LoggedSlave(FMU)
+    try:
+        d.set(track_file=str(tmp_path / "missing.csv"))
+        d.slave.setupExperiment(startTime=0.0)
+        d.slave.enterInitializationMode()
+        assert d.real("T_drive_rl", "steer", "p_master") == [0.0, 0.0, 0.0]
+        assert not [m for st, _, m in d.messages if st >= 3]  # reported once, at exit
+        with pytest.raises(FMICallException):
+            d.slave.exitInitializationMode()
+        assert "missing.csv" in d.log_text()
+    finally:
+        d.free()

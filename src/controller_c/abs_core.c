@@ -130,6 +130,11 @@ int abs_check_params(const AbsParams *p, char *msg, size_t n)
                  p->thr_slip_offset, p->slip_target + p->thr_slip_offset);
         return 1;
     }
+    if (p->est_bias_floor > p->est_bias_unc) {
+        snprintf(msg, n, "est_bias_floor = %g m/s2 must not exceed est_bias_unc = %g m/s2", p->est_bias_floor,
+                 p->est_bias_unc);
+        return 1;
+    }
     if (msg && n) msg[0] = '\0';
     return 0;
 }
@@ -172,6 +177,9 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     int i;
     memset(s, 0, sizeof *s);
     for (i = 0; i < ABS_NW; i++) s->w[i].phase = -1;
+    s->anc.wheel = -1;
+    s->anc.next = ABS_RL;
+    s->anc.sig_b = p->est_bias_unc;
     /* Importers that initialise all FMUs at once show the controller zero wheel
      * speeds here; seeding then would start the estimate at 0 and rate-limit it
      * up. Without a wheel signal, abs_step seeds on the first real sample. */
@@ -205,9 +213,21 @@ double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double
     return clampd(u, -1.0, 1.0);
 }
 
-static int wants_entry(const AbsParams *p, const AbsState *s, const AbsWheelState *w, double p_master)
+/* Speed the hand-back decides on: an upper bound of the car's speed, so a
+ * low-reading estimate cannot hand a still-fast car back to the driver (who
+ * would lock the wheels above v_min). */
+static double v_handback(const AbsParams *p, const AbsState *s, const AbsInputs *in)
 {
-    if (!(p_master > p->act_p_on) || !(s->v_hat > p->v_min)) return 0;
+    double v = s->v_hat * (1.0 + p->v_min_margin);
+    int i;
+    for (i = 0; i < ABS_NW; i++)
+        if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
+    return v;
+}
+
+static int wants_entry(const AbsParams *p, double v_hb, const AbsWheelState *w, double p_master)
+{
+    if (!(p_master > p->act_p_on) || !(v_hb > p->v_min)) return 0;
     return w->slip > p->act_slip || (w->a_w < -p->act_decel && w->slip > p->act_slip_decel);
 }
 
@@ -235,38 +255,121 @@ static void sanitize(const AbsState *s, const AbsInputs *raw, AbsInputs *in)
     }
 }
 
+/* Yaw-moment build-up limitation (GMA) on the front axle: on split friction
+ * the high-mu wheel's reference may exceed the low-mu wheel's by an amount
+ * that only grows at gma_rate, so the yaw moment builds gradually (a driver
+ * can counter-steer) instead of at once. The allowed difference follows the
+ * actual one down at once, so on a checkerboard a flipped split starts over. */
+static void gma_limit(const AbsParams *p, AbsState *s)
+{
+    AbsWheelState *fl = &s->w[ABS_FL], *fr = &s->w[ABS_FR];
+    AbsWheelState *lo, *hi;
+    double allow;
+    if (!(fl->active && fr->active)) {
+        s->gma_dp = p->gma_dp0;
+        return;
+    }
+    lo = fl->p_ref <= fr->p_ref ? fl : fr;
+    hi = lo == fl ? fr : fl;
+    allow = s->gma_dp + p->gma_rate * p->Ts;
+    if (hi->p_ref > lo->p_ref + allow) {
+        hi->p_ref = lo->p_ref + allow;
+        if (hi->p_int > hi->p_ref) hi->p_int = hi->p_ref; /* anti-windup */
+    }
+    s->gma_dp = hi->p_ref - lo->p_ref > p->gma_dp0 ? hi->p_ref - lo->p_ref : p->gma_dp0;
+}
+
+/* Schedule a release of one rear wheel: the estimate has had no free-rolling
+ * wheel since t_since, and the bias it may have integrated meanwhile
+ * (sig_b t_since) has reached est_anchor_dv of the speed. */
+static void anchor_schedule(const AbsParams *p, AbsState *s, int braking, int any_active)
+{
+    AbsAnchor *a = &s->anc;
+    int k;
+    if (!braking) {
+        a->wheel = -1;
+        a->t_since = 0.0;
+        a->sig_b = p->est_bias_unc;
+        a->n_ok = 0;
+        return;
+    }
+    if (any_active) a->t_since += p->Ts;
+    if (a->wheel >= 0) {
+        if (!s->w[a->wheel].active) a->wheel = -1; /* its ABS ended (hand-back, release) */
+        return;
+    }
+    a->t_try += p->Ts;
+    if (!p->est_anchor || !p->abs_enabled || !any_active || s->v_hat < p->est_anchor_vmin) return;
+    if (a->t_try < p->est_anchor_period_min || a->sig_b * a->t_since < p->est_anchor_dv * s->v_hat) return;
+    for (k = 0; k < 2; k++) {
+        const int w = k == 0 ? a->next : (a->next == ABS_RL ? ABS_RR : ABS_RL);
+        if (s->w[w].active) {
+            a->wheel = w;
+            a->next = w == ABS_RL ? ABS_RR : ABS_RL; /* alternate: no steady yaw moment */
+            a->have = 0;
+            a->t_run = a->t_flat = a->best = a->m_ref = 0.0;
+            return;
+        }
+    }
+}
+
 void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
 {
-    double u[ABS_NW];
+    double u[ABS_NW], v_hb;
     AbsInputs in_ok;
     const AbsInputs *in = &in_ok;
-    int released, i;
+    int released, braking, any_active = 0, i;
 
     sanitize(s, raw, &in_ok);
     released = in->p_master < p->act_p_off;
+    braking = in->p_master > p->est_p_brake;
 
     if (!s->seeded) seed(p, s, in);
     abs_estimator_step(p, s, in);
+    v_hb = v_handback(p, s, in);
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
         if (!p->abs_enabled) {
             w->active = 0;
         } else if (w->active) {
-            if (released || s->v_hat < p->v_min || (p->act_exit_time > 0.0 && w->t_full >= p->act_exit_time))
+            if (released || v_hb < p->v_min || (p->act_exit_time > 0.0 && w->t_full >= p->act_exit_time &&
+                                                 s->anc.wheel != i))
                 w->active = 0;
-        } else if (wants_entry(p, s, w, in->p_master)) {
+        } else if (wants_entry(p, v_hb, w, in->p_master)) {
             enter(p, w, in->p[i]);
         }
     }
-    if (p->abs_enabled && p->select_low_rear && (s->w[ABS_RL].active || s->w[ABS_RR].active)) {
-        for (i = ABS_RL; i <= ABS_RR; i++)
-            if (!s->w[i].active && !released && s->v_hat >= p->v_min) enter(p, &s->w[i], in->p[i]);
+    /* Axle partners: select-low needs both rear wheels modulated, GMA both
+     * fronts. A wheel taken along leaves with the wheel that took it. */
+    for (i = 0; i < ABS_NW; i++) {
+        const int mate = i ^ 1, on = i < ABS_RL ? p->gma : p->select_low_rear;
+        if (!s->w[i].active) {
+            s->partner[i] = 0;
+        } else if (s->partner[i] && (!on || !s->w[mate].active || s->partner[mate])) {
+            s->w[i].active = 0;
+            s->partner[i] = 0;
+        }
     }
+    if (p->abs_enabled && !released && v_hb >= p->v_min) {
+        for (i = 0; i < ABS_NW; i++) {
+            const int mate = i ^ 1, on = i < ABS_RL ? p->gma : p->select_low_rear;
+            if (on && s->w[i].active && !s->partner[i] && !s->w[mate].active) {
+                enter(p, &s->w[mate], in->p[mate]);
+                s->partner[mate] = 1;
+            }
+        }
+    }
+    for (i = 0; i < ABS_NW; i++) any_active |= s->w[i].active;
+    anchor_schedule(p, s, braking, any_active);
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
-        if (w->active) {
+        if (i == s->anc.wheel) {
+            /* Released for re-anchoring: its controller holds its memory and
+             * picks up where it was afterwards. */
+            w->p_ref = 0.0;
+        } else if (w->active) {
             w->p_ref = abs_slip_control(p, w, i, s->v_hat, in->p[i], in->p_master);
             w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : 0.0;
         } else {
@@ -274,14 +377,21 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             w->phase = -1;
         }
     }
-    if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active) {
+    if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && s->anc.wheel < ABS_RL) {
         const double lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
+        /* anti-windup: the high-mu wheel's memory must not climb above what it gets */
+        for (i = ABS_RL; i <= ABS_RR; i++)
+            if (s->w[i].p_int > lo) s->w[i].p_int = lo;
     }
+    if (p->gma) gma_limit(p, s);
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
-        if (w->active) {
+        if (i == s->anc.wheel) {
+            u[i] = -1.0; /* empty the caliper as fast as the valve can */
+            w->inner.fresh = 1;
+        } else if (w->active) {
             u[i] = abs_inner_step(p, &w->inner, w->p_ref, in->p[i], in->p_master);
         } else {
             u[i] = 1.0;

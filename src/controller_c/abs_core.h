@@ -83,9 +83,12 @@ typedef struct {
     int next;          /* rear wheel to release next (alternates) */
     int have;          /* a candidate measurement exists */
     int n_ok;          /* accepted anchors in this stop */
+    int n;             /* samples in the settled window */
     double t_since;    /* time since the estimate was last anchored (or ABS began) [s] */
     double t_run;      /* time into the current release [s] */
-    double best;       /* max of the released wheel's speed over the estimate [m/s] */
+    double t_try;      /* time since the last release ended [s] */
+    double m_ref;      /* released wheel's speed over the estimate where the flat window began [m/s] */
+    double best;       /* its mean over the settled window [m/s] */
     double t_flat;     /* time the released wheel's speed has stopped rising [s] */
     double sig_b;      /* accelerometer bias uncertainty [m/s2] */
     double last_dv;    /* last accepted correction [m/s] */
@@ -98,6 +101,7 @@ typedef struct {
     int was_braking;
     AbsAnchor anc;
     double gma_dp;     /* front pressure-reference difference allowed now [Pa] */
+    int partner[ABS_NW]; /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
 } AbsState;
 
 /* Parameter table access (defaults, ranges; names as in the FMU). */

@@ -4,6 +4,13 @@
  * reference comes from the least-braked wheel, is rate-limited against the
  * accelerometer, and pulls the estimate down only weakly; wheels reading above
  * the estimate (a wheel recovering during a dump) pull it up strongly.
+ *
+ * While every wheel runs at controlled slip the wheel speeds no longer pin the
+ * estimate (a slip-aware reference omega r / (1 - slip*) is circular: the
+ * controller puts the wheel there whatever the estimate says), so an
+ * accelerometer bias integrates unseen. The core therefore releases one rear
+ * wheel now and then (abs_core.c); once unbraked it rolls at the car's speed
+ * (up to est_anchor_slip) and re-anchors the estimate and the bias.
  */
 #include <math.h>
 
@@ -18,6 +25,63 @@ static double lowpass(double y, double x, double tau, double Ts)
     return y + (x - y) * (1.0 - exp(-Ts / tau));
 }
 
+/* The released reference wheel: once its caliper is empty, follow how far it
+ * reads above the estimate; when that stops rising (spun up), it is the car's
+ * speed. The correction also says how wrong the integrated accelerometer was
+ * since the last anchor, i.e. the bias. */
+static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    AbsAnchor *a = &s->anc;
+    const int w = a->wheel;
+    if (w < 0) return;
+    a->t_run += p->Ts;
+    if (in->p[w] < p->est_anchor_p) {
+        const double m = in->omega[w] * p->r_wheel / (1.0 - p->est_anchor_slip) - s->v_hat;
+        /* Settled: within est_anchor_eps of where the window began for
+         * est_anchor_settle (spin-up and the tyre's overshoot are over). */
+        if (!a->have || fabs(m - a->m_ref) > p->est_anchor_eps) {
+            a->m_ref = a->best = m;
+            a->n = 1;
+            a->t_flat = 0.0;
+            a->have = 1;
+        } else {
+            a->n++;
+            a->best += (m - a->best) / a->n; /* running mean over the window */
+            a->t_flat += p->Ts;
+        }
+        if (a->t_flat >= p->est_anchor_settle) {
+            /* An unbraked wheel is the fastest one; if a braked wheel reads
+             * higher, the released one has not recovered (e.g. residual
+             * caliper pressure on ice): no measurement. */
+            int j, plausible = 1;
+            for (j = 0; j < ABS_NW; j++)
+                if (j != w && in->omega[j] * p->r_wheel > in->omega[w] * p->r_wheel + p->est_anchor_eps) plausible = 0;
+            if (!plausible) {
+                a->wheel = -1;
+                a->t_try = 0.0;
+                return;
+            }
+            const double T = a->t_since > p->est_anchor_period_min ? a->t_since : p->est_anchor_period_min;
+            const double db = clampd(p->est_anchor_gain * a->best / T, -a->sig_b, a->sig_b);
+            s->v_hat += a->best;
+            if (s->v_hat < 0.0) s->v_hat = 0.0;
+            s->b_hat -= db;
+            a->sig_b *= 1.0 - p->est_anchor_gain;
+            if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
+            a->last_dv = a->best;
+            a->n_ok++;
+            a->wheel = -1;
+            a->t_since = 0.0;
+            a->t_try = 0.0;
+            return;
+        }
+    }
+    if (a->t_run >= p->est_anchor_tmax) { /* never spun up (or caliper never emptied): no measurement */
+        a->wheel = -1;
+        a->t_try = 0.0;
+    }
+}
+
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
     const double Ts = p->Ts, r = p->r_wheel;
@@ -29,16 +93,20 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
      * wheels are driven (they spin under traction), and the mean of the two
      * undriven fronts is the axle-centre speed even in a corner. */
     if (braking) {
+        /* The released reference wheel is measured on its own (anchor_measure):
+         * chasing it here while it spins up would blur that measurement. */
         for (i = 0; i < ABS_NW; i++) {
             const double vw = in->omega[i] * r;
-            if (vw > v_wheel) v_wheel = vw;
+            if (vw > v_wheel && i != s->anc.wheel) v_wheel = vw;
         }
     } else {
         v_wheel = 0.5 * (in->omega[ABS_FL] + in->omega[ABS_FR]) * r;
     }
 
     {
-        const double a = in->a_x - s->b_hat;
+        /* Plausibility: no tyre decelerates the car beyond mu_max g, and a
+         * braked car does not speed up. */
+        const double a = clampd(in->a_x - s->b_hat, -p->est_a_max, braking ? 0.0 : p->est_a_max);
         const double wc = 2.0 * ABS_PI * p->est_fc;
         double e, k;
         s->v_wref = clampd(v_wheel, s->v_wref + (a - p->est_a_tol_down) * Ts, s->v_wref + (a + p->est_a_tol_up) * Ts);
@@ -60,6 +128,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         /* Bias learning (PI observer) only while wheel speeds are trustworthy. */
         if (!braking && p->est_bias_tau > 0.0) s->b_hat -= Ts * (wc / p->est_bias_tau) * e;
     }
+    anchor_measure(p, s, in);
 
     {
         const double vd = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;

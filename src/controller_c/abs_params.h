@@ -78,7 +78,7 @@
        "Accelerometer bias uncertainty assumed at the start of a stop (schedules re-anchoring)")     \
     XR("est_bias_floor", est_bias_floor, 0.1, 0.001, 10.0, "m/s2", NULL,                           \
        "Lower bound of the bias uncertainty after re-anchorings (unmodelled drift, pitch)")         \
-    XR("est_anchor_gain", est_anchor_gain, 0.7, 0.0, 1.0, "1", NULL,                               \
+    XR("est_anchor_gain", est_anchor_gain, 0.4, 0.0, 1.0, "1", NULL,                               \
        "Fraction of the bias implied by an anchor's speed correction that is learned (also the uncertainty reduction)") \
     XR("est_anchor_period_min", est_anchor_period_min, 0.3, 0.01, 100.0, "s", NULL,              \
        "Shortest time between two re-anchorings")                                                   \
@@ -89,9 +89,9 @@
     XR("est_anchor_slip", est_anchor_slip, 0.005, 0.0, 0.1, "1", NULL,                             \
        "Slip an unbraked wheel still carries while the car decelerates (wheel inertia, drag)")      \
     XR("est_anchor_eps", est_anchor_eps, 0.03, 0.0, 1.0, "m/s", NULL,                              \
-       "The released wheel counts as spun up once its speed over the estimate rises less than this in est_anchor_settle") \
-    XR("est_anchor_settle", est_anchor_settle, 0.01, 0.0, 1.0, "s", NULL,                         \
-       "Settling window of the released reference wheel")                                           \
+       "The released wheel counts as settled once its speed over the estimate stays within this band for est_anchor_settle") \
+    XR("est_anchor_settle", est_anchor_settle, 0.015, 0.0, 1.0, "s", NULL,                         \
+       "Settling window of the released reference wheel (its mean speed over it is the measurement)")                                           \
     XR("est_anchor_tmax", est_anchor_tmax, 0.3, 0.001, 5.0, "s", NULL,                             \
        "Longest release of the reference wheel (no measurement if it has not spun up by then)")     \
     XR("est_p_brake", est_p_brake, 2e5, 0.0, 1e7, "Pa", "bar",                                     \

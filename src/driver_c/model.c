@@ -181,24 +181,27 @@ static int readable(const char *path) {
     return 1;
 }
 
-/* Resolves track_file: absolute or file:// as given, a relative name first in
- * resources/, then relative to the working directory. */
-static FmuStatus load_track(FmuInstance *inst, DriverData *d) {
+/* Resolves track_file: absolute paths and file:// URIs as given, a relative name
+ * first in resources/, then relative to the working directory. */
+static FmuStatus load_track(FmuInstance *inst, DriverData *d, int quiet) {
     char path[2 * FMU_STRLEN + 8], err[TRK_ERRLEN];
     const char *name = d->track_file, *res = fmu_view(inst)->resource_dir;
     int r;
     if (strncmp(name, "file://", 7) == 0) name += 7;
     if (*name == '\0') {
-        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+        if (!quiet)
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "track_file is empty: give a track CSV (e.g. fsg.csv from the FMU's resources)");
         return FMU_ERROR;
     }
-    if (name[0] == '/' || !res || !*res) snprintf(path, sizeof path, "%s", name);
+    if (name[0] == '/' || name[0] == '\\' || (name[0] != '\0' && name[1] == ':') || !res || !*res)
+        snprintf(path, sizeof path, "%s", name); /* absolute (POSIX, UNC or drive letter) */
     else {
         snprintf(path, sizeof path, "%s%s", res, name);
         if (!readable(path) && readable(name)) snprintf(path, sizeof path, "%s", name);
         else if (!readable(path)) {
-            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+            if (!quiet)
+                fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                     "track_file '%s' not found: neither '%s' nor '%s' relative to the working directory can be read",
                     name, path, name);
             return FMU_ERROR;
@@ -206,10 +209,11 @@ static FmuStatus load_track(FmuInstance *inst, DriverData *d) {
     }
     r = track_load(&d->track, path, d->track_type, err, sizeof err);
     if (r != 0) {
-        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s", err);
+        if (!quiet) fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s", err);
         return FMU_ERROR;
     }
-    fmu_log(inst, FMU_OK, LOG_EVENTS, "track '%s': %d points, %s, length %.1f m", path, d->track.n,
+    if (!quiet)
+        fmu_log(inst, FMU_OK, LOG_EVENTS, "track '%s': %d points, %s, length %.1f m", path, d->track.n,
             d->track.closed ? "closed" : "open", d->track.length);
     return FMU_OK;
 }
@@ -306,11 +310,15 @@ static void brake_test_commands(DriverData *d, double t, double dt) {
     d->a_target = 0.0;
 }
 
-static FmuStatus exit_init(FmuInstance *inst) {
+/* Loads the track, computes the profile and the outputs at the start time.
+ * quiet: for outputs read in initialization mode, where errors are reported
+ * later by fmi2ExitInitializationMode. */
+static FmuStatus setup(FmuInstance *inst, int quiet) {
     DriverData *d = fmu_data(inst);
     double t = fmu_time(inst);
     if (!(d->l_rear < d->wheelbase)) {
-        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "l_rear = %g m must be smaller than wheelbase = %g m", d->l_rear,
+        if (!quiet)
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "l_rear = %g m must be smaller than wheelbase = %g m", d->l_rear,
                 d->wheelbase);
         return FMU_ERROR;
     }
@@ -326,7 +334,7 @@ static FmuStatus exit_init(FmuInstance *inst) {
         brake_test_commands(d, t, 0.0);
         return FMU_OK;
     }
-    if (load_track(inst, d) != FMU_OK) return FMU_ERROR;
+    if (load_track(inst, d, quiet) != FMU_OK) return FMU_ERROR;
     {
         SpeedLimits l = limits(d);
         int i;
@@ -336,13 +344,27 @@ static FmuStatus exit_init(FmuInstance *inst) {
             if (d->v_prof[i] < d->v_profile_min) d->v_profile_min = d->v_prof[i];
             if (d->v_prof[i] > d->v_profile_max) d->v_profile_max = d->v_prof[i];
         }
-        fmu_log(inst, FMU_OK, LOG_EVENTS, "target speed %.2f..%.2f m/s (mu %.2f)", d->v_profile_min,
+        if (!quiet)
+            fmu_log(inst, FMU_OK, LOG_EVENTS, "target speed %.2f..%.2f m/s (mu %.2f)", d->v_profile_min,
                 d->v_profile_max, d->mu);
     }
     d->track_length = d->track.length;
     project(d, 1);
     d->s_prog_prev = d->s_prog;
     lap_commands(d, 0.0);
+    return FMU_OK;
+}
+
+static FmuStatus exit_init(FmuInstance *inst) { return setup(inst, 0); }
+
+/* Outputs in initialization mode; a bad setup leaves them at zero (the error is
+ * reported by fmi2ExitInitializationMode). */
+static FmuStatus init_outputs(FmuInstance *inst) {
+    DriverData *d = fmu_data(inst);
+    if (setup(inst, 1) != FMU_OK) {
+        d->p_master = d->steer = d->T_drive_rl = d->T_drive_rr = d->v_target = d->a_target = 0.0;
+        d->s_track = d->lateral_error = d->track_length = 0.0;
+    }
     return FMU_OK;
 }
 
@@ -383,5 +405,5 @@ const FmuModel fmu_model = {
     NULL,
     NULL,
     NULL,
-    NULL, /* init_outputs */
+    init_outputs,
 };

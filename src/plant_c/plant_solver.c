@@ -7,6 +7,14 @@
 
 #include "sundials_compat.h"
 
+/* Block sizes of the Newton matrix in LU_ORDER: kinematics (x, y, s, psi), the two axle
+ * blocks, the core (body and ride) states every tyre sees. */
+#define BLK_KIN 4
+#define BLK_AX 13
+#define BLK_CORE 9
+#define BLK_OFF_AX(b) (BLK_KIN + (b) * BLK_AX)
+#define BLK_OFF_CORE (BLK_KIN + 2 * BLK_AX)
+
 struct PlantSolver {
     SUNContext ctx;
     void *cv;
@@ -23,6 +31,12 @@ struct PlantSolver {
     PlantSys backup;        /* s at entry of ps_advance, restored on failure */
     long n_fd_rhs;          /* RHS calls made inside cv_jac */
     int pos[PLANT_NY];      /* position of each state in the Jacobian's storage order */
+    /* block factors of the Newton matrix (see the block solver below) */
+    double lu_ax[2][BLK_AX * BLK_AX], w_ax[2][BLK_AX * BLK_CORE];
+    double lu_core[BLK_CORE * BLK_CORE], lu_kin[BLK_KIN * BLK_KIN];
+    sunindextype piv_ax[2][BLK_AX], piv_core[BLK_CORE], piv_kin[BLK_KIN];
+    const double *m_a;      /* the Newton matrix of the last setup (owned by CVODE) */
+    sunindextype ls_flag;
 };
 
 /* CVODE vector: vehicle states, then caliper pressures, then accumulator volumes. */
@@ -476,20 +490,151 @@ static int k_ls_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector b, su
     return SUNLS_SUCCESS;
 }
 
-/* Solve with a Newton matrix whose rows and columns are in LU_ORDER (cv_jac stores J
- * that way; I - gamma J keeps the permutation since it is symmetric). */
-static int k_ls_solve_perm(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector b, sunrealtype tol)
+/* ---- block solver of the Newton matrix -----------------------------------
+ * In LU_ORDER, M = I - gamma J has the structure
+ *     [ Kk  0   0   Kc ]   kinematics: x, y, s, psi (nothing depends on x, y, s)
+ *     [ 0   A0  0   B0 ]   front axle: its wheels, slips, ride, calipers, accumulator
+ *     [ 0   0   A1  B1 ]   rear axle
+ *     [ 0   D0  D1  C  ]   core: v_x, v_y, yaw rate, sprung-mass ride
+ * (an axle's rows never see the other axle or the kinematics; the core rows never see
+ * the kinematics). Block elimination factors A0, A1 (13 x 13, partial pivoting), forms
+ * W = A^-1 B and the Schur complement S = C - D0 W0 - D1 W1 (9 x 9, partial pivoting) and
+ * the kinematic block Kk (4 x 4): a third of the dense LU's work, and the solves touch
+ * only the non-zero blocks. The entries outside the blocks are exact zeros of the
+ * Jacobian (cv_jac computes every column from the same arithmetic as the RHS, so the
+ * unaffected rows difference to 0), so this is the same linear system as the dense LU
+ * solves, with pivoting restricted to within the diagonal blocks (which are diagonally
+ * dominant for small gamma: M -> I); a zero pivot is reported as a recoverable failure
+ * and CVODE retries with a smaller step. */
+
+/* Copies the (r0.., c0..) sub-block of the n x n column-major a into b (rows x cols). */
+static void blk_get(const double *a, int r0, int c0, int rows, int cols, double *b)
 {
-    SUNLinearSolverContent_Dense c = (SUNLinearSolverContent_Dense)S->content;
-    const sunrealtype *bd = NV_DATA_S(b);
-    sunrealtype *xd = NV_DATA_S(x), w[PLANT_NY];
-    int i;
+    int i, j;
+    for (j = 0; j < cols; j++) {
+        const double *col = a + (size_t)(c0 + j) * PLANT_NY + r0;
+        for (i = 0; i < rows; i++) b[j * rows + i] = col[i];
+    }
+}
+
+static int k_block_setup(SUNLinearSolver S, SUNMatrix A)
+{
+    PlantSolver *ps = (PlantSolver *)S->content;
+    const double *a = SM_DATA_D(A);
+    double *sc = ps->lu_core;
+    int b, i, j, k;
+    ps->m_a = a;
+    ps->ls_flag = 0;
+    blk_get(a, BLK_OFF_CORE, BLK_OFF_CORE, BLK_CORE, BLK_CORE, sc);
+    for (b = 0; b < 2; b++) {
+        const int o = BLK_OFF_AX(b);
+        double *lu = ps->lu_ax[b], *w = ps->w_ax[b];
+        blk_get(a, o, o, BLK_AX, BLK_AX, lu);
+        if ((ps->ls_flag = k_getrf(lu, BLK_AX, ps->piv_ax[b])) != 0) {
+            ps->ls_flag += o;
+            return SUNLS_LUFACT_FAIL;
+        }
+        blk_get(a, o, BLK_OFF_CORE, BLK_AX, BLK_CORE, w);
+        for (j = 0; j < BLK_CORE; j++) k_getrs(lu, BLK_AX, ps->piv_ax[b], w + j * BLK_AX);
+        /* S -= D W, D = rows of the core, columns of the axle */
+        for (j = 0; j < BLK_CORE; j++) {
+            double *sj = sc + j * BLK_CORE;
+            const double *wj = w + j * BLK_AX;
+            for (k = 0; k < BLK_AX; k++) {
+                const double f = wj[k];
+                const double *dk = a + (size_t)(o + k) * PLANT_NY + BLK_OFF_CORE;
+                if (f != 0.0)
+                    for (i = 0; i < BLK_CORE; i++) sj[i] -= dk[i] * f;
+            }
+        }
+    }
+    if ((ps->ls_flag = k_getrf(sc, BLK_CORE, ps->piv_core)) != 0) {
+        ps->ls_flag += BLK_OFF_CORE;
+        return SUNLS_LUFACT_FAIL;
+    }
+    blk_get(a, 0, 0, BLK_KIN, BLK_KIN, ps->lu_kin);
+    if ((ps->ls_flag = k_getrf(ps->lu_kin, BLK_KIN, ps->piv_kin)) != 0) return SUNLS_LUFACT_FAIL;
+    return SUNLS_SUCCESS;
+}
+
+static int k_block_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector bv, sunrealtype tol)
+{
+    PlantSolver *ps = (PlantSolver *)S->content;
+    const double *a = SM_DATA_D(A), *bd = NV_DATA_S(bv);
+    double *xd = NV_DATA_S(x), w[PLANT_NY];
+    double *xc = w + BLK_OFF_CORE;
+    int b, i, j;
     (void)tol;
     for (i = 0; i < PLANT_NY; i++) w[i] = bd[LU_ORDER[i]];
-    k_getrs(SM_DATA_D(A), PLANT_NY, c->pivots, w);
+    /* y_b = A_b^-1 r_b, r_c -= D_b y_b */
+    for (b = 0; b < 2; b++) {
+        const int o = BLK_OFF_AX(b);
+        double *y = w + o;
+        k_getrs(ps->lu_ax[b], BLK_AX, ps->piv_ax[b], y);
+        for (j = 0; j < BLK_AX; j++) {
+            const double f = y[j];
+            const double *dj = a + (size_t)(o + j) * PLANT_NY + BLK_OFF_CORE;
+            if (f != 0.0)
+                for (i = 0; i < BLK_CORE; i++) xc[i] -= dj[i] * f;
+        }
+    }
+    k_getrs(ps->lu_core, BLK_CORE, ps->piv_core, xc);
+    /* x_b = y_b - W_b x_c; kinematics: Kk x_k = r_k - Kc x_c */
+    for (j = 0; j < BLK_CORE; j++) {
+        const double f = xc[j];
+        const double *kc = a + (size_t)(BLK_OFF_CORE + j) * PLANT_NY;
+        if (f == 0.0) continue;
+        for (b = 0; b < 2; b++) {
+            const double *wj = ps->w_ax[b] + j * BLK_AX;
+            double *y = w + BLK_OFF_AX(b);
+            for (i = 0; i < BLK_AX; i++) y[i] -= wj[i] * f;
+        }
+        for (i = 0; i < BLK_KIN; i++) w[i] -= kc[i] * f;
+    }
+    k_getrs(ps->lu_kin, BLK_KIN, ps->piv_kin, w);
     for (i = 0; i < PLANT_NY; i++) xd[LU_ORDER[i]] = w[i];
-    c->last_flag = SUNLS_SUCCESS;
+    ps->ls_flag = SUNLS_SUCCESS;
     return SUNLS_SUCCESS;
+}
+
+static SUNLinearSolver_Type k_block_type(SUNLinearSolver S)
+{
+    (void)S;
+    return SUNLINEARSOLVER_DIRECT;
+}
+static SUNLinearSolver_ID k_block_id(SUNLinearSolver S)
+{
+    (void)S;
+    return SUNLINEARSOLVER_CUSTOM;
+}
+static int k_block_init(SUNLinearSolver S)
+{
+    ((PlantSolver *)S->content)->ls_flag = 0;
+    return SUNLS_SUCCESS;
+}
+static sunindextype k_block_lastflag(SUNLinearSolver S) { return ((PlantSolver *)S->content)->ls_flag; }
+static int k_block_free(SUNLinearSolver S)
+{
+    if (S) {
+        S->content = NULL; /* the PlantSolver is not ours */
+        SUNLinSolFreeEmpty(S);
+    }
+    return 0;
+}
+
+static SUNLinearSolver new_block_solver(PlantSolver *ps)
+{
+    SUNLinearSolver S = SUNLinSolNewEmpty(ps->ctx);
+    if (!S) return NULL;
+    S->content = ps;
+    S->ops->gettype = k_block_type;
+    S->ops->getid = k_block_id;
+    S->ops->initialize = k_block_init;
+    S->ops->setup = k_block_setup;
+    S->ops->solve = k_block_solve;
+    S->ops->lastflag = k_block_lastflag;
+    S->ops->free = k_block_free;
+    return S;
 }
 
 static SUNMatrix k_mat_clone(SUNMatrix A);
@@ -510,11 +655,11 @@ static SUNMatrix k_mat_clone(SUNMatrix A)
     return B;
 }
 
-static void install_matrix_kernels(SUNMatrix A, SUNLinearSolver LS, int permuted)
+static void install_matrix_kernels(SUNMatrix A, SUNLinearSolver LS)
 {
     install_mat_ops(A);
     LS->ops->setup = k_ls_setup;
-    LS->ops->solve = permuted ? k_ls_solve_perm : k_ls_solve;
+    LS->ops->solve = k_ls_solve;
 }
 
 /* ---- setup / teardown ----------------------------------------------------- */
@@ -563,8 +708,13 @@ int ps_setup(PlantSolver *ps, PlantSys *s, const PlantSolverOpts *o, char *err, 
         install_vector_kernels(ps->y);
         install_vector_kernels(ps->atol);
     }
-    ps->LS = SUNLinSol_Dense(ps->y, ps->A, ps->ctx);
-    if (ps->LS && o->fast_kernels) install_matrix_kernels(ps->A, ps->LS, o->analytic_jac);
+    if (o->fast_kernels && o->analytic_jac) {
+        install_mat_ops(ps->A);
+        ps->LS = new_block_solver(ps);
+    } else {
+        ps->LS = SUNLinSol_Dense(ps->y, ps->A, ps->ctx);
+        if (ps->LS && o->fast_kernels) install_matrix_kernels(ps->A, ps->LS);
+    }
     ps->eh.fn = on_error;
     ps->eh.data = ps;
     veh_state_nominal(&s->vp, nom);

@@ -70,10 +70,10 @@ static double burckhardt_mu_over_s(double c1, double c2, double c3, double s)
     return c1 * c2 * g - c3;
 }
 
-static void burckhardt_forces(const TireModel *t, double kappa, double alpha, double Fz,
+/* sa = sin(alpha) */
+static void burckhardt_forces(const TireModel *t, double kappa, double sa, double Fz,
                               double mus, double *Fx, double *Fy)
 {
-    const double sa = sin(alpha);
     const double s = sqrt(kappa * kappa + sa * sa);
     double f = mus * burckhardt_mu_over_s(t->c1, t->c2, t->c3, s);
     /* mu < 0 would push along the slip; only far beyond the fitted range (s > 1) */
@@ -152,6 +152,43 @@ static void long_shape(const MfCoeffs *m, double dfz, double lmux, LongShape *L)
     L->E_brake = fmin(e0 * (1.0 + m->PEX4), 1.0);
 }
 
+/* sin(C atan(w)) and cos(C atan(w)) by exact trigonometric identities for the
+ * shape factors fits usually pin (C = 1, 1.5, 2: PCX1, PCY1 = 1.5, RCX1 = RCY1 = 1,
+ * PKY4 = 2 in the shipped files), which replaces an atan and a sin/cos by square roots.
+ * theta = atan(w) lies in (-pi/2, pi/2), so cos(theta/2) = sqrt((1 + cos theta)/2) > 0
+ * and sin(theta/2) = sin(theta) / (2 cos(theta/2)) keeps full relative accuracy at small
+ * theta. |w| beyond 1e150 (w^2 would overflow) takes the library functions. */
+static double sin_c_atan(double C, double w)
+{
+    if (fabs(w) < 1e150) {
+        if (C == 1.5) {
+            const double c = 1.0 / sqrt(1.0 + w * w), s = w * c;
+            const double ch = sqrt(0.5 * (1.0 + c));
+            return s * ch + c * (0.5 * s / ch); /* sin(theta + theta/2) */
+        }
+        if (C == 1.0) return w / sqrt(1.0 + w * w);
+        if (C == 2.0) return 2.0 * w / (1.0 + w * w);
+    }
+    return sin(C * atan(w));
+}
+
+static double cos_c_atan(double C, double w)
+{
+    if (fabs(w) < 1e150) {
+        if (C == 1.0) return 1.0 / sqrt(1.0 + w * w);
+        if (C == 2.0) return (1.0 - w * w) / (1.0 + w * w);
+        if (C == 1.5) {
+            const double c = 1.0 / sqrt(1.0 + w * w), s = w * c;
+            const double ch = sqrt(0.5 * (1.0 + c));
+            return c * ch - s * (0.5 * s / ch); /* cos(theta + theta/2) */
+        }
+    }
+    return cos(C * atan(w));
+}
+
+/* cos(atan(x)) = 1 / sqrt(1 + x^2) */
+static double cos_atan(double x) { return fabs(x) < 1e150 ? 1.0 / sqrt(1.0 + x * x) : cos(atan(x)); }
+
 /* The sign switch of E at kx = 0 leaves Fx0 twice continuously differentiable there, since
  * Bx - atan(Bx) = O(x^3). */
 static double long_fx0n(const LongShape *L, double kappa)
@@ -159,26 +196,29 @@ static double long_fx0n(const LongShape *L, double kappa)
     const double kx = kappa + L->SH;                                          /* 4.E10 */
     const double E = kx < 0.0 ? L->E_brake : L->E_drive;
     const double u = L->B * kx;
-    return L->mu * sin(L->C * atan(u - E * (u - atan(u)))) + L->SVn;          /* 4.E9 */
+    return L->mu * sin_c_atan(L->C, u - E * (u - atan(u))) + L->SVn;          /* 4.E9 */
 }
 
-/* Combined-slip weighting of Gxa/Gyk: cos(C atan(B x - E (B x - atan(B x)))). */
+/* Combined-slip weighting of Gxa/Gyk: cos(C atan(B x - E (B x - atan(B x)))); exactly 1 at
+ * x = 0 (the denominators at the usual zero offsets RHX1 = SHyk = 0). */
 static double mf_weight(double B, double C, double E, double x)
 {
     const double u = B * x;
-    return cos(C * atan(u - E * (u - atan(u))));
+    if (x == 0.0) return 1.0;
+    return cos_c_atan(C, u - E * (u - atan(u)));
 }
 
-static void mf_forces(const MfCoeffs *m, double kappa, double alpha, double Fz, double mus,
+/* ta = tan(alpha): the plant's lateral slip state is tan(alpha) itself, so it is passed
+ * as such (alpha* of 4.E3) instead of through atan and back through tan. */
+static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, double mus,
                       double *Fx, double *Fy)
 {
     const double Fz0 = m->FNOMIN * m->LFZO;                                   /* 4.E1 */
     const double dfz = dfz_used((Fz - Fz0) / Fz0);                            /* 4.E2a */
     const double lmux = m->LMUX * mus, lmuy = m->LMUY * mus;                  /* 4.E7 */
-    const double ta = tan(alpha);                                             /* alpha*, 4.E3 */
     LongShape L;
     double Fx0, Cy, muy, Dy, Kya, SHy, SVy, ay, Ey, By, u, Fy0;
-    double Bxa, Exa, Gxa, Byk, Eyk, SHyk, Gyk, DVyk, SVyk;
+    double Bxa, Exa, Gxa, Byk, Eyk, SHyk, Gyk, SVyk = 0.0;
 
     long_shape(m, dfz, lmux, &L);
     Fx0 = Fz * long_fx0n(&L, kappa);
@@ -186,7 +226,7 @@ static void mf_forces(const MfCoeffs *m, double kappa, double alpha, double Fz, 
     Cy = m->PCY1 * m->LCY;                                                    /* 4.E21 */
     muy = (m->PDY1 + m->PDY2 * dfz) * lmuy;                                   /* 4.E23 */
     Dy = muy * Fz;                                                            /* 4.E22 */
-    Kya = m->PKY1 * Fz0 * sin(m->PKY4 * atan((1.0 + dfz) / m->PKY2)) * m->LKY; /* 4.E25 */
+    Kya = m->PKY1 * Fz0 * sin_c_atan(m->PKY4, (1.0 + dfz) / m->PKY2) * m->LKY; /* 4.E25 */
     SHy = (m->PHY1 + m->PHY2 * dfz) * m->LHY;                                 /* 4.E27 */
     SVy = Fz * (m->PVY1 + m->PVY2 * dfz) * m->LVY * lmuy;                     /* 4.E29 */
     ay = ta + SHy;                                                            /* 4.E20 */
@@ -194,21 +234,23 @@ static void mf_forces(const MfCoeffs *m, double kappa, double alpha, double Fz, 
               1.0);                                                           /* 4.E24 */
     By = Kya / (Cy * Dy + TIRE_EPS_B * Fz);                                   /* 4.E26 */
     u = By * ay;
-    Fy0 = Dy * sin(Cy * atan(u - Ey * (u - atan(u)))) + SVy;                  /* 4.E19 */
+    Fy0 = Dy * sin_c_atan(Cy, u - Ey * (u - atan(u))) + SVy;                  /* 4.E19 */
 
-    Bxa = m->RBX1 * cos(atan(m->RBX2 * kappa)) * m->LXAL;                     /* 4.E54 */
+    Bxa = m->RBX1 * cos_atan(m->RBX2 * kappa) * m->LXAL;                      /* 4.E54 */
     Exa = fmin(m->REX1 + m->REX2 * dfz, 1.0);                                 /* 4.E56 */
     Gxa = mf_weight(Bxa, m->RCX1, Exa, ta + m->RHX1) /                        /* 4.E51-53 */
           mf_weight(Bxa, m->RCX1, Exa, m->RHX1);
     *Fx = Gxa * Fx0;                                                          /* 4.E50 */
 
-    Byk = m->RBY1 * cos(atan(m->RBY2 * (ta - m->RBY3))) * m->LYKA;            /* 4.E62 */
+    Byk = m->RBY1 * cos_atan(m->RBY2 * (ta - m->RBY3)) * m->LYKA;             /* 4.E62 */
     Eyk = fmin(m->REY1 + m->REY2 * dfz, 1.0);                                 /* 4.E64 */
     SHyk = m->RHY1 + m->RHY2 * dfz;                                           /* 4.E65 */
     Gyk = mf_weight(Byk, m->RCY1, Eyk, kappa + SHyk) /                        /* 4.E59-61 */
           mf_weight(Byk, m->RCY1, Eyk, SHyk);
-    DVyk = muy * Fz * (m->RVY1 + m->RVY2 * dfz) * cos(atan(m->RVY4 * ta));    /* 4.E67 */
-    SVyk = DVyk * sin(m->RVY5 * atan(m->RVY6 * kappa)) * m->LVYKA;            /* 4.E66 */
+    if (m->RVY1 != 0.0 || m->RVY2 != 0.0) {                                   /* else DVyk = 0 */
+        const double DVyk = muy * Fz * (m->RVY1 + m->RVY2 * dfz) * cos_atan(m->RVY4 * ta); /* 4.E67 */
+        SVyk = DVyk * sin(m->RVY5 * atan(m->RVY6 * kappa)) * m->LVYKA;       /* 4.E66 */
+    }
     *Fy = Gyk * Fy0 + SVyk;                                                   /* 4.E58 */
 }
 
@@ -260,8 +302,8 @@ static void mf_peak(const MfCoeffs *m, double Fz, double mus, double *mu_peak, d
 
 /* ------------------------------------------------------------------ dispatch */
 
-void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
-                 double *Fx, double *Fy)
+void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
+                     double *Fx, double *Fy)
 {
     const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
     *Fx = 0.0;
@@ -269,21 +311,43 @@ void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, doub
     if (!(Fz > 0.0)) return;
     if (t->model == TIRE_MF) {
         if (t->mf.FNOMIN * t->mf.LFZO > 0.0) /* else no coefficients loaded */
-            mf_forces(&t->mf, kappa, alpha, Fz, mus, Fx, Fy);
+            mf_forces(&t->mf, kappa, tan_alpha, Fz, mus, Fx, Fy);
     }
-    else if (t->model == TIRE_BURCKHARDT)
-        burckhardt_forces(t, kappa, alpha, Fz, mus, Fx, Fy);
+    else if (t->model == TIRE_BURCKHARDT) {
+        const double sa = fabs(tan_alpha) < 1e150 ? tan_alpha / sqrt(1.0 + tan_alpha * tan_alpha)
+                                                  : (tan_alpha > 0.0 ? 1.0 : -1.0);
+        burckhardt_forces(t, kappa, sa, Fz, mus, Fx, Fy);
+    }
+}
+
+void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
+                 double *Fx, double *Fy)
+{
+    if (t->model == TIRE_BURCKHARDT) { /* any alpha: sin(alpha) directly */
+        const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
+        *Fx = 0.0;
+        *Fy = 0.0;
+        if (Fz > 0.0) burckhardt_forces(t, kappa, sin(alpha), Fz, mus, Fx, Fy);
+        return;
+    }
+    tire_forces_tan(t, kappa, tan(alpha), Fz, mu_scale, Fx, Fy);
+}
+
+void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
+                          double mu_scale, double *Fx, double *Fy)
+{
+    if (t->model == TIRE_MF && (double)side * t->mf.TYRESIDE < 0.0) {
+        tire_forces_tan(t, kappa, -tan_alpha, Fz, mu_scale, Fx, Fy);
+        *Fy = -*Fy;
+    } else {
+        tire_forces_tan(t, kappa, tan_alpha, Fz, mu_scale, Fx, Fy);
+    }
 }
 
 void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
                       double mu_scale, double *Fx, double *Fy)
 {
-    if (t->model == TIRE_MF && (double)side * t->mf.TYRESIDE < 0.0) {
-        tire_forces(t, kappa, -alpha, Fz, mu_scale, Fx, Fy);
-        *Fy = -*Fy;
-    } else {
-        tire_forces(t, kappa, alpha, Fz, mu_scale, Fx, Fy);
-    }
+    tire_forces_side_tan(t, side, kappa, tan(alpha), Fz, mu_scale, Fx, Fy);
 }
 
 void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,

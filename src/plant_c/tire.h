@@ -104,6 +104,14 @@ void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, doub
 void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
                       double mu_scale, double *Fx, double *Fy);
 
+/* As tire_forces / tire_forces_side with tan(alpha) instead of alpha (|alpha| < pi/2): the
+ * MF works with tan(alpha) (4.E3) and the plant's lateral slip state is tan(alpha), so this
+ * form spares an atan/tan pair per call. */
+void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
+                     double *Fx, double *Fy);
+void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
+                          double mu_scale, double *Fx, double *Fy);
+
 /* Peak of the pure longitudinal braking friction -Fx/Fz over kappa in [-1, 0] at this load and
  * scale, and the slip magnitude (positive) where it occurs.
  * MF: the peak of sin(C atan(.)) solved in closed form plus a bounded safeguarded Newton solve

@@ -171,7 +171,7 @@ static void wheel_tyre(const VehParams *p, const VehDerived *d, const TireModel 
     double vx = x[VX_VX], vy = x[VX_VY], r = x[VX_R];
     double vcx = vx - r * d->yw[i], vcy = vy + r * d->xw[i];
     double fz = d->Fz0[i] - p->k_t * x[VX_ZU0 + i] - p->c_t * x[VX_VZU0 + i];
-    double avx, fade = 0.0, ka, al;
+    double avx, fade = 0.0, ka, ta;
     w->vwx = vcx;
     w->vwy = vcy;
     if (i < 2) {
@@ -184,8 +184,8 @@ static void wheel_tyre(const VehParams *p, const VehDerived *d, const TireModel 
     avx = fabs(w->vwx);
     if (avx < p->v_damp) fade = 0.5 * (1.0 + cos(PI * avx / p->v_damp));
     ka = x[VX_KA0 + i] + fade * w->vs / p->v_sd;
-    al = atan(x[VX_AL0 + i] + fade * w->vwy / p->v_sd);
-    tire_forces_side(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, al, w->Fz, in->mu[i], &w->Fx,
+    ta = x[VX_AL0 + i] + fade * w->vwy / p->v_sd; /* tan alpha */
+    tire_forces_side_tan(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, ta, w->Fz, in->mu[i], &w->Fx,
                      &w->Fy);
 }
 

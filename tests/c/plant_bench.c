@@ -1,9 +1,18 @@
 /* Benchmark / profiling harness of the plant linked directly with the framework:
  * a stop from v0 = 100 km/h stepped at 1 ms through the fmi2 API.
- *   usage: plant_bench RESOURCE_DIR [mode] [rtol]
+ *   usage: plant_bench RESOURCE_DIR [mode] [rtol] [repeats]
  *   mode 0: valves open (locked-wheel stop)
  *   mode 1: ABS-like valve pattern, the command changes every step
- *   mode 2: pseudo-random commands in [-1, 1] every step (worst case) */
+ *   mode 2: pseudo-random commands in [-1, 1] every step (worst case)
+ *   mode 3: the per-wheel slip-threshold ABS of tests/plant_run.py --bench (dump above
+ *           15 % slip, hold above 8 %, apply below, never the same command twice), to
+ *           0.5 m/s as there
+ *   mode 4: open-loop replay of the valve commands in $PLANT_BENCH_REPLAY (a trace file
+ *           written by another run), for accuracy comparisons free of the feedback's
+ *           threshold decisions
+ * rtol 0: the FMU's default tolerance. The time reported is the best of `repeats` runs
+ * (process CPU time).
+ * With PLANT_BENCH_TRACE=file, t u_fl..rr v_x s omega_fl..rr p_fl..rr is written every step. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdarg.h>
 #include <stdio.h>
@@ -13,6 +22,8 @@
 
 #include "fmi2Functions.h"
 #include "fmu.h"
+
+#define MAX_REPLAY 20000
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st, fmi2String cat, fmi2String msg,
                    ...)
@@ -43,39 +54,41 @@ static fmi2ValueReference vr_of(const char *name)
     exit(2);
 }
 
-int main(int argc, char **argv)
+static const char *const SNAMES[] = {"n_steps", "n_rhs",     "n_jac",      "n_reinit",
+                                     "n_roots", "n_lsetups", "n_nliters", "n_errfails"};
+static const char *const ONAMES[] = {"v_x",      "s",        "slip_fl",  "slip_fr",  "slip_rl",
+                                     "slip_rr",  "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+                                     "p_fl",     "p_fr",     "p_rl",     "p_rr"};
+
+typedef struct {
+    double t, s, wall;
+    long n;
+    fmi2Integer st[8];
+} Result;
+
+static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay)[4], long n_replay, Result *r)
 {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    char uri[2048], guid[40];
-    const char *names[] = {"n_steps", "n_rhs", "n_jac", "n_reinit", "n_roots", "n_lsetups", "n_nliters", "n_errfails"};
     const char *vnames[] = {"u_valve_fl", "u_valve_fr", "u_valve_rl", "u_valve_rr"};
-    fmi2ValueReference uv[4], ovr[3], svr[8], pm;
-    fmi2Real u[4], out[3] = {0, 0, 0}, p = 150e5;
-    fmi2Integer st[8];
-    int mode = argc > 2 ? atoi(argv[2]) : 1;
-    double rtol = argc > 3 ? atof(argv[3]) : 0.0;
-    double t = 0.0, h = 1e-3, t0, wall;
+    char guid[40];
+    fmi2ValueReference uv[4], ovr[14], svr[8], pm;
+    fmi2Real u[4] = {1, 1, 1, 1}, out[14] = {0}, p = 150e5;
+    double t = 0.0, h = 1e-3, t0;
     unsigned rng = 12345u;
     long n = 0;
     int i;
     fmi2Component c;
-    if (argc < 2) {
-        fprintf(stderr, "usage: %s RESOURCE_DIR [mode] [rtol]\n", argv[0]);
-        return 2;
-    }
-    snprintf(uri, sizeof uri, "file://%s", argv[1]);
     fmu_guid(guid);
     c = fmi2Instantiate("bench", fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2False);
     if (!c) return 1;
     for (i = 0; i < 4; i++) uv[i] = vr_of(vnames[i]);
-    for (i = 0; i < 8; i++) svr[i] = vr_of(names[i]);
-    ovr[0] = vr_of("v_x");
-    ovr[1] = vr_of("s");
-    ovr[2] = vr_of("slip_fl");
+    for (i = 0; i < 8; i++) svr[i] = vr_of(SNAMES[i]);
+    for (i = 0; i < 14; i++) ovr[i] = vr_of(ONAMES[i]);
     pm = vr_of("p_master");
     if (fmi2SetupExperiment(c, rtol > 0, rtol, 0.0, fmi2False, 0.0) != fmi2OK) return 1;
     if (fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK) return 1;
     fmi2SetReal(c, &pm, 1, &p);
+    fmi2GetReal(c, ovr, 14, out);
     t0 = now();
     for (;;) {
         if (mode == 1) {
@@ -90,6 +103,17 @@ int main(int argc, char **argv)
                 u[i] = ((rng >> 8) & 0xffff) / 32767.5 - 1.0;
             }
             fmi2SetReal(c, uv, 4, u);
+        } else if (mode == 3) {
+            for (i = 0; i < 4; i++) {
+                double sl = out[2 + i];
+                u[i] = sl > 0.15 ? -1.0 : sl > 0.08 ? 0.0 : 1.0;
+                if (u[i] < 1.0) u[i] += 1e-3 * (double)(n % 7);
+            }
+            fmi2SetReal(c, uv, 4, u);
+        } else if (mode == 4) {
+            if (n >= n_replay) break;
+            for (i = 0; i < 4; i++) u[i] = replay[n][i];
+            fmi2SetReal(c, uv, 4, u);
         }
         if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) {
             fprintf(stderr, "doStep failed at %g\n", t);
@@ -97,15 +121,66 @@ int main(int argc, char **argv)
         }
         t += h;
         n++;
-        fmi2GetReal(c, ovr, 3, out);
-        if (out[0] < 0.1 || t > 5.0) break;
+        fmi2GetReal(c, ovr, 14, out);
+        if (tf) {
+            fprintf(tf, "%.3f %.17g %.17g %.17g %.17g", t, u[0], u[1], u[2], u[3]);
+            for (i = 0; i < 14; i++)
+                if (i < 2 || i >= 6) fprintf(tf, " %.17g", out[i]);
+            fputc('\n', tf);
+        }
+        if (mode != 4 && (out[0] < (mode == 3 ? 0.5 : 0.1) || t > 5.0)) break;
     }
-    wall = now() - t0;
-    fmi2GetInteger(c, svr, 8, st);
-    printf("mode %d rtol %g: stop at t = %.3f s, s = %.3f m, %ld steps, %.2f us/step, %.0fx real time\n", mode,
-           rtol, t, out[1], n, wall / n * 1e6, t / wall);
-    for (i = 0; i < 8; i++) printf("  %s/step %.3f\n", names[i], (double)st[i] / n);
+    r->wall = now() - t0;
+    r->t = t;
+    r->s = out[1];
+    r->n = n;
+    fmi2GetInteger(c, svr, 8, r->st);
     fmi2Terminate(c);
     fmi2FreeInstance(c);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    char uri[2048];
+    const char *trace = getenv("PLANT_BENCH_TRACE"), *rp = getenv("PLANT_BENCH_REPLAY");
+    int mode = argc > 2 ? atoi(argv[2]) : 1;
+    double rtol = argc > 3 ? atof(argv[3]) : 0.0;
+    int repeats = argc > 4 ? atoi(argv[4]) : 1;
+    static double replay[MAX_REPLAY][4];
+    long n_replay = 0;
+    Result best, r;
+    memset(&best, 0, sizeof best);
+    int k, i;
+    if (argc < 2) {
+        fprintf(stderr, "usage: %s RESOURCE_DIR [mode] [rtol] [repeats]\n", argv[0]);
+        return 2;
+    }
+    snprintf(uri, sizeof uri, "file://%s", argv[1]);
+    if (mode == 4) {
+        FILE *f = rp ? fopen(rp, "r") : NULL;
+        char line[4096];
+        if (!f) {
+            fprintf(stderr, "mode 4 needs PLANT_BENCH_REPLAY=trace file\n");
+            return 2;
+        }
+        while (n_replay < MAX_REPLAY && fgets(line, sizeof line, f)) {
+            double tt;
+            if (sscanf(line, "%lf %lf %lf %lf %lf", &tt, &replay[n_replay][0], &replay[n_replay][1],
+                       &replay[n_replay][2], &replay[n_replay][3]) == 5)
+                n_replay++;
+        }
+        fclose(f);
+    }
+    if (repeats < 1) repeats = 1;
+    for (k = 0; k < repeats; k++) {
+        FILE *tf = (trace && k == 0) ? fopen(trace, "w") : NULL;
+        if (run(uri, mode, rtol, tf, replay, n_replay, &r) != 0) return 1;
+        if (tf) fclose(tf);
+        if (k == 0 || r.wall < best.wall) best = r;
+    }
+    printf("mode %d rtol %g: stop at t = %.3f s, s = %.3f m, %ld steps, %.2f us/step, %.0fx real time\n", mode,
+           rtol, best.t, best.s, best.n, best.wall / best.n * 1e6, best.t / best.wall);
+    for (i = 0; i < 8; i++) printf("  %s/step %.3f\n", SNAMES[i], (double)best.st[i] / best.n);
     return 0;
 }
