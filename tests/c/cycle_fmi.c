@@ -12,13 +12,12 @@
  * Under valgrind the cycles check that nothing leaks.
  */
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
+#include "fmi_api.h"
 
 #define MAXV 256
 
@@ -29,23 +28,9 @@ typedef struct {
     char text[1024];
 } Item;
 
-typedef struct {
-    fmi2InstantiateTYPE *instantiate;
-    fmi2FreeInstanceTYPE *free_instance;
-    fmi2SetupExperimentTYPE *setup;
-    fmi2EnterInitializationModeTYPE *enter;
-    fmi2ExitInitializationModeTYPE *exit_init;
-    fmi2TerminateTYPE *terminate;
-    fmi2GetRealTYPE *get_real;
-    fmi2SetRealTYPE *set_real;
-    fmi2SetIntegerTYPE *set_int;
-    fmi2SetBooleanTYPE *set_bool;
-    fmi2SetStringTYPE *set_str;
-    fmi2DoStepTYPE *do_step;
-} Api;
 
 typedef struct {
-    const Api *api;
+    const FmiApi *api;
     const char *guid, *uri;
     const Item *items;
     int nitems, steps, nout;
@@ -61,7 +46,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 }
 
 static int run_once(Run *r) {
-    const Api *a = r->api;
+    const FmiApi *a = r->api;
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = a->instantiate("cycle", fmi2CoSimulation, r->guid, r->uri, &cb, fmi2False, fmi2False);
     int i, k = 0, st = 0;
@@ -74,11 +59,11 @@ static int run_once(Run *r) {
         fmi2Boolean bv = it->value != 0;
         fmi2String sv = it->text;
         if (it->kind == 'R') st |= a->set_real(c, &it->vr, 1, &it->value);
-        if (it->kind == 'I') st |= a->set_int(c, &it->vr, 1, &iv);
-        if (it->kind == 'B') st |= a->set_bool(c, &it->vr, 1, &bv);
-        if (it->kind == 'S') st |= a->set_str(c, &it->vr, 1, &sv);
+        if (it->kind == 'I') st |= a->set_integer(c, &it->vr, 1, &iv);
+        if (it->kind == 'B') st |= a->set_boolean(c, &it->vr, 1, &bv);
+        if (it->kind == 'S') st |= a->set_string(c, &it->vr, 1, &sv);
     }
-    st |= a->enter(c);
+    st |= a->enter_init(c);
     st |= a->exit_init(c);
     for (i = 0; i < r->steps && st <= fmi2Warning; i++) {
         st |= a->do_step(c, t, r->h, fmi2True);
@@ -98,20 +83,10 @@ static void *thread_main(void *arg) {
     return NULL;
 }
 
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (!p) {
-        fprintf(stderr, "missing symbol %s\n", name);
-        exit(2);
-    }
-    return p;
-}
-
 int main(int argc, char **argv) {
     static Item items[MAXV];
     static Run runs[64];
-    Api a;
-    void *lib;
+    FmiApi a;
     FILE *f;
     char line[1200];
     int nitems = 0, cycles, steps, nthreads, i, j, bad = 0;
@@ -120,24 +95,7 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s LIB.so GUID RESOURCE_URI SETUP.txt CYCLES STEPS H THREADS\n", argv[0]);
         return 2;
     }
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "%s\n", dlerror());
-        return 2;
-    }
-#define LOAD(field, name) *(void **)(&a.field) = sym(lib, name)
-    LOAD(instantiate, "fmi2Instantiate");
-    LOAD(free_instance, "fmi2FreeInstance");
-    LOAD(setup, "fmi2SetupExperiment");
-    LOAD(enter, "fmi2EnterInitializationMode");
-    LOAD(exit_init, "fmi2ExitInitializationMode");
-    LOAD(terminate, "fmi2Terminate");
-    LOAD(get_real, "fmi2GetReal");
-    LOAD(set_real, "fmi2SetReal");
-    LOAD(set_int, "fmi2SetInteger");
-    LOAD(set_bool, "fmi2SetBoolean");
-    LOAD(set_str, "fmi2SetString");
-    LOAD(do_step, "fmi2DoStep");
+    if (fmi_api_open(argv[1], &a) != 0) return 2;
     f = fopen(argv[4], "r");
     if (!f) {
         perror(argv[4]);
@@ -186,6 +144,6 @@ int main(int argc, char **argv) {
         }
         printf("threads: %d %s\n", nthreads, bad ? "DIFFERENT" : "identical");
     }
-    dlclose(lib);
+    fmi_api_close(&a);
     return bad;
 }

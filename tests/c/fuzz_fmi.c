@@ -13,14 +13,13 @@
  * VARS.txt: one line per variable: "vr type causality variability start"
  *   type R/I/B/S, causality p/i/o/l/c, variability c/f/t/d/k
  */
-#include <dlfcn.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
+#include "fmi_api.h"
 
 typedef struct {
     unsigned vr;
@@ -28,33 +27,6 @@ typedef struct {
     double start;
 } Var;
 
-typedef struct {
-    fmi2InstantiateTYPE *instantiate;
-    fmi2FreeInstanceTYPE *free_instance;
-    fmi2SetupExperimentTYPE *setup;
-    fmi2EnterInitializationModeTYPE *enter;
-    fmi2ExitInitializationModeTYPE *exit_init;
-    fmi2TerminateTYPE *terminate;
-    fmi2ResetTYPE *reset;
-    fmi2GetRealTYPE *get_real;
-    fmi2SetRealTYPE *set_real;
-    fmi2GetIntegerTYPE *get_int;
-    fmi2SetIntegerTYPE *set_int;
-    fmi2GetBooleanTYPE *get_bool;
-    fmi2SetBooleanTYPE *set_bool;
-    fmi2GetStringTYPE *get_str;
-    fmi2SetStringTYPE *set_str;
-    fmi2DoStepTYPE *do_step;
-    fmi2GetFMUstateTYPE *get_state;
-    fmi2SetFMUstateTYPE *set_state;
-    fmi2FreeFMUstateTYPE *free_state;
-    fmi2SerializedFMUstateSizeTYPE *ser_size;
-    fmi2SerializeFMUstateTYPE *serialize;
-    fmi2DeSerializeFMUstateTYPE *deserialize;
-    fmi2GetRealStatusTYPE *get_real_status;
-    fmi2SetDebugLoggingTYPE *set_logging;
-    fmi2CancelStepTYPE *cancel;
-} Api;
 
 /* The standard's states, as the fuzzer tracks them. */
 enum { S_INSTANTIATED, S_INIT, S_STEP_OK, S_STEP_FAILED, S_TERMINATED, S_ERROR };
@@ -102,18 +74,8 @@ static unsigned long failures;
         }                                                                                                          \
     } while (0)
 
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (!p) {
-        fprintf(stderr, "missing symbol %s\n", name);
-        exit(2);
-    }
-    return p;
-}
-
 int main(int argc, char **argv) {
-    Api a;
-    void *lib;
+    FmiApi a;
     Var vars[4096];
     int nvars = 0, nseq, seq, call;
     FILE *f;
@@ -125,37 +87,7 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s LIB.so GUID RESOURCE_URI VARS.txt SEQUENCES SEED\n", argv[0]);
         return 2;
     }
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "%s\n", dlerror());
-        return 2;
-    }
-#define LOAD(field, name) *(void **)(&a.field) = sym(lib, name)
-    LOAD(instantiate, "fmi2Instantiate");
-    LOAD(free_instance, "fmi2FreeInstance");
-    LOAD(setup, "fmi2SetupExperiment");
-    LOAD(enter, "fmi2EnterInitializationMode");
-    LOAD(exit_init, "fmi2ExitInitializationMode");
-    LOAD(terminate, "fmi2Terminate");
-    LOAD(reset, "fmi2Reset");
-    LOAD(get_real, "fmi2GetReal");
-    LOAD(set_real, "fmi2SetReal");
-    LOAD(get_int, "fmi2GetInteger");
-    LOAD(set_int, "fmi2SetInteger");
-    LOAD(get_bool, "fmi2GetBoolean");
-    LOAD(set_bool, "fmi2SetBoolean");
-    LOAD(get_str, "fmi2GetString");
-    LOAD(set_str, "fmi2SetString");
-    LOAD(do_step, "fmi2DoStep");
-    LOAD(get_state, "fmi2GetFMUstate");
-    LOAD(set_state, "fmi2SetFMUstate");
-    LOAD(free_state, "fmi2FreeFMUstate");
-    LOAD(ser_size, "fmi2SerializedFMUstateSize");
-    LOAD(serialize, "fmi2SerializeFMUstate");
-    LOAD(deserialize, "fmi2DeSerializeFMUstate");
-    LOAD(get_real_status, "fmi2GetRealStatus");
-    LOAD(set_logging, "fmi2SetDebugLogging");
-    LOAD(cancel, "fmi2CancelStep");
+    if (fmi_api_open(argv[1], &a) != 0) return 2;
     f = fopen(argv[4], "r");
     if (!f) {
         perror(argv[4]);
@@ -210,7 +142,7 @@ int main(int argc, char **argv) {
                 break;
             case 1:
                 legal = state == S_INSTANTIATED;
-                st = a.enter(c);
+                st = a.enter_init(c);
                 if (legal && st == fmi2OK) state = S_INIT;
                 break;
             case 2:
@@ -244,9 +176,9 @@ int main(int argc, char **argv) {
                 legal = state == S_INSTANTIATED || state == S_INIT || state == S_STEP_OK;
                 switch (k < nvars ? vars[k].type : 'R') {
                 case 'R': st = a.set_real(c, &vr, 1, rint_(10) ? &r : NULL); break;
-                case 'I': st = a.set_int(c, &vr, 1, &iv); break;
-                case 'B': st = a.set_bool(c, &vr, 1, &b); break;
-                default: st = a.set_str(c, &vr, 1, &s); break;
+                case 'I': st = a.set_integer(c, &vr, 1, &iv); break;
+                case 'B': st = a.set_boolean(c, &vr, 1, &b); break;
+                default: st = a.set_string(c, &vr, 1, &s); break;
                 }
                 /* Setting a value may be refused for good reasons; an error then ends the instance. */
                 if (legal && st == fmi2Error) state = S_ERROR;
@@ -264,9 +196,9 @@ int main(int argc, char **argv) {
                 int readable = state != S_INSTANTIATED;
                 switch (k < nvars ? vars[k].type : 'R') {
                 case 'R': st = a.get_real(c, &vr, 1, &r); break;
-                case 'I': st = a.get_int(c, &vr, 1, &iv); break;
-                case 'B': st = a.get_bool(c, &vr, 1, &b); break;
-                default: st = a.get_str(c, &vr, 1, &s); break;
+                case 'I': st = a.get_integer(c, &vr, 1, &iv); break;
+                case 'B': st = a.get_boolean(c, &vr, 1, &b); break;
+                default: st = a.get_string(c, &vr, 1, &s); break;
                 }
                 legal = readable ? (k < nvars ? 1 : -1) : 0;
                 if (readable && k == nvars) CHECK(st == fmi2Error, "unknown value reference was accepted");
@@ -345,7 +277,7 @@ int main(int argc, char **argv) {
             }
             default:
                 legal = state == S_INSTANTIATED;
-                st = a.enter(c);
+                st = a.enter_init(c);
                 if (legal && st == fmi2OK) state = S_INIT;
                 break;
             }
@@ -365,6 +297,6 @@ int main(int argc, char **argv) {
     }
     printf("fuzz: %d sequences, %lu calls, %lu illegal calls checked, %lu failures\n", nseq, calls_total,
            illegal_total, failures);
-    dlclose(lib);
+    fmi_api_close(&a);
     return failures ? 1 : 0;
 }

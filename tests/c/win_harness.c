@@ -18,15 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
-
-#ifdef _WIN32
-#include <windows.h>
-typedef HMODULE LibHandle;
-#else
-#include <dlfcn.h>
-typedef void *LibHandle;
-#endif
+#include "fmi_api.h"
 
 #define MAX_ITEMS 256      /* parameters, outputs */
 #define MAX_INPUTS 200000  /* input settings over the whole run */
@@ -59,21 +51,6 @@ typedef struct {
     size_t nout;
 } Scenario;
 
-typedef struct {
-    fmi2InstantiateTYPE *instantiate;
-    fmi2FreeInstanceTYPE *free_instance;
-    fmi2SetupExperimentTYPE *setup;
-    fmi2EnterInitializationModeTYPE *enter_init;
-    fmi2ExitInitializationModeTYPE *exit_init;
-    fmi2TerminateTYPE *terminate;
-    fmi2SetRealTYPE *set_real;
-    fmi2SetIntegerTYPE *set_integer;
-    fmi2SetBooleanTYPE *set_boolean;
-    fmi2GetRealTYPE *get_real;
-    fmi2GetIntegerTYPE *get_integer;
-    fmi2GetBooleanTYPE *get_boolean;
-    fmi2DoStepTYPE *do_step;
-} Api;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
@@ -85,49 +62,6 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     vfprintf(stderr, message, ap);
     va_end(ap);
     fputc('\n', stderr);
-}
-
-static LibHandle open_library(const char *path)
-{
-#ifdef _WIN32
-    char buf[4096];
-    size_t k;
-    if (strlen(path) >= sizeof buf) return NULL;
-    for (k = 0; path[k]; k++) buf[k] = path[k] == '/' ? '\\' : path[k];
-    buf[k] = '\0';
-    return LoadLibraryA(buf);
-#else
-    return dlopen(path, RTLD_NOW | RTLD_LOCAL);
-#endif
-}
-
-/* Function pointers from data pointers (dlsym) or FARPROC: copied bytewise,
- * the conversion ISO C leaves undefined but both platforms define. */
-static int symbol(LibHandle lib, const char *name, void *fn_out, size_t size)
-{
-#ifdef _WIN32
-    FARPROC p = GetProcAddress(lib, name);
-#else
-    void *p = dlsym(lib, name);
-#endif
-    if (!p || size != sizeof p) {
-        fprintf(stderr, "win_harness: symbol %s not found\n", name);
-        return -1;
-    }
-    memcpy(fn_out, &p, size);
-    return 0;
-}
-
-#define LOAD(field, name) symbol(lib, name, &api->field, sizeof api->field)
-
-static int load_api(LibHandle lib, Api *api)
-{
-    return LOAD(instantiate, "fmi2Instantiate") | LOAD(free_instance, "fmi2FreeInstance") |
-           LOAD(setup, "fmi2SetupExperiment") | LOAD(enter_init, "fmi2EnterInitializationMode") |
-           LOAD(exit_init, "fmi2ExitInitializationMode") | LOAD(terminate, "fmi2Terminate") |
-           LOAD(set_real, "fmi2SetReal") | LOAD(set_integer, "fmi2SetInteger") |
-           LOAD(set_boolean, "fmi2SetBoolean") | LOAD(get_real, "fmi2GetReal") |
-           LOAD(get_integer, "fmi2GetInteger") | LOAD(get_boolean, "fmi2GetBoolean") | LOAD(do_step, "fmi2DoStep");
 }
 
 static int parse_scenario(FILE *f, Scenario *s)
@@ -173,7 +107,7 @@ static int parse_scenario(FILE *f, Scenario *s)
     return 0;
 }
 
-static int print_row(const Api *api, fmi2Component c, const Scenario *s, double t)
+static int print_row(const FmiApi *api, fmi2Component c, const Scenario *s, double t)
 {
     size_t k;
     printf("row %.17g", t);
@@ -200,8 +134,7 @@ int main(int argc, char **argv)
 {
     static Scenario s;
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    Api api;
-    LibHandle lib;
+    FmiApi api;
     fmi2Component c;
     size_t k;
     long step;
@@ -211,12 +144,10 @@ int main(int argc, char **argv)
         return 2;
     }
     if (parse_scenario(stdin, &s)) return 2;
-    lib = open_library(argv[1]);
-    if (!lib) {
+    if (fmi_api_open(argv[1], &api) != 0) {
         fprintf(stderr, "win_harness: cannot load %s\n", argv[1]);
         return 3;
     }
-    if (load_api(lib, &api)) return 3;
     c = api.instantiate("harness", fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2False);
     if (!c) {
         fprintf(stderr, "win_harness: fmi2Instantiate failed\n");
@@ -259,6 +190,7 @@ int main(int argc, char **argv)
     if (!rc) printf("end %ld\n", step);
     if (!rc) api.terminate(c);
     api.free_instance(c);
+    fmi_api_close(&api);
     fflush(stdout);
     return rc;
 }
