@@ -130,7 +130,7 @@ int main(int argc, char **argv) {
             int legal, op;
             unsigned long logs_before = env.log_count;
             /* Bias towards the normal life cycle so sequences get deep into stepping. */
-            op = rint_(3) == 0 ? rint_(16)
+            op = rint_(6) == 0 ? rint_(16)
                  : state == S_INSTANTIATED ? (rint_(2) ? 0 : 1)
                  : state == S_INIT        ? 2
                                           : (rint_(4) ? 3 : rint_(16));
@@ -290,7 +290,7 @@ int main(int argc, char **argv) {
             }
             if (st != fmi2OK) CHECK(env.log_count > logs_before, "op %d returned %d without a log message", op, st);
             if (state == -1) break; /* unknown state after restore: start a new sequence */
-            if (state == S_ERROR && rint_(2)) break;
+            if (state == S_ERROR && rint_(4) == 0) break;
         }
         if (saved) a.free_state(c, &saved);
         a.free_instance(c);
