@@ -1,10 +1,12 @@
 """`make bench` for the master: python -m co_sim.bench [--quick] [--out BENCHMARKS.md].
 
-1. Real-time factor of the default ABS stop (scenarios/default.toml, ABS on).
+1. Real-time factor of the default ABS stop (scenarios/default.toml, ABS on),
+   and of the FSG lap with ABS (scenarios/lap_fsg.toml; target >= 50 as well).
 2. Master cost per step against a bare closed loop of fmpy calls doing the same
-   FMI calls and the same physics (sensors -> controller -> valve commands ->
-   plant), once through fmpy's FMU2Slave methods (lists in, lists out) and once
-   through preallocated ctypes buffers (the floor: FMU time plus call cost).
+   FMI calls and the same physics (plant outputs -> driver -> controller ->
+   valve and driver commands -> plant), once through fmpy's FMU2Slave methods
+   (lists in, lists out) and once through preallocated ctypes buffers (the
+   floor: FMU time plus call cost).
 3. Our master against libcosim (libcosimpy) on the same SSP, 100 bar held from
    t = 0 on plant and controller, ABS on, fixed 1.4 s; wall-time ratio.
 4. Sweep throughput on a local dask cluster with 1 and 2 worker processes
@@ -54,76 +56,148 @@ def bench_default(reps: int) -> dict:
 
 
 def _bare_loop(scn, steps: int, raw: bool) -> float:
-    """Closed loop with plain fmpy calls (no recording, no road map, no sensor model)."""
+    """Closed loop with plain fmpy calls (no recording, no road map, no sensor model): plant outputs ->
+    driver -> controller -> plant, the same FMI calls as the master's."""
     from fmpy import instantiate_fmu
 
     system = scn.system
-    pc, ac = system.components["plant"], system.components["abs"]
-    plant = instantiate_fmu(pc.unzip_dir, pc.md, fmi_type="CoSimulation")
-    ctrl = instantiate_fmu(ac.unzip_dir, ac.md, fmi_type="CoSimulation")
-    pv, av = pc.variables, ac.variables
+    names = [n for n in ("plant", "driver", "abs") if n in system.components]
+    comps = {n: system.components[n] for n in names}
+    fmus = {n: instantiate_fmu(c.unzip_dir, c.md, fmi_type="CoSimulation") for n, c in comps.items()}
+    plant, ctrl = fmus["plant"], fmus["abs"]
+    drv = fmus.get("driver")
+    pv, av = comps["plant"].variables, comps["abs"].variables
     sens = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
     cmds = [f"u_valve_{w}" for w in WHEELS]
-    vr_p_out = [pv[n].valueReference for n in sens]
+    d_in = ["x", "y", "psi", "v_x", "s"]
+    d_out = ["p_master", "steer", "T_drive_rl", "T_drive_rr"]
+    vr_p_out = [pv[n].valueReference for n in sens + (d_in if drv else [])]
     vr_a_in = [av[n].valueReference for n in sens] + [av["p_master"].valueReference]
     vr_a_out = [av[n].valueReference for n in cmds]
-    vr_p_in = [pv[n].valueReference for n in cmds] + [pv["p_master"].valueReference]
+    vr_p_in = [pv[n].valueReference for n in cmds] + [pv[n].valueReference for n in (d_out if drv else ["p_master"])]
+    if drv:
+        dv = comps["driver"].variables
+        vr_d_in = [dv[n].valueReference for n in d_in]
+        vr_d_out = [dv[n].valueReference for n in d_out]
     h = scn.step
-    drv = scn.driver
+    ramp = scn.driver
+    ns, nd = len(sens), len(d_out)
     try:
-        for f, comp in ((plant, "plant"), (ctrl, "abs")):
+        for n, f in fmus.items():
             f.setupExperiment(startTime=0.0)
-            for name, val in scn.parameters[comp].items():
-                sv = (pc if comp == "plant" else ac).variables[name]
+            for name, val in scn.parameters[n].items():
+                sv = comps[n].variables[name]
                 if sv.type == "Real" and sv.start is not None and float(sv.start) != float(val):
                     f.setReal([sv.valueReference], [float(val)])
                 elif sv.type == "Boolean" and (sv.start in ("true", "1")) != bool(val):
                     f.setBoolean([sv.valueReference], [bool(val)])
                 elif sv.type == "Integer" and sv.start is not None and int(sv.start) != int(val):
                     f.setInteger([sv.valueReference], [int(val)])
+                elif sv.type == "String" and (sv.start or "") != val:
+                    f.setString([sv.valueReference], [str(val)])
             f.enterInitializationMode()
-        # same initialisation order as the master: the controller starts from the plant's initial outputs
+        # same initialisation order as the master: each FMU starts from its sources' initial outputs
         plant.exitInitializationMode()
-        ctrl.setReal(vr_a_in, plant.getReal(vr_p_out) + [drv.p_master(0.0)])
+        y0 = plant.getReal(vr_p_out)
+        if drv:
+            drv.setReal(vr_d_in, y0[ns:])
+            drv.exitInitializationMode()
+            p0 = drv.getReal(vr_d_out)[0]
+        else:
+            p0 = ramp.p_master(0.0)
+        ctrl.setReal(vr_a_in, y0[:ns] + [p0])
         ctrl.exitInitializationMode()
-        p_master = [drv.p_master(k * h) for k in range(steps)]
+        p_master = [ramp.p_master(k * h) for k in range(steps)]  # only without a driver component
         t0 = time.perf_counter()
         if not raw:
             for k in range(steps):
                 t = k * h
                 y = plant.getReal(vr_p_out)
-                y.append(p_master[k])
-                ctrl.setReal(vr_a_in, y)
+                if drv:
+                    drv.setReal(vr_d_in, y[ns:])
+                    drv.doStep(t, h)
+                    dcmd = drv.getReal(vr_d_out)
+                else:
+                    dcmd = [p_master[k]]
+                ctrl.setReal(vr_a_in, y[:ns] + dcmd[:1])
                 ctrl.doStep(t, h)
                 u = ctrl.getReal(vr_a_out)
-                u.append(p_master[k])
-                plant.setReal(vr_p_in, u)
+                plant.setReal(vr_p_in, u + dcmd)
                 plant.doStep(t, h)
         else:
             D, U = ctypes.c_double, ctypes.c_uint
-            b_sens = (D * 10)()
-            b_cmd = (D * 5)()
+            b_y = (D * len(vr_p_out))()
+            b_a = (D * len(vr_a_in))()
+            b_u = (D * len(vr_p_in))()
             v1, v2, v3, v4 = ((U * len(x))(*x) for x in (vr_p_out, vr_a_in, vr_a_out, vr_p_in))
             gp, sa, sta, ga, sp, stp = (plant.fmi2GetReal, ctrl.fmi2SetReal, ctrl.fmi2DoStep, ctrl.fmi2GetReal,
                                         plant.fmi2SetReal, plant.fmi2DoStep)
             cp, ca = plant.component, ctrl.component
-            for k in range(steps):
-                t = k * h
-                gp(cp, v1, 9, b_sens)
-                b_sens[9] = p_master[k]
-                sa(ca, v2, 10, b_sens)
-                sta(ca, t, h, 1)
-                ga(ca, v3, 4, b_cmd)
-                b_cmd[4] = p_master[k]
-                sp(cp, v4, 5, b_cmd)
-                stp(cp, t, h, 1)
+            n_y, n_a, n_u = len(vr_p_out), len(vr_a_in), len(vr_p_in)
+            sz = ctypes.sizeof(D)
+            addr_y, addr_a, addr_u = ctypes.addressof(b_y), ctypes.addressof(b_a), ctypes.addressof(b_u)
+            mm = ctypes.memmove
+            if drv:
+                b_di = (D * len(vr_d_in))()
+                v5, v6 = ((U * len(x))(*x) for x in (vr_d_in, vr_d_out))
+                sd, std, gd, cd = drv.fmi2SetReal, drv.fmi2DoStep, drv.fmi2GetReal, drv.component
+                addr_di = ctypes.addressof(b_di)
+                p_u4 = ctypes.cast(addr_u + 4 * sz, ctypes.POINTER(D))  # driver commands after the valves
+                for k in range(steps):
+                    t = k * h
+                    gp(cp, v1, n_y, b_y)
+                    mm(addr_di, addr_y + ns * sz, len(d_in) * sz)
+                    sd(cd, v5, len(d_in), b_di)
+                    std(cd, t, h, 1)
+                    gd(cd, v6, nd, p_u4)
+                    mm(addr_a, addr_y, ns * sz)
+                    b_a[ns] = b_u[4]
+                    sa(ca, v2, n_a, b_a)
+                    sta(ca, t, h, 1)
+                    ga(ca, v3, 4, b_u)
+                    sp(cp, v4, n_u, b_u)
+                    stp(cp, t, h, 1)
+            else:
+                for k in range(steps):
+                    t = k * h
+                    gp(cp, v1, n_y, b_y)
+                    mm(addr_a, addr_y, ns * sz)
+                    b_a[ns] = p_master[k]
+                    sa(ca, v2, n_a, b_a)
+                    sta(ca, t, h, 1)
+                    ga(ca, v3, 4, b_u)
+                    b_u[4] = p_master[k]
+                    sp(cp, v4, n_u, b_u)
+                    stp(cp, t, h, 1)
         wall = time.perf_counter() - t0
-        plant.terminate()
-        ctrl.terminate()
+        for f in fmus.values():
+            f.terminate()
     finally:
-        plant.freeInstance()
-        ctrl.freeInstance()
+        for f in fmus.values():
+            f.freeInstance()
     return wall
+
+
+def bench_lap(reps: int) -> dict:
+    """Real-time factor of the FSG lap with ABS (scenarios/lap_fsg.toml), and the master's cost per step
+    against the bare loops on the same lap."""
+    from .master import run
+    from .scenario import load_scenario
+
+    scn = load_scenario(ROOT / "scenarios" / "lap_fsg.toml", overrides={"abs.enabled": True})
+    run(scn, compute=False)  # load libraries and the track once
+    walls, loops, res = [], [], None
+    for _ in range(reps):
+        res = run(scn, compute=False)
+        walls.append(res.meta["wall_s"])
+        loops.append(res.meta["loop_s"])
+    n = res.meta["steps"]
+    fmpy = min(_bare_loop(scn, n, raw=False) for _ in range(max(1, reps - 1)))
+    raw_ = min(_bare_loop(scn, n, raw=True) for _ in range(max(1, reps - 1)))
+    return {"steps": n, "sim_s": res.meta["simulated_s"], "wall_s": min(walls),
+            "rtf": res.meta["simulated_s"] / min(walls), "master_us": min(loops) / n * 1e6,
+            "fmpy_us": fmpy / n * 1e6, "raw_us": raw_ / n * 1e6, "ratio_fmpy": min(loops) / fmpy,
+            "ratio_raw": min(loops) / raw_}
 
 
 def bench_overhead(scn, steps: int, reps: int) -> dict:
@@ -249,8 +323,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     reps = 2 if a.quick else 3
 
-    print("1/4 default ABS stop ...", flush=True)
+    print("1/4 default ABS stop and FSG lap ...", flush=True)
     d = bench_default(reps)
+    lap = bench_lap(reps)
     print("2/4 master overhead against bare fmpy loops ...", flush=True)
     o = bench_overhead(d["scenario"], d["steps"], reps)
     from .scenario import load_scenario
@@ -271,10 +346,13 @@ def main(argv: list[str] | None = None) -> int:
         ("Default ABS stop, instantiate + initialise + step", f"{d['sim_wall_s']:.3f} s: real-time factor "
          f"**{d['rtf_sim']:.1f}**"),
     ]
-    for label, oo in (("ABS on", o), ("ABS off", o_off)):
+    rows.append(("FSG lap with ABS (scenarios/lap_fsg.toml, 1 ms), instantiate + initialise + step",
+                 f"{lap['steps']} steps, {lap['sim_s']:.2f} s simulated in {lap['wall_s']:.3f} s: real-time "
+                 f"factor **{lap['rtf']:.1f}** (target >= 50)"))
+    for label, oo in (("default stop ABS on", o), ("default stop ABS off", o_off), ("FSG lap", lap)):
         rows += [
-            (f"Master per step, default stop {label}", f"{oo['master_us']:.1f} us (stepping loop, recording every "
-             "output of both FMUs)"),
+            (f"Master per step, {label}", f"{oo['master_us']:.1f} us (stepping loop, recording every "
+             "output of every FMU)"),
             (f"Bare fmpy loop per step, {label} (FMU2Slave methods)", f"{oo['fmpy_us']:.1f} us -> master/bare = "
              f"**{oo['ratio_fmpy']:.3f}** (target < 1.20)"),
             (f"Bare ctypes loop per step, {label} (preallocated buffers)", f"{oo['raw_us']:.1f} us -> master/bare = "
@@ -305,13 +383,17 @@ def main(argv: list[str] | None = None) -> int:
           "| measurement | result |", "|---|---|"]
     md += [f"| {k} | {v} |" for k, v in rows]
     md += ["", "Notes:",
-           "- The bare loops perform the same FMI calls on the same closed loop (sensors -> controller -> valve "
-           "commands -> plant) without recording, road map or sensor model, so the FMUs do identical work.",
+           "- The bare loops perform the same FMI calls on the same closed loop (plant outputs -> driver -> "
+           "controller -> valve and driver commands -> plant) without recording, road map or sensor model, so the "
+           "FMUs do identical work.",
            "- libcosim runs the SSP with its fixed-step algorithm (FMUs stepped in parallel with the inputs of the "
            "previous step, Jacobi-type), ours Gauss-Seidel. With ABS off both do the same work (end states agree). "
-           "With ABS on they do not: libcosim initialises the controller before it has the plant's outputs, so the "
-           "controller's speed estimate starts at 0, ABS stays inactive and the wheels lock, which is far cheaper "
-           "for the plant than ABS cycling; that row is no like-for-like timing.",
+           "With ABS on the end speeds tell whether they did: if libcosim initialises the controller before it "
+           "has the plant's outputs, the controller's speed estimate starts at 0, ABS stays inactive and the "
+           "wheels lock, which is far cheaper for the plant than ABS cycling, and that row is no like-for-like "
+           "timing.",
+           "- Both masters run the same three FMUs (plant, driver in its brake-test mode, controller); the driver's "
+           "pressure is overridden by the 100 bar step in libcosim and is the same step in ours.",
            "- libcosim steps its FMUs on a thread pool; on a loaded machine its wall time varies several-fold between "
            "repetitions (best of several is shown).",
            "- Time of ours = fmi2Instantiate + initialisation + stepping loop (the FMUs are extracted once per "

@@ -27,6 +27,19 @@ def _write(out: Path, res, plots: bool, title: str) -> None:
         from .plots import plot_run
 
         plot_run(res.data, out, title, res.meta)
+        _lap_plots({title: res}, out, title)
+
+
+def _lap_plots(runs: dict, out: Path, title: str) -> list[Path]:
+    """Track maps and speed against distance when the runs are laps (on the first run's track)."""
+    laps = [r for r in runs.values() if r.meta.get("lap")]
+    if not laps:
+        return []
+    from .kpi import read_track
+    from .plots import plot_laps
+
+    track = read_track(laps[0].meta["lap"]["track_file"])
+    return plot_laps({k: r.data for k, r in runs.items() if r.meta.get("lap")}, track, out, title)
 
 
 def cmd_default(a: argparse.Namespace) -> int:
@@ -64,13 +77,17 @@ def cmd_run(a: argparse.Namespace) -> int:
 def cmd_compare(a: argparse.Namespace) -> int:
     from .scenario import load_scenario
 
-    # validate both before running either
-    load_scenario(a.a)
-    load_scenario(a.b)
-    ra, rb = _run_scenario(a.a), _run_scenario(a.b)
-    la, lb = Path(a.a).stem, Path(a.b).stem
-    if la == lb:
-        la, lb = a.a, a.b
+    if a.b is None:  # one scenario: with and without ABS
+        runs_spec = [("ABS", a.a, {"abs.enabled": True}), ("no ABS", a.a, {"abs.enabled": False})]
+    else:
+        la, lb = Path(a.a).stem, Path(a.b).stem
+        if la == lb:
+            la, lb = a.a, a.b
+        runs_spec = [(la, a.a, None), (lb, a.b, None)]
+    for _, path, ov in runs_spec:  # validate both before running either
+        load_scenario(path, overrides=ov)
+    runs = {label: _run_scenario(path, ov) for label, path, ov in runs_spec}
+    (la, ra), (lb, rb) = runs.items()
     print(format_table({la: ra.kpis, lb: rb.kpis}))
     if a.out:
         from .plots import plot_overlay
@@ -79,6 +96,8 @@ def cmd_compare(a: argparse.Namespace) -> int:
         _write(out / "a", ra, False, la)
         _write(out / "b", rb, False, lb)
         plot_overlay({la: ra.data, lb: rb.data}, out, f"{la} vs {lb}")
+        for p in _lap_plots(runs, out, f"{Path(a.a).stem}"):
+            print(f"wrote {p}")
         print(f"wrote {out}/")
     return 0
 
@@ -106,7 +125,7 @@ def cmd_plot(a: argparse.Namespace) -> int:
     if not runs:
         print(f"error: no result.csv in {d} or its subfolders", file=sys.stderr)
         return 2
-    data = {}
+    data, track = {}, None
     for r in runs:
         meta = {}
         if (r / "kpi.json").is_file():
@@ -114,8 +133,16 @@ def cmd_plot(a: argparse.Namespace) -> int:
         data[r.name] = read_csv(r / "result.csv")
         for p in plot_run(data[r.name], r, r.name, meta):
             print(f"wrote {p}")
+        if track is None and meta.get("lap") and Path(meta["lap"]["track_file"]).is_file():
+            track = meta["lap"]["track_file"]
     if len(data) > 1:
         print(f"wrote {plot_overlay(data, d, d.name)}")
+    if track is not None:
+        from .kpi import read_track
+        from .plots import plot_laps
+
+        for p in plot_laps(data, read_track(track), d, d.name):
+            print(f"wrote {p}")
     return 0
 
 
@@ -145,9 +172,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--plots", action="store_true", help="also write the PNG plots")
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("compare", help="run two scenarios, KPI table side by side")
+    p = sub.add_parser("compare", help="run two scenarios (or one with and without ABS), KPI table side by side")
     p.add_argument("a")
-    p.add_argument("b")
+    p.add_argument("b", nargs="?", default=None, help="second scenario [A with ABS off]")
     p.add_argument("--out", default=None)
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("sweep", help="run a sweep on dask.distributed")
@@ -166,7 +193,11 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build-ssp", help="write fmus/AbsSystem.ssp from the built FMUs")
     p.add_argument("--fmus", default=str(ROOT / "fmus"))
     p.add_argument("--out", default=None)
-    p.add_argument("--with-driver", action="store_true", help="also include fmus/Driver.fmu as component 'driver'")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--with-driver", dest="with_driver", action="store_const", const=True, default=None,
+                   help="require fmus/Driver.fmu as component 'driver' (default: included when it exists)")
+    g.add_argument("--no-driver", dest="with_driver", action="store_const", const=False,
+                   help="plant and controller only")
     p.set_defaults(func=cmd_build_ssp)
     return ap
 

@@ -39,12 +39,38 @@ KPIs:
   state = apply (u > 1/3), hold (|u| <= 1/3), dump (u < -1/3).
 
 Also reported: `v0_mps`, `brake_onset_s`, `stopped`.
+
+Lap KPIs (`compute_lap_kpis`, a scenario with driver mode 2, on its track file:
+a centre line x_m, y_m with widths w_left_m, w_right_m, closed when the gap
+between its ends is at most 2.5 mean point spacings, as the Driver decides):
+
+* Lap window: from the first sample to k_lap, the first sample where
+  `driver.lap_count` >= the scenario's laps (the whole run when not reached).
+* `lap_completed` = such a sample exists; `lap_time_s` = t[k_lap] - t[0]
+  (None when not completed); with one lap it is within one step of the
+  driver's interpolated `driver.last_lap_time`.
+* `off_track` = in the lap window some wheel's contact patch
+  (`plant.x_fl`, `plant.y_fl` ... `plant.x_rr`, `plant.y_rr`) is farther from
+  the centre line than the track edge on its side (w_left_m to the left,
+  w_right_m to the right, interpolated along the nearest segment).
+  `max_wheel_offset_m` = the largest distance of a wheel beyond its edge
+  (negative: the smallest margin to the edge).
+* `max_lateral_error_m` = max over the lap window of the distance of the CG
+  (`plant.x`, `plant.y`) from the centre line (computed here, not the driver's).
+* `abs_active_time_s` = total time (sum of t[k+1] - t[k]) over samples where any
+  `abs.abs_active_*` is true; `wheel_lock_time_s` as above (any slip > 0.95
+  while v > 2 m/s); both over the whole run.
+* `min_speed_mps`, `mean_speed_mps` = minimum and time average (trapezoidal) of
+  v = hypot(v_x, v_y) over the lap window; `distance_m` = s[k_lap] - s[0].
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -59,6 +85,16 @@ KPI_NAMES = (
     "yaw_deviation_deg",
     "lateral_deviation_m",
     "valve_switches",
+)
+LAP_KPI_NAMES = (
+    "lap_time_s",
+    "off_track",
+    "max_lateral_error_m",
+    "abs_active_time_s",
+    "wheel_lock_time_s",
+    "min_speed_mps",
+    "mean_speed_mps",
+    "distance_m",
 )
 LOCK_SLIP = 0.95
 LOCK_MIN_SPEED = 2.0
@@ -177,10 +213,11 @@ def jsonable(kpis: Mapping[str, object]) -> dict[str, object]:
 
 
 def format_table(columns: Mapping[str, Mapping[str, object]]) -> str:
-    """KPI table, one column per run, side by side."""
+    """KPI table, one column per run, side by side (lap KPIs when the runs are laps)."""
     names = list(columns)
     rows = [("kpi", *names)]
-    for k in (*KPI_NAMES, "stopped"):
+    lap = any("lap_time_s" in columns[n] for n in names)
+    for k in ((*LAP_KPI_NAMES, "lap_completed", "max_wheel_offset_m") if lap else (*KPI_NAMES, "stopped")):
         cells = []
         for n in names:
             v = columns[n].get(k)
@@ -200,3 +237,127 @@ def format_table(columns: Mapping[str, Mapping[str, object]]) -> str:
         if j == 0:
             lines.append("  ".join("-" * wd for wd in widths))
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- laps
+@dataclass(frozen=True)
+class Track:
+    x: np.ndarray
+    y: np.ndarray
+    w_left: np.ndarray
+    w_right: np.ndarray
+    closed: bool
+
+
+def read_track(path: str | os.PathLike, closed: bool | None = None) -> Track:
+    """A track CSV with columns x_m, y_m, w_left_m, w_right_m (others ignored); closed when the end
+    gap is at most 2.5 mean spacings (as the Driver decides) unless `closed` is given."""
+    p = Path(path)
+    try:
+        names = [n.strip() for n in p.read_text().splitlines()[0].split(",")]
+        a = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, IndexError, ValueError) as e:
+        raise KpiError(f"{p}: cannot read the track: {e}") from e
+    need = ("x_m", "y_m", "w_left_m", "w_right_m")
+    if any(n not in names for n in need) or len(a) < 2:
+        raise KpiError(f"{p}: a track needs the columns {', '.join(need)} and at least two rows")
+    col = {n: i for i, n in enumerate(names)}
+    x, y = a[:, col["x_m"]], a[:, col["y_m"]]
+    if closed is None:
+        gap = np.hypot(x[-1] - x[0], y[-1] - y[0])
+        closed = bool(gap <= 2.5 * np.mean(np.hypot(np.diff(x), np.diff(y))))
+    return Track(x, y, a[:, col["w_left_m"]], a[:, col["w_right_m"]], closed)
+
+
+def track_offsets(tr: Track, px: np.ndarray, py: np.ndarray, candidates: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance (+ left) of each point from the centre line and the track edge distance on that
+    side (widths interpolated along the nearest segment). The nearest segment is searched among those
+    touching the `candidates` nearest centre-line points (a k-d tree), which finds it on any track whose
+    point spacing is small against the distance between neighbouring parts of the track."""
+    from scipy.spatial import cKDTree
+
+    px, py = np.asarray(px, float), np.asarray(py, float)
+    n = len(tr.x)
+    nseg = n if tr.closed else n - 1
+    ex_all = np.roll(tr.x, -1) - tr.x
+    ey_all = np.roll(tr.y, -1) - tr.y
+    kq = min(candidates, n)
+    _, near = cKDTree(np.column_stack([tr.x, tr.y])).query(np.column_stack([px, py]), k=kq)
+    near = near.reshape(len(px), kq)
+    # segments touching each candidate point: i-1 and i
+    seg = np.concatenate([near - 1, near], axis=1)
+    if tr.closed:
+        seg %= n
+    else:
+        seg = np.clip(seg, 0, nseg - 1)
+    ax, ay = tr.x[seg], tr.y[seg]
+    ex, ey = ex_all[seg], ey_all[seg]
+    l2 = np.where(ex * ex + ey * ey > 0.0, ex * ex + ey * ey, 1.0)
+    qx, qy = px[:, None], py[:, None]
+    u = np.clip(((qx - ax) * ex + (qy - ay) * ey) / l2, 0.0, 1.0)
+    dx, dy = qx - ax - u * ex, qy - ay - u * ey
+    d2 = dx * dx + dy * dy
+    j = np.argmin(d2, axis=1)
+    r = np.arange(len(px))
+    i0, uk = seg[r, j], u[r, j]
+    i1 = (i0 + 1) % n
+    cross = ex[r, j] * (py - ay[r, j]) - ey[r, j] * (px - ax[r, j])
+    side = np.where(cross >= 0.0, 1.0, -1.0)
+    wl = tr.w_left[i0] + uk * (tr.w_left[i1] - tr.w_left[i0])
+    wr = tr.w_right[i0] + uk * (tr.w_right[i1] - tr.w_right[i0])
+    return side * np.sqrt(d2[r, j]), np.where(side > 0, wl, wr)
+
+
+def _time_where(mask: np.ndarray, t: np.ndarray) -> float:
+    return float(np.sum(np.diff(t)[mask[:-1]]))
+
+
+def abs_active(sig: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Samples where any wheel's abs.abs_active_* is true (all false without the controller's signals)."""
+    names = _names(sig)
+    act = np.zeros(len(np.asarray(sig["time"])), bool)
+    for w in WHEELS:
+        if f"abs.abs_active_{w}" in names:
+            act |= np.asarray(sig[f"abs.abs_active_{w}"], dtype=float) > 0.5
+    return act
+
+
+LAP_SIGNALS = tuple(["time", "driver.lap_count", "plant.v_x", "plant.v_y", "plant.s", "plant.x", "plant.y"]
+                    + [f"plant.{q}_{w}" for q in ("x", "y", "slip") for w in WHEELS])
+
+
+def compute_lap_kpis(sig: Mapping[str, np.ndarray], track: Track, laps: int = 1,
+                     decimate: int = 1) -> dict[str, float | bool | None]:
+    """Lap KPIs of one run (see the module docstring). `decimate` > 1 checks the wheels against the
+    track edges on every n-th sample only."""
+    missing = [n for n in LAP_SIGNALS if n not in _names(sig)]
+    if missing:
+        raise KpiError(f"cannot compute lap KPIs, signals missing: {', '.join(missing)}")
+    t = np.asarray(sig["time"], float)
+    if len(t) < 2:
+        raise KpiError("cannot compute KPIs from fewer than two samples")
+    done = np.flatnonzero(np.asarray(sig["driver.lap_count"], float) >= laps)
+    k_lap = int(done[0]) if done.size else len(t) - 1
+    win = slice(0, k_lap + 1)
+    v = np.hypot(np.asarray(sig["plant.v_x"], float), np.asarray(sig["plant.v_y"], float))
+    out: dict[str, float | bool | None] = {"lap_time_s": float(t[k_lap] - t[0]) if done.size else None}
+    cg, _ = track_offsets(track, np.asarray(sig["plant.x"], float)[win], np.asarray(sig["plant.y"], float)[win])
+    worst = -math.inf
+    for w in WHEELS:
+        off, edge = track_offsets(track, np.asarray(sig[f"plant.x_{w}"], float)[win][::decimate],
+                                  np.asarray(sig[f"plant.y_{w}"], float)[win][::decimate])
+        worst = max(worst, float(np.max(np.abs(off) - edge)))
+    slip_max = np.max(np.vstack([np.asarray(sig[f"plant.slip_{w}"], float) for w in WHEELS]), axis=0)
+    tw = t[win]
+    out.update({
+        "off_track": bool(worst > 0.0),
+        "max_lateral_error_m": float(np.max(np.abs(cg))),
+        "abs_active_time_s": _time_where(abs_active(sig), t),
+        "wheel_lock_time_s": _time_where((slip_max > LOCK_SLIP) & (v > LOCK_MIN_SPEED), t),
+        "min_speed_mps": float(v[win].min()),
+        "mean_speed_mps": _trapz(v[win], tw) / (tw[-1] - tw[0]) if tw[-1] > tw[0] else float(v[0]),
+        "distance_m": float(np.asarray(sig["plant.s"], float)[k_lap] - float(np.asarray(sig["plant.s"], float)[0])),
+        "lap_completed": bool(done.size),
+        "max_wheel_offset_m": worst,
+    })
+    return out

@@ -1,30 +1,39 @@
-"""The co-simulation master: runs the SSP's plant and controller at the controller rate.
+"""The co-simulation master: runs the components of the SSP at the controller rate.
 
-Per run each FMU is instantiated once (or, in sweep workers, an instance kept
-from the previous case is fmi2Reset), the scenario's parameters are applied,
-and the FMUs are initialised. Then, with h = abs.Ts and t_k = t0 + k h
+The system has a component `plant` (the vehicle, continuous states) and any
+others (here `driver` and `abs`), connected as the SSP says. Per run each FMU
+is instantiated once (or, in sweep workers, an instance kept from the previous
+case is fmi2Reset), the scenario's parameters are applied, and the FMUs are
+initialised along the signal flow (plant, then the others, each seeing its
+sources' initial outputs). Then, with h = abs.Ts and t_k = t0 + k h
 (Gauss-Seidel along the signal flow):
 
-  1. the plant's outputs at t_k go to the controller's inputs (through the
-     scenario's sensor imperfections: accelerometer bias/noise, wheel-speed
-     quantisation); the driver's master-cylinder pressure at t_k as well;
-  2. the controller steps [t_k, t_k+1]; its outputs are the commands computed
-     from the samples at t_k;
-  3. those commands (or those of `ecu_delay_samples` samples earlier) and the
-     road friction at each wheel's contact patch at t_k are set on the plant,
-     which steps [t_k, t_k+1].
+  1. the plant's outputs at t_k go to the other components in the order of the
+     connections between them (driver before controller: the controller reads
+     the driver's master-cylinder pressure of the same step); each steps
+     [t_k, t_k+1] and its outputs are computed from the samples at t_k. The
+     controller's inputs pass the scenario's sensor imperfections
+     (accelerometer bias/noise, wheel-speed quantisation);
+  2. their commands (the controller's those of `ecu_delay_samples` samples
+     earlier) and the road friction at each wheel's contact patch at t_k are set
+     on the plant, which steps [t_k, t_k+1].
 
-Row k of the result holds t_k, the plant's outputs at t_k, the controller's
-outputs computed from the samples at t_k, and the inputs each FMU was given for
-[t_k, t_k+1] (`abs.omega_fl` is what the controller saw, `plant.u_valve_fl` what
-the plant got). The run stops at the first t_k where the speed
-sqrt(plant.v_x^2 + plant.v_y^2) < v_min, or at
-t_max.
+Inputs that no connection drives stay at their start values (the plant's
+mu_* inputs come from the road map); the master adds no signals of its own.
+
+Row k of the result holds t_k, the plant's outputs at t_k, the other
+components' outputs computed from the samples at t_k (Real, Integer and
+Boolean, as columns `<component>.<variable>`), and the inputs each FMU was
+given for [t_k, t_k+1] (`abs.omega_fl` is what the controller saw,
+`plant.u_valve_fl` what the plant got). The run stops at the first t_k where
+the speed sqrt(plant.v_x^2 + plant.v_y^2) < v_min, where `driver.lap_count`
+reaches the scenario's `[stop] laps`, or at t_max.
 
 Fast path: value references are resolved once; the record array itself is the
-I/O buffer (the plant writes its outputs straight into row k+1, inputs are read
-from row k), so a step is one fmi2SetReal, one fmi2DoStep and one fmi2GetReal
-per FMU (plus the controller's Boolean outputs), two memmoves, and no Python
+I/O buffer (the plant writes its outputs straight into row k+1, the others into
+row k, inputs are read from row k, connections are memmoves of contiguous
+column blocks), so a step is one fmi2SetReal, one fmi2DoStep and one
+fmi2GetReal per FMU (plus the Integer/Boolean outputs), and no Python
 dictionaries or allocations.
 """
 
@@ -49,7 +58,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi2 import defaultCallbacks as _fmpy_callbacks
 
-from .kpi import compute_kpis
+from .kpi import compute_kpis, compute_lap_kpis, read_track
 from .scenario import Scenario
 from .system import Component, System
 
@@ -243,18 +252,25 @@ class RunResult:
 
 
 @dataclass
+class _Comp:
+    """Where one component's signals live in a record row (column indices)."""
+    name: str
+    r_out: list[str]
+    bools: list[str]
+    ints: list[str]
+    r_in: list[str]
+    c_out: int = 0
+    c_disc: int = 0
+    c_in: int = 0
+    # (dst input column, src output column, src component) for each connection into this component
+    feeds: list[tuple[int, int, str]] = field(default_factory=list)
+
+
+@dataclass
 class _Layout:
     names: list[str]
-    p_out: list[str]
-    a_out: list[str]
-    p_bool: list[str]
-    p_int: list[str]
-    a_bool: list[str]
-    a_int: list[str]
-    a_in: list[str]
-    p_in: list[str]
-    n_sens: int       # first n_sens of p_out feed the first n_sens of a_in
-    n_cmd: int        # first n_cmd of a_out feed the first n_cmd of p_in
+    comps: dict[str, _Comp]
+    order: list[str]          # stepping order of the components other than the plant
 
     def col(self, name: str) -> int:
         return self.names.index(name)
@@ -279,38 +295,86 @@ def _changed_params(comp: Component, values: dict[str, object]) -> dict[str, obj
 
 
 def _layout(system: System) -> _Layout:
-    extra = sorted(set(system.components) - {"plant", "abs"})
-    if extra or not {"plant", "abs"} <= set(system.components):
-        raise SimulationError(f"{system.path}: the master runs systems of components 'plant' and 'abs'; this one "
-                              f"has {', '.join(sorted(system.components))} (a driver component is not supported yet)")
-    plant, ctrl = system.components["plant"], system.components["abs"]
-    pv, av = plant.md.modelVariables, ctrl.md.modelVariables
-    p_real_out = [v.name for v in pv if v.causality == "output" and v.type == "Real"]
-    a_real_out = [v.name for v in av if v.causality == "output" and v.type == "Real"]
-    p_bool = [v.name for v in pv if v.causality == "output" and v.type == "Boolean"]
-    p_int = [v.name for v in pv if v.causality == "output" and v.type == "Integer"]
-    a_bool = [v.name for v in av if v.causality == "output" and v.type == "Boolean"]
-    a_int = [v.name for v in av if v.causality == "output" and v.type == "Integer"]
-    a_inputs = [v.name for v in av if v.causality == "input" and v.type == "Real"]
-    p_inputs = [v.name for v in pv if v.causality == "input" and v.type == "Real"]
-    sens = [(k.src_var, k.dst_var) for k in system.links if k.src == "plant" and k.dst == "abs"]
-    cmds = [(k.src_var, k.dst_var) for k in system.links if k.src == "abs" and k.dst == "plant"]
-    for src, dst in sens + cmds:
-        if src not in p_real_out + a_real_out or dst not in a_inputs + p_inputs:
-            raise SimulationError(f"{system.path}: connection {src} -> {dst} is not Real output -> Real input; "
-                                  "the master supports Real plant/controller connections")
-    if len({s for s, _ in sens}) != len(sens) or len({s for s, _ in cmds}) != len(cmds):
-        raise SimulationError(f"{system.path}: one output feeds two inputs; not supported by the master")
-    p_out = [s for s, _ in sens] + [n for n in p_real_out if n not in {s for s, _ in sens}]
-    a_in = [d for _, d in sens] + [n for n in a_inputs if n not in {d for _, d in sens}]
-    a_out = [s for s, _ in cmds] + [n for n in a_real_out if n not in {s for s, _ in cmds}]
-    p_in = [d for _, d in cmds] + [n for n in p_inputs if n not in {d for _, d in cmds}]
-    names = (["time"] + [f"plant.{n}" for n in p_out] + [f"abs.{n}" for n in a_out]
-             + [f"plant.{n}" for n in p_bool + p_int] + [f"abs.{n}" for n in a_bool + a_int]
-             + [f"abs.{n}" for n in a_in] + [f"plant.{n}" for n in p_in])
-    if len(set(names)) != len(names):
+    """Columns of the record and the Gauss-Seidel order: the plant's outputs at t_k first, then the
+    other components in the order of the signal flow between them, then the plant's step."""
+    names_c = set(system.components)
+    if "plant" not in names_c:
+        raise SimulationError(f"{system.path}: the master needs a component 'plant' (the vehicle); this system "
+                              f"has {', '.join(sorted(names_c))}")
+    for k in system.links:
+        for c, v in ((k.src, k.src_var), (k.dst, k.dst_var)):
+            sv = system.components[c].variables[v]
+            if sv.type != "Real":
+                raise SimulationError(f"{system.path}: connection {k.src}.{k.src_var} -> {k.dst}.{k.dst_var} is "
+                                      f"not Real ({c}.{v} is {sv.type}); the master connects Real signals only")
+        if system.components[k.src].variables[k.src_var].causality != "output" or \
+                system.components[k.dst].variables[k.dst_var].causality != "input":
+            raise SimulationError(f"{system.path}: connection {k.src}.{k.src_var} -> {k.dst}.{k.dst_var} is not "
+                                  "output -> input")
+    dsts = [(k.dst, k.dst_var) for k in system.links]
+    if len(set(dsts)) != len(dsts):
+        raise SimulationError(f"{system.path}: an input is driven by two connections")
+    # order of the non-plant components: topological along their connections (SSD order otherwise)
+    rest = [n for n in system.components if n != "plant"]
+    deps = {n: {k.src for k in system.links if k.dst == n and k.src not in ("plant", n)} for n in rest}
+    order: list[str] = []
+    while len(order) < len(rest):
+        ready = [n for n in rest if n not in order and deps[n] <= set(order)]
+        if not ready:
+            cyc = sorted(n for n in rest if n not in order)
+            raise SimulationError(f"{system.path}: the connections between {', '.join(cyc)} form a loop; the "
+                                  "master steps the components one after another along the signal flow")
+        order.append(ready[0])
+    comps: dict[str, _Comp] = {}
+    for n in ["plant", *order]:
+        mv = system.components[n].md.modelVariables
+        # linked outputs first, in connection order, so that each connection block is contiguous
+        linked_out = list(dict.fromkeys(k.src_var for k in system.links if k.src == n))
+        r_out = linked_out + [v.name for v in mv if v.causality == "output" and v.type == "Real"
+                              and v.name not in linked_out]
+        comps[n] = _Comp(n, r_out,
+                         [v.name for v in mv if v.causality == "output" and v.type == "Boolean"],
+                         [v.name for v in mv if v.causality == "output" and v.type == "Integer"],
+                         [v.name for v in mv if v.causality == "input" and v.type == "Real"])
+    col = 1
+    for n in ["plant", *order]:
+        comps[n].c_out = col
+        col += len(comps[n].r_out)
+    for n in ["plant", *order]:
+        comps[n].c_disc = col
+        col += len(comps[n].bools) + len(comps[n].ints)
+    src_rank = {n: i for i, n in enumerate(["plant", *order])}
+    for n in [*order, "plant"]:
+        c = comps[n]
+        inc = {k.dst_var: k for k in system.links if k.dst == n}
+        linked = sorted(inc, key=lambda v: (src_rank[inc[v].src], comps[inc[v].src].r_out.index(inc[v].src_var)))
+        c.r_in = linked + [v for v in c.r_in if v not in inc]
+        c.c_in = col
+        col += len(c.r_in)
+        c.feeds = [(c.c_in + i, comps[inc[v].src].c_out + comps[inc[v].src].r_out.index(inc[v].src_var), inc[v].src)
+                   for i, v in enumerate(linked)]
+    names = ["time"]
+    for n in ["plant", *order]:
+        names += [f"{n}.{v}" for v in comps[n].r_out]
+    for n in ["plant", *order]:
+        names += [f"{n}.{v}" for v in comps[n].bools + comps[n].ints]
+    for n in [*order, "plant"]:
+        names += [f"{n}.{v}" for v in comps[n].r_in]
+    if len(set(names)) != len(names) or len(names) != col:
         raise SimulationError("duplicate result column names")
-    return _Layout(names, p_out, a_out, p_bool, p_int, a_bool, a_int, a_in, p_in, len(sens), len(cmds))
+    return _Layout(names, comps, order)
+
+
+def _runs(feeds: list[tuple[int, int, str]]) -> list[tuple[int, int, int, str]]:
+    """Connection copies merged into contiguous blocks: (dst byte offset, src byte offset, bytes, src)."""
+    out: list[list] = []
+    for dst, src, comp in sorted(feeds):
+        if out and out[-1][3] == comp and dst == out[-1][0] // 8 + out[-1][2] // 8 and \
+                src == out[-1][1] // 8 + out[-1][2] // 8:
+            out[-1][2] += 8
+        else:
+            out.append([dst * 8, src * 8, 8, comp])
+    return [tuple(r) for r in out]
 
 
 def _vrs(comp: Component, names: list[str]):
@@ -341,6 +405,11 @@ class _Disc:
                 f.fail("fmi2GetInteger", st, t)
 
 
+def _start_value(comp: Component, name: str) -> float:
+    sv = comp.variables[name]
+    return float(sv.start) if sv.start is not None else 0.0
+
+
 def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> RunResult:
     """Run one scenario; returns the recorded signals, KPIs and run information."""
     system = scn.system
@@ -351,35 +420,28 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
     ncol = len(lay.names)
     rec = np.zeros((n_max + 1, ncol), dtype=np.float64)
     rec[:, 0] = t0 + h * np.arange(n_max + 1)
-    c_pout = 1
-    c_aout = c_pout + len(lay.p_out)
-    c_pdisc = c_aout + len(lay.a_out)
-    c_adisc = c_pdisc + len(lay.p_bool) + len(lay.p_int)
-    c_ain = c_adisc + len(lay.a_bool) + len(lay.a_int)
-    c_pin = c_ain + len(lay.a_in)
-    ain_col = {n: c_ain + i for i, n in enumerate(lay.a_in)}
-    pin_col = {n: c_pin + i for i, n in enumerate(lay.p_in)}
-    pout_col = {n: c_pout + i for i, n in enumerate(lay.p_out)}
+    P = lay.comps["plant"]
+    pin_col = {n: P.c_in + i for i, n in enumerate(P.r_in)}
+    pout_col = {n: P.c_out + i for i, n in enumerate(P.r_out)}
 
-    # master-driven inputs: driver, road, everything else unconnected at its start value
-    drv = scn.driver
-    p_master = drv.p_master_array(rec[:, 0])
+    # unconnected inputs: the road friction from the road map, everything else at its start value
     road = scn.road.compile(scn.tire_model, scn.road_reference)
     mu_cols = [pin_col.get(f"mu_{w}") for w in WHEELS]
     dyn_road = not road.uniform and all(c is not None for c in mu_cols)
-    for comp, names, col in (("abs", lay.a_in[lay.n_sens:], ain_col), ("plant", lay.p_in[lay.n_cmd:], pin_col)):
-        for n in names:
-            if n == "p_master":
-                rec[:, col[n]] = p_master
-            elif n == "steer":
-                rec[:, col[n]] = drv.steer
-            elif n.startswith("mu_") and n[3:] in WHEELS:
-                rec[:, col[n]] = road.left[0]
+    for name, lc in lay.comps.items():
+        fed = {d for d, _, _ in lc.feeds}
+        for i, n in enumerate(lc.r_in):
+            j = lc.c_in + i
+            if j in fed:
+                continue
+            if name == "plant" and n.startswith("mu_") and n[3:] in WHEELS:
+                rec[:, j] = road.left[0]
             else:
-                sv = system.components[comp].variables[n]
-                rec[:, col[n]] = float(sv.start) if sv.start is not None else 0.0
+                rec[:, j] = _start_value(system.components[name], n)
 
     sens = scn.sensors
+    A = lay.comps.get("abs")
+    ain_col = {n: A.c_in + i for i, n in enumerate(A.r_in)} if A else {}
     a_x_col = ain_col.get("a_x")
     w_cols = [ain_col[f"omega_{w}"] for w in WHEELS if f"omega_{w}" in ain_col]
     noisy = a_x_col is not None and (sens.accel_bias != 0.0 or sens.accel_noise > 0.0)
@@ -401,91 +463,117 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
         raise SimulationError("the plant has no outputs v_x, v_y (needed for the stop condition)")
     vx_col, vy_col = pout_col["v_x"], pout_col["v_y"]
     v_min2 = scn.v_stop ** 2
+    laps = scn.lap.laps if scn.lap is not None else 0
+    if laps and ("driver" not in lay.comps or "lap_count" not in lay.comps["driver"].ints):
+        raise SimulationError(f"{scn.path}: [stop] laps needs a component 'driver' with the output lap_count")
 
-    plant = _instance(system, "plant")
-    ctrl = _instance(system, "abs")
-    pdisc = _Disc(plant.comp, lay.p_bool, lay.p_int, n_max + 1)
-    adisc = _Disc(ctrl.comp, lay.a_bool, lay.a_int, n_max + 1)
+    insts = {n: _instance(system, n) for n in ["plant", *lay.order]}
+    discs = {n: _Disc(insts[n].comp, lay.comps[n].bools, lay.comps[n].ints, n_max + 1) for n in insts}
+    plant = insts["plant"]
     ok = False
     wall0 = _time.perf_counter()
     k = 0
     try:
-        for f in (plant, ctrl):
+        for f in insts.values():
             f.start(reuse_instances)
             f.check("fmi2SetupExperiment", f.f_setup(f.c, 0, 0.0, t0, 0, 0.0))
             f.set_values(_changed_params(f.comp, scn.parameters[f.name]))
             f.check("fmi2EnterInitializationMode", f.f_enter(f.c))
-        _p_vr_out, p_vr_out_a = _vrs(plant.comp, lay.p_out)
-        _p_vr_in, p_vr_in_a = _vrs(plant.comp, lay.p_in)
-        _a_vr_out, a_vr_out_a = _vrs(ctrl.comp, lay.a_out)
-        _a_vr_in, a_vr_in_a = _vrs(ctrl.comp, lay.a_in)
-        n_pout, n_pin, n_aout, n_ain = len(lay.p_out), len(lay.p_in), len(lay.a_out), len(lay.a_in)
         base = rec.ctypes.data
         rb = ncol * 8
-        init_cmd = np.zeros(max(1, n_aout), dtype=np.float64)
-        init_addr = init_cmd.ctypes.data
+        memmove = ctypes.memmove
+        bufs = []  # keeps the value-reference arrays alive
+        stages = []
+        for n in lay.order:
+            lc, f, dd = lay.comps[n], insts[n], discs[n]
+            vi, vi_a = _vrs(f.comp, lc.r_in)
+            vo, vo_a = _vrs(f.comp, lc.r_out)
+            bufs += [vi, vo]
+            stages.append((f, f.c, f.set_real, f.do_step, f.get_real, f.get_bool, f.get_int, vi_a, len(lc.r_in),
+                           lc.c_in * 8, vo_a, len(lc.r_out), lc.c_out * 8,
+                           tuple((d, s_, nb) for d, s_, nb, _ in _runs(lc.feeds)),
+                           dd.nb, dd.ni, dd.vb_a, dd.vi_a, dd.base, dd.row, dd.nb * 4, n == "abs"))
+        p_vin, p_vi_a = _vrs(plant.comp, P.r_in)
+        p_vout, p_vo_a = _vrs(plant.comp, P.r_out)
+        n_pin, n_pout = len(P.r_in), len(P.r_out)
+        off_pin, off_pout = P.c_in * 8, P.c_out * 8
+        p_runs = _runs(P.feeds)
+        # the controller's commands may reach the plant `delay` samples late (ECU delay)
+        p_now = tuple((d, s_, nb) for d, s_, nb, src in p_runs if not (delay and src == "abs"))
+        p_late = tuple((d, s_, nb) for d, s_, nb, src in p_runs if delay and src == "abs")
 
-        # initial inputs (commands at their start values until the controller has run)
-        for i, n in enumerate(lay.a_out[:lay.n_cmd]):
-            sv = ctrl.comp.variables[n]
-            rec[0, c_pin + i] = float(sv.start) if sv.start is not None else 0.0
-        plant.check("fmi2SetReal", plant.set_real(plant.c, p_vr_in_a, n_pin, base + c_pin * 8))
+        # initialisation along the signal flow; connected plant inputs start at their sources' start values
+        for dst, src, comp in P.feeds:
+            rec[0, dst] = _start_value(system.components[comp], lay.names[src].split(".", 1)[1])
+        plant.check("fmi2SetReal", plant.set_real(plant.c, p_vi_a, n_pin, base + off_pin))
         plant.check("fmi2ExitInitializationMode", plant.f_exit(plant.c))
         plant.state = "initialized"
-        plant.check("fmi2GetReal", plant.get_real(plant.c, p_vr_out_a, n_pout, base + c_pout * 8))
-        pdisc.read(plant, 0, t0)
-        ctypes.memmove(base + c_ain * 8, base + c_pout * 8, lay.n_sens * 8)
-        ctrl.check("fmi2SetReal", ctrl.set_real(ctrl.c, a_vr_in_a, n_ain, base + c_ain * 8))
-        ctrl.check("fmi2ExitInitializationMode", ctrl.f_exit(ctrl.c))
-        ctrl.state = "initialized"
-        ctrl.check("fmi2GetReal", ctrl.get_real(ctrl.c, a_vr_out_a, n_aout, init_addr))
+        plant.check("fmi2GetReal", plant.get_real(plant.c, p_vo_a, n_pout, base + off_pout))
+        discs["plant"].read(plant, 0, t0)
+        for st_ in stages:
+            f, c, _, _, _, _, _, vi_a, n_in, o_in, vo_a, n_out, o_out, runs = st_[:14]
+            for d, s_, nb in runs:
+                memmove(base + d, base + s_, nb)
+            f.check("fmi2SetReal", f.set_real(c, vi_a, n_in, base + o_in))
+            f.check("fmi2ExitInitializationMode", f.f_exit(c))
+            f.state = "initialized"
+            f.check("fmi2GetReal", f.get_real(c, vo_a, n_out, base + o_out))
+            discs[f.name].read(f, 0, t0)
+        init_row = rec[0].copy()  # outputs after initialisation: the commands before the first delayed ones
+        init_addr = init_row.ctypes.data
 
-        a_set, a_step, a_get = ctrl.set_real, ctrl.do_step, ctrl.get_real
         p_set, p_step, p_get = plant.set_real, plant.do_step, plant.get_real
-        a_getb, a_geti, p_getb, p_geti = ctrl.get_bool, ctrl.get_int, plant.get_bool, plant.get_int
-        ac, pc = ctrl.c, plant.c
-        a_nb, a_ni, a_vb, a_vi, a_db, a_dr = adisc.nb, adisc.ni, adisc.vb_a, adisc.vi_a, adisc.base, adisc.row
-        p_nb, p_ni, p_vb, p_vi, p_db, p_dr = pdisc.nb, pdisc.ni, pdisc.vb_a, pdisc.vi_a, pdisc.base, pdisc.row
-        a_ioff, p_ioff = a_nb * 4, p_nb * 4
-        memmove = ctypes.memmove
+        p_getb, p_geti = plant.get_bool, plant.get_int
+        pd = discs["plant"]
+        pc = plant.c
+        p_nb, p_ni, p_vb, p_vi, p_db, p_dr = pd.nb, pd.ni, pd.vb_a, pd.vi_a, pd.base, pd.row
+        p_ioff = p_nb * 4
         flat = memoryview(rec).cast("B").cast("d")
-        n_sens8, n_cmd8 = lay.n_sens * 8, lay.n_cmd * 8
-        off_pout, off_aout, off_ain, off_pin = c_pout * 8, c_aout * 8, c_ain * 8, c_pin * 8
+        if laps:
+            dd = discs["driver"]
+            lap_flat = memoryview(dd.buf).cast("B").cast("i")
+            lap_stride = dd.buf.shape[1]
+            lap_idx = dd.nb + lay.comps["driver"].ints.index("lap_count")
+        stages_t = tuple(stages)
         last = n_max - 1
         loop0 = _time.perf_counter()
         for k in range(n_max):
             t = t0 + k * h
             rk = base + k * rb
-            # 1. sensors at t_k -> controller
-            memmove(rk + off_ain, rk + off_pout, n_sens8)
-            if noisy:
-                rec[k, a_x_col] += accel_err[k]
-            if quant > 0.0:
-                rec[k, w0:w1] = np.round(rec[k, w0:w1] / quant) * quant
-            st = a_set(ac, a_vr_in_a, n_ain, rk + off_ain)
-            if st > 1:
-                ctrl.fail("fmi2SetReal", st, t)
-            st = a_step(ac, t, h, 1)
-            if st > 1:
-                ctrl.fail("fmi2DoStep", st, t, _last_ok(ctrl))
-            st = a_get(ac, a_vr_out_a, n_aout, rk + off_aout)
-            if st > 1:
-                ctrl.fail("fmi2GetReal", st, t)
-            if a_nb:
-                st = a_getb(ac, a_vb, a_nb, a_db + k * a_dr)
+            # 1. the plant's outputs at t_k -> driver -> controller (Gauss-Seidel), each steps [t_k, t_k+1]
+            for (f, c, f_set, f_step, f_get, f_getb, f_geti, vi_a, n_in, o_in, vo_a, n_out, o_out, runs,
+                 nb, ni, vb, vi, db, dr, ioff, is_abs) in stages_t:
+                for d, s_, nbytes in runs:
+                    memmove(rk + d, rk + s_, nbytes)
+                if is_abs:
+                    if noisy:
+                        rec[k, a_x_col] += accel_err[k]
+                    if quant > 0.0:
+                        rec[k, w0:w1] = np.round(rec[k, w0:w1] / quant) * quant
+                st = f_set(c, vi_a, n_in, rk + o_in)
                 if st > 1:
-                    ctrl.fail("fmi2GetBoolean", st, t)
-            if a_ni:
-                st = a_geti(ac, a_vi, a_ni, a_db + k * a_dr + a_ioff)
+                    f.fail("fmi2SetReal", st, t)
+                st = f_step(c, t, h, 1)
                 if st > 1:
-                    ctrl.fail("fmi2GetInteger", st, t)
-            # 2. commands (possibly delayed) and road friction -> plant
-            if delay == 0:
-                memmove(rk + off_pin, rk + off_aout, n_cmd8)
-            elif k >= delay:
-                memmove(rk + off_pin, base + (k - delay) * rb + off_aout, n_cmd8)
-            else:
-                memmove(rk + off_pin, init_addr, n_cmd8)
+                    f.fail("fmi2DoStep", st, t, _last_ok(f))
+                st = f_get(c, vo_a, n_out, rk + o_out)
+                if st > 1:
+                    f.fail("fmi2GetReal", st, t)
+                if nb:
+                    st = f_getb(c, vb, nb, db + k * dr)
+                    if st > 1:
+                        f.fail("fmi2GetBoolean", st, t)
+                if ni:
+                    st = f_geti(c, vi, ni, db + k * dr + ioff)
+                    if st > 1:
+                        f.fail("fmi2GetInteger", st, t)
+            # 2. commands (the controller's possibly delayed) and road friction -> plant
+            for d, s_, nbytes in p_now:
+                memmove(rk + d, rk + s_, nbytes)
+            if p_late:
+                src_row = base + (k - delay) * rb if k >= delay else init_addr
+                for d, s_, nbytes in p_late:
+                    memmove(rk + d, src_row + s_, nbytes)
             if road_update is not None:
                 road_update(k)
             if k == last:
@@ -494,13 +582,15 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
                 vx, vy = flat[k * ncol + vx_col], flat[k * ncol + vy_col]
                 if vx * vx + vy * vy < v_min2:
                     break
-            st = p_set(pc, p_vr_in_a, n_pin, rk + off_pin)
+            if laps and lap_flat[k * lap_stride + lap_idx] >= laps:
+                break
+            st = p_set(pc, p_vi_a, n_pin, rk + off_pin)
             if st > 1:
                 plant.fail("fmi2SetReal", st, t)
             st = p_step(pc, t, h, 1)
             if st > 1:
                 plant.fail("fmi2DoStep", st, t, _last_ok(plant))
-            st = p_get(pc, p_vr_out_a, n_pout, rk + rb + off_pout)
+            st = p_get(pc, p_vo_a, n_pout, rk + rb + off_pout)
             if st > 1:
                 plant.fail("fmi2GetReal", st, t + h)
             if p_nb:
@@ -515,25 +605,27 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
         loop_s = _time.perf_counter() - loop0
         wall = _time.perf_counter() - wall0
         ok = True
+        del bufs, p_vin, p_vout
     finally:
-        for f in (ctrl, plant):
+        for f in reversed(list(insts.values())):
             try:
                 f.finish(keep=reuse_instances and ok)
             except Exception:
                 f.free()
     out = rec[:n]
-    nd = pdisc.nb + pdisc.ni
-    if nd:
-        out[:, c_pdisc:c_pdisc + nd] = pdisc.buf[:n, :nd]
-    nd = adisc.nb + adisc.ni
-    if nd:
-        out[:, c_adisc:c_adisc + nd] = adisc.buf[:n, :nd]
+    for name, dd in discs.items():
+        nd = dd.nb + dd.ni
+        if nd:
+            c0 = lay.comps[name].c_disc
+            out[:, c0:c0 + nd] = dd.buf[:n, :nd]
     data = np.ascontiguousarray(out).view(np.dtype([(nm, "f8") for nm in lay.names])).reshape(n)
+    pa = scn.parameters.get("abs", {})
     meta = {
         "scenario": scn.name,
         "description": scn.description,
         "scenario_file": str(scn.path),
         "system": str(system.path),
+        "components": ["plant", *lay.order],
         "step_size": h,
         "steps": n - 1,
         "simulated_s": (n - 1) * h,
@@ -545,12 +637,19 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
         "v_stop": scn.v_stop,
         "road_reference": road.reference,
         "tire_model": scn.tire_model,
-        "wheel_radius": float(scn.parameters["plant"].get("R_wheel", scn.parameters["abs"].get("r_wheel", 0.229))),
-        "slip_target": scn.parameters["abs"].get("slip_target"),
+        "wheel_radius": float(scn.parameters["plant"].get("R_wheel", pa.get("r_wheel", 0.229))),
+        "slip_target": pa.get("slip_target"),
         "sensors": dict(vars(scn.sensors)),
         "parameters": _changed_all(scn),
     }
-    kpis = compute_kpis(data, v_stop=scn.v_stop) if compute else {}
+    if scn.lap is not None:
+        meta["lap"] = {"laps": scn.lap.laps, "track_file": str(scn.lap.track_file)}
+    kpis: dict[str, object] = {}
+    if compute:
+        if scn.lap is not None:
+            kpis = compute_lap_kpis(data, read_track(scn.lap.track_file), laps=scn.lap.laps)
+        else:
+            kpis = compute_kpis(data, v_stop=scn.v_stop)
     return RunResult(data, kpis, meta)
 
 

@@ -6,6 +6,9 @@ omega R), `slip.png` (true and estimated slip, target and tyre-optimum band),
 `friction.png` (friction used |Fx|/Fz against slip with the tyre's mu-slip
 curve). For several runs: `overlay.png` (ABS versus none: speed, distance,
 deceleration, slip of the front-left wheel).
+Laps: `track_map_<run>.png` (the track's edges, the car's path coloured by
+speed, red dots where the ABS acted) per run and `speed_vs_distance.png`
+(speed against distance of all runs overlaid).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .kpi import Track, abs_active  # noqa: E402
 from .results import atomic_write_bytes  # noqa: E402
 from .road import BURCKHARDT, burckhardt_mu  # noqa: E402
 
@@ -130,3 +134,40 @@ def plot_overlay(runs: Mapping[str, np.ndarray], out_dir: str | os.PathLike, tit
         a.legend(fontsize=8)
     fig.suptitle(f"{title}: overlay".strip(": "))
     return _save(fig, Path(out_dir) / "overlay.png")
+
+
+def _file_label(label: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in label)
+
+
+def plot_laps(runs: Mapping[str, np.ndarray], track: Track, out_dir: str | os.PathLike,
+              title: str = "") -> list[Path]:
+    """Track map coloured by speed with the points where ABS acted (one per run), and speed
+    against distance of all runs overlaid. Returns the PNG paths."""
+    out = Path(out_dir)
+    paths = []
+    hd = np.arctan2(np.gradient(track.y), np.gradient(track.x))
+    for label, d in runs.items():
+        fig, ax = plt.subplots(figsize=(8, 7))
+        for sgn, w in ((1, track.w_left), (-1, track.w_right)):
+            ax.plot(track.x - sgn * np.sin(hd) * w, track.y + sgn * np.cos(hd) * w, color="0.6", lw=0.8)
+        x, y, v = d["plant.x"], d["plant.y"], d["plant.v_x"]
+        step = max(1, len(x) // 3000)
+        sc = ax.scatter(x[::step], y[::step], c=v[::step] * 3.6, s=3, cmap="viridis")
+        fig.colorbar(sc, ax=ax, label="speed [km/h]")
+        act = abs_active(d)
+        if act.any():
+            ax.plot(x[act], y[act], "r.", ms=2, label="ABS active")
+            ax.legend(loc="best")
+        ax.set_aspect("equal")
+        ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{title} {label}: track map".strip())
+        paths.append(_save(fig, out / f"track_map_{_file_label(label)}.png"))
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for label, d in runs.items():
+        s = d["plant.s"]
+        ax.plot(s - s[0], d["plant.v_x"] * 3.6, lw=1, label=label)
+    ax.set(xlabel="distance [m]", ylabel="speed [km/h]", title=f"{title}: speed against distance".strip(": "))
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    paths.append(_save(fig, out / "speed_vs_distance.png"))
+    return paths

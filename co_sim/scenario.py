@@ -19,11 +19,21 @@ Example (all keys optional; defaults in brackets)::
     enabled = true                       # [SSP binding / FMU start]
     algorithm = "fuzzy"                  # fuzzy | pid | threshold | sliding_mode, or 1..4
 
-    [driver]                             # master-cylinder pressure ramp, steering held
-    pressure_bar = 100.0                 # [100]
-    t_brake = 0.1                        # ramp start [s] [0.1]
-    ramp_s = 0.1                         # ramp duration [s] [0.1]
-    steer_deg = 0.0                      # front road-wheel angle [deg] [0]
+    [driver]                             # the Driver FMU (component `driver`)
+    mode = 1                             # 1 straight-line brake test, 2 lap [1]
+    # mode 1: hold the speed (or coast), ramp the master-cylinder pressure, steering held
+    pressure_bar = 100.0                 # -> driver.p_brake [100]
+    t_brake = 0.1                        # ramp start [s] -> driver.t_brake [0.1]
+    ramp_s = 0.1                         # ramp duration [s] -> driver.t_ramp [0.1]
+    steer_deg = 0.0                      # front road-wheel angle [deg] -> driver.steer_hold [0]
+    hold_speed = false                   # true: drive torque holds v0 until t_brake; false: coast
+                                         # (driver.T_drive_max = 0) [false]
+    # mode 2 (a lap) instead of the four keys above:
+    #   track_file = "tracks/fsg.csv"    # -> driver.track_file, relative to this file
+    #                                    # (CSV s_m,x_m,y_m,w_left_m,w_right_m) [the FMU's resources/fsg.csv]
+    # in either mode any other key is a parameter of the Driver FMU by its name, checked against its
+    # modelDescription.xml: mu, aggressiveness, brake_ff_gain, lateral_mode, preview_time, ...
+    #   mu = 1.5
 
     [road]
     tire_model = "mf"                    # mf | burckhardt [FMU start]
@@ -42,6 +52,11 @@ Example (all keys optional; defaults in brackets)::
     [stop]
     v_min = 0.1                          # [m/s]
     t_max = 20.0                         # [s]
+    laps = 1                             # mode 2: stop when driver.lap_count reaches it [1]
+                                         # (also the driver's n_laps unless set)
+
+driver.v0 always equals plant.v0 (v0_kmh). A scenario with driver mode 2 is a
+lap: its KPIs are the lap KPIs of co_sim.kpi, computed on the track file.
 
     [parameters]                         # any FMU parameter by <component>.<variable>
     "abs.slip_target" = 0.12
@@ -103,6 +118,9 @@ SCHEMA: dict[str, Any] = {
         "t_brake": Key(NUM, 0.0, 60.0, doc="s"),
         "ramp_s": Key(NUM, 0.0, 10.0, doc="s"),
         "steer_deg": Key(NUM, -45.0, 45.0, doc="deg"),
+        "hold_speed": Key("bool"),
+        "mode": Key("int", 1, 2),
+        "track_file": Key("str"),
     },
     "road": {
         "tire_model": Key("str"),
@@ -124,7 +142,8 @@ SCHEMA: dict[str, Any] = {
     },
     "stop": {
         "v_min": Key(NUM, 0.0, 50.0, lo_open=True, doc="m/s"),
-        "t_max": Key(NUM, 0.0, 600.0, lo_open=True, doc="s"),
+        "t_max": Key(NUM, 0.0, 3600.0, lo_open=True, doc="s"),
+        "laps": Key("int", 1, 1000),
     },
     "parameters": Key("fmu_values"),
     "scale": Key("fmu_scales"),
@@ -139,11 +158,22 @@ SECTION_PARAMS = {
     "plant.surface": "road.reference (or the road's surfaces)",
     "abs.abs_enabled": "abs.enabled",
     "abs.algorithm": "abs.algorithm",
+    "driver.v0": "v0_kmh",
+    "driver.mode": "driver.mode",
+    "driver.track_file": "driver.track_file",
+    "driver.p_brake": "driver.pressure_bar",
+    "driver.t_brake": "driver.t_brake",
+    "driver.t_ramp": "driver.ramp_s",
+    "driver.steer_hold": "driver.steer_deg",
 }
+# [driver] keys of the straight-line brake test (mode 1) and the driver parameters they set
+BRAKE_TEST_KEYS = {"pressure_bar": "p_brake", "t_brake": "t_brake", "ramp_s": "t_ramp", "steer_deg": "steer_hold",
+                   "hold_speed": "T_drive_max"}
 
 
 @dataclass(frozen=True)
 class Driver:
+    """The straight-line brake test that driver mode 1 performs (for reference; the FMU computes it)."""
     pressure: float = 100e5     # Pa
     t_brake: float = 0.1        # s
     ramp: float = 0.1           # s
@@ -154,15 +184,21 @@ class Driver:
             return 0.0
         if self.ramp <= 0.0 or t >= self.t_brake + self.ramp:
             return self.pressure
-        return self.pressure * (t - self.t_brake) / self.ramp
+        return self.pressure * ((t - self.t_brake) / self.ramp)  # the Driver FMU's (mode 1) arithmetic
 
     def p_master_array(self, t: np.ndarray) -> np.ndarray:
         """p_master at many times (same values as p_master(t) one by one)."""
         t = np.asarray(t, dtype=float)
         if self.ramp <= 0.0:
             return np.where(t < self.t_brake, 0.0, self.pressure)
-        ramp = self.pressure * (t - self.t_brake) / self.ramp
+        ramp = self.pressure * ((t - self.t_brake) / self.ramp)
         return np.where(t < self.t_brake, 0.0, np.where(t >= self.t_brake + self.ramp, self.pressure, ramp))
+
+
+@dataclass(frozen=True)
+class Lap:
+    laps: int                   # stop when driver.lap_count reaches it
+    track_file: Path            # the track the driver follows (for the lap KPIs)
 
 
 @dataclass(frozen=True)
@@ -189,10 +225,13 @@ class Scenario:
     t_max: float
     parameters: dict[str, dict[str, Value]]   # final values per component (SSP bindings + scenario)
     raw: dict[str, Any] = field(default_factory=dict)
+    lap: Lap | None = None                    # a lap scenario (driver mode 2)
 
     @property
     def step(self) -> float:
-        return float(self.parameters["abs"]["Ts"])
+        if "abs" in self.parameters:
+            return float(self.parameters["abs"]["Ts"])
+        return float(self.system.step_size or 1e-3)
 
     @property
     def v0(self) -> float:
@@ -200,7 +239,7 @@ class Scenario:
 
     @property
     def abs_enabled(self) -> bool:
-        return bool(self.parameters["abs"]["abs_enabled"])
+        return bool(self.parameters.get("abs", {}).get("abs_enabled", False))
 
 
 # ---------------------------------------------------------------- helpers
@@ -234,6 +273,8 @@ class _Checker:
     def table(self, d: dict, schema: dict, prefix: str) -> None:
         for k, v in d.items():
             key = f"{prefix}{k}"
+            if prefix == "driver." and k not in schema:
+                continue  # a Driver FMU parameter by name: checked once the system is loaded
             if k not in schema:
                 self.fail(key, f"unknown key{_suggest(k, schema)}; allowed here: {_allowed(schema)}")
             spec = schema[k]
@@ -300,7 +341,7 @@ def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
 
 # ---------------------------------------------------------------- FMU variables
 def _fmu_value(c: _Checker, system: System, key: str, name: str, value: object, base_dir: Path,
-               scale: bool = False) -> tuple[str, str, Value]:
+               scale: bool = False, section: bool = False) -> tuple[str, str, Value]:
     comp, _, var = name.partition(".")
     if comp not in system.components or not var:
         c.fail(key, f"unknown component '{comp}'{_suggest(comp, system.components)}; allowed: "
@@ -311,7 +352,7 @@ def _fmu_value(c: _Checker, system: System, key: str, name: str, value: object, 
         what = "not a parameter" if var in variables else "unknown variable"
         c.fail(key, f"{what} '{var}' of component '{comp}'{_suggest(var, params)}; allowed: the parameters of "
                     f"{system.components[comp].md.modelName}: {_allowed(sorted(params))}")
-    if name in SECTION_PARAMS:
+    if name in SECTION_PARAMS and not section:
         c.fail(key, f"'{name}' is set by the scenario key '{SECTION_PARAMS[name]}'; use that instead")
     sv = variables[var]
     typ = sv.type
@@ -398,9 +439,12 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
             system = load_system(sys_path)
         except SystemError_ as e:
             c.fail("system", str(e))
-    for need in ("plant", "abs"):
-        if need not in system.components:
-            c.fail("system", f"{system.path} has no component '{need}'; it has {_allowed(system.components)}")
+    if "plant" not in system.components:
+        c.fail("system", f"{system.path} has no component 'plant'; it has {_allowed(system.components)}")
+    for sect in ("abs", "driver"):
+        if sect in data and sect not in system.components:
+            c.fail(sect, f"{system.path} has no component '{sect}' for this section; it has "
+                         f"{_allowed(system.components)}")
 
     params: dict[str, dict[str, Value]] = {n: dict(comp.bindings) for n, comp in system.components.items()}
     for n, comp in system.components.items():
@@ -439,8 +483,13 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
             comp, var, val = _fmu_value(lc, system, f'scale."{name}"', name, value, ldir, scale=True)
             params[comp][var] = val
 
+    explicit = {(comp, var) for _, d, _ in layers for name in (*d.get("parameters", {}), *d.get("scale", {}))
+                for comp, _, var in [name.partition(".")]}
     if "v0_kmh" in data:
         set_param("v0_kmh", "plant", "v0", float(data["v0_kmh"]) / 3.6)
+    if "driver" in system.components:
+        set_param("v0_kmh", "driver", "v0", float(params["plant"]["v0"]))
+    lap = _driver_section(c, system, data, params, explicit, set_param, base)
     ab = data.get("abs", {})
     if "enabled" in ab:
         set_param("abs.enabled", "abs", "abs_enabled", bool(ab["enabled"]))
@@ -477,8 +526,13 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
             break
 
     dr = data.get("driver", {})
-    driver = Driver(pressure=float(dr.get("pressure_bar", 100.0)) * 1e5, t_brake=float(dr.get("t_brake", 0.1)),
-                    ramp=float(dr.get("ramp_s", 0.1)), steer=math.radians(float(dr.get("steer_deg", 0.0))))
+    if "driver" in params:
+        pd = params["driver"]
+        driver = Driver(pressure=float(pd["p_brake"]), t_brake=float(pd["t_brake"]), ramp=float(pd["t_ramp"]),
+                        steer=float(pd["steer_hold"]))
+    else:
+        driver = Driver(pressure=float(dr.get("pressure_bar", 100.0)) * 1e5, t_brake=float(dr.get("t_brake", 0.1)),
+                        ramp=float(dr.get("ramp_s", 0.1)), steer=math.radians(float(dr.get("steer_deg", 0.0))))
     if "p_master" in system.components["plant"].variables:
         sv = system.components["plant"].variables["p_master"]
         if sv.max is not None and driver.pressure > float(sv.max):
@@ -488,14 +542,90 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
     sensors = Sensors(float(se.get("accel_bias", 0.0)), float(se.get("accel_noise", 0.0)), int(se.get("seed", 0)),
                       float(se.get("wheel_speed_resolution", 0.0)), int(se.get("ecu_delay_samples", 0)))
     st = data.get("stop", {})
-    if "Ts" not in params["abs"]:
-        c.fail("system", "the abs component has no parameter Ts (controller period)")
-    ts = float(params["abs"]["Ts"])
-    if not ts > 0:
-        c.fail('parameters."abs.Ts"', f"controller period must be > 0, got {ts}")
+    if "abs" in params:
+        if "Ts" not in params["abs"]:
+            c.fail("system", "the abs component has no parameter Ts (controller period)")
+        ts = float(params["abs"]["Ts"])
+        if not ts > 0:
+            c.fail('parameters."abs.Ts"', f"controller period must be > 0, got {ts}")
     return Scenario(
         path=path, name=str(data.get("name", path.stem)), description=str(data.get("description", "")),
         system=system, driver=driver, road=road, road_reference=reference, tire_model=tire_model,
         sensors=sensors, v_stop=float(st.get("v_min", 0.1)), t_max=float(st.get("t_max", 20.0)),
-        parameters=params, raw=data,
+        parameters=params, raw=data, lap=lap,
     )
+
+
+def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, dict[str, Value]],
+                    explicit: set[tuple[str, str]], set_param, base: Path) -> Lap | None:
+    """[driver] and [stop] laps -> driver parameters; the Lap of a mode-2 scenario (else None)."""
+    dr = data.get("driver", {})
+    laps = data.get("stop", {}).get("laps")
+    if "driver" not in system.components:
+        if laps is not None:
+            c.fail("stop.laps", f"{system.path} has no component 'driver' to count laps")
+        return None
+    comp = system.components["driver"]
+    mode = int(dr.get("mode", params["driver"].get("mode", 1)))
+    set_param("driver.mode", "driver", "mode", mode)
+    fixed = SCHEMA["driver"]
+    dparams = sorted(n for n, v in comp.variables.items() if v.causality == "parameter")
+    for k, v in dr.items():
+        if k in fixed:
+            continue
+        key = f"driver.{k}"
+        if k not in dparams:
+            c.fail(key, f"unknown key{_suggest(k, [*fixed, *dparams])}; allowed here: {_allowed(fixed)}, or a "
+                        f"parameter of the Driver FMU: {_allowed(dparams)}")
+        name = f"driver.{k}"
+        if name in SECTION_PARAMS:
+            c.fail(key, f"'{name}' is set by the scenario key '{SECTION_PARAMS[name]}'; use that instead")
+        if ("driver", k) in explicit:
+            c.fail(key, f"'{name}' is also set in [parameters]/[scale]; set it in one place")
+        _, var, val = _fmu_value(c, system, key, name, v, base)
+        params["driver"][var] = val
+    if mode == 1:
+        for k in ("track_file",):
+            if k in dr:
+                c.fail(f"driver.{k}", "only for a lap (driver.mode = 2)")
+        if laps is not None:
+            c.fail("stop.laps", "only for a lap (driver.mode = 2)")
+        # the documented defaults, whatever the SSP binds (the default SSP binds the same values)
+        defaults = {"pressure_bar": 100.0, "t_brake": 0.1, "ramp_s": 0.1, "steer_deg": 0.0, "hold_speed": False}
+        for k, var in BRAKE_TEST_KEYS.items():
+            v = dr.get(k, defaults[k])
+            if k == "pressure_bar":
+                set_param(f"driver.{k}", "driver", var, float(v) * 1e5)
+            elif k == "steer_deg":
+                set_param(f"driver.{k}", "driver", var, math.radians(float(v)))
+            elif k == "hold_speed":
+                if ("driver", var) not in explicit:
+                    set_param(f"driver.{k}", "driver", var, _start_value(comp, var) if v else 0.0)
+            else:
+                set_param(f"driver.{k}", "driver", var, float(v))
+        return None
+    for k in BRAKE_TEST_KEYS:
+        if k in dr:
+            c.fail(f"driver.{k}", "only for the straight-line brake test (driver.mode = 1); allowed for a lap: "
+                                  "mode, track_file, or a parameter of the Driver FMU")
+    # the SSP binds T_drive_max = 0 for the coasting brake test; a lap drives with the FMU's limit
+    if ("driver", "T_drive_max") not in explicit and "T_drive_max" not in dr:
+        params["driver"]["T_drive_max"] = _start_value(comp, "T_drive_max")
+    laps = int(laps) if laps is not None else 1
+    if ("driver", "n_laps") not in explicit and "n_laps" not in dr:
+        set_param("stop.laps", "driver", "n_laps", laps)
+    if "track_file" in dr:
+        _, _, track = _fmu_value(c, system, "driver.track_file", "driver.track_file", dr["track_file"], base,
+                                 section=True)
+        params["driver"]["track_file"] = track
+    else:
+        name = str(params["driver"].get("track_file") or "fsg.csv")
+        track = name if Path(name).is_absolute() else str(Path(comp.unzip_dir) / "resources" / name)
+        if not Path(track).is_file():
+            c.fail("driver.track_file", f"no track_file given and the default {track} does not exist")
+    return Lap(laps=laps, track_file=Path(track))
+
+
+def _start_value(comp, var: str) -> float:
+    sv = comp.variables[var]
+    return float(sv.start) if sv.start is not None else 0.0

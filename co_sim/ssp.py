@@ -10,12 +10,20 @@ set), and a DefaultExperiment carrying the OSP fixed-step annotation with the
 controller period as base step.
 
 Wiring (names are the FMU interface contract):
-  plant.omega_* / a_x / p_*  ->  abs.omega_* / a_x / p_*       (sensors)
-  abs.u_valve_*              ->  plant.u_valve_*               (valve commands)
-  driver outputs             ->  plant.p_master, abs.p_master, plant.steer
-                                 (only when a driver component exists; until then
-                                 the master feeds these inputs from the scenario)
+  plant.omega_* / a_x / p_*            ->  abs.omega_* / a_x / p_*      (sensors)
+  abs.u_valve_*                        ->  plant.u_valve_*              (valve commands)
+  plant.x / y / psi / v_x / s          ->  driver.x / y / psi / v_x / s (driver's view of the car)
+  driver.p_master                      ->  plant.p_master, abs.p_master
+  driver.steer / T_drive_rl / T_drive_rr -> plant.steer / T_drive_rl / T_drive_rr
 The road friction inputs plant.mu_* are fed by the master from the road map.
+
+The system holds the driver whenever fmus/Driver.fmu exists. Its bindings make
+the SSP alone the default straight-line stop (issue 4): mode 1 (brake test),
+v0 = plant.v0 = 100 km/h, a 100 bar master-pressure ramp over 0.1 s from
+t = 0.1 s, steering held at 0, and T_drive_max = 0 so that the car coasts
+before the brake (the master's straight-line stops have always coasted; the
+driver's speed hold is the scenario option `driver.hold_speed`). Lap scenarios
+set mode 2 and the track.
 """
 
 from __future__ import annotations
@@ -42,7 +50,13 @@ NS = {
 WHEELS = ("fl", "fr", "rl", "rr")
 SENSOR_SIGNALS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
 COMMAND_SIGNALS = [f"u_valve_{w}" for w in WHEELS]
-DRIVER_SIGNALS = {"p_master": ("plant", "abs"), "steer": ("plant",)}
+DRIVER_SIGNALS = {"p_master": ("plant", "abs"), "steer": ("plant",), "T_drive_rl": ("plant",),
+                  "T_drive_rr": ("plant",)}
+PLANT_TO_DRIVER = ("x", "y", "psi", "v_x", "s")
+V0_DEFAULT = 100.0 / 3.6
+# the straight-line stop of scenarios/default.toml, as driver mode 1 (see the module docstring)
+DRIVER_BINDINGS: dict[str, float | int] = {"mode": 1, "v0": V0_DEFAULT, "t_brake": 0.1, "p_brake": 100e5,
+                                           "t_ramp": 0.1, "steer_hold": 0.0, "T_drive_max": 0.0}
 
 Value = float | int | bool | str
 PARAMETER_SET = "default"
@@ -86,7 +100,7 @@ def ssd_xml(name: str, components: Iterable[ComponentSpec], connections: Iterabl
     w('<?xml version="1.0" encoding="UTF-8"?>\n')
     xmlns = " ".join(f'xmlns:{k}="{v}"' for k, v in NS.items())
     w(f'<ssd:SystemStructureDescription {xmlns} version="1.0" name={quoteattr(name)} generationTool="co_sim">\n')
-    w(f'  <ssd:System name={quoteattr(name)} description="ABS co-simulation: vehicle plant and ABS controller">\n')
+    w(f'  <ssd:System name={quoteattr(name)} description="ABS co-simulation: plant, ABS controller, driver">\n')
     w("    <ssd:Elements>\n")
     for c in components:
         w(f'      <ssd:Component name={quoteattr(c.name)} type="application/x-fmu-sharedlibrary" '
@@ -169,15 +183,16 @@ def default_connections(specs: Mapping[str, ComponentSpec]) -> list[Connection]:
     conns = [link("plant", s, "abs", s) for s in SENSOR_SIGNALS]
     conns += [link("abs", s, "plant", s) for s in COMMAND_SIGNALS]
     if "driver" in specs:
+        conns += [link("plant", s, "driver", s) for s in PLANT_TO_DRIVER]
         for sig, targets in DRIVER_SIGNALS.items():
             conns += [link("driver", sig, t, sig) for t in targets]
     return conns
 
 
 def build_system(fmu_dir: str | os.PathLike = "fmus", out: str | os.PathLike | None = None,
-                 with_driver: bool = False) -> Path:
-    """Build fmus/AbsSystem.ssp from the FMUs in fmu_dir (the driver FMU only when asked: the
-    straight-line master feeds the driver inputs itself until it runs a driver component)."""
+                 with_driver: bool | None = None) -> Path:
+    """Build fmus/AbsSystem.ssp from the FMUs in fmu_dir. with_driver: None = include
+    Driver.fmu when it exists, True = require it, False = plant and controller only."""
     fmu_dir = Path(fmu_dir)
     out = Path(out) if out is not None else fmu_dir / "AbsSystem.ssp"
     files = {"plant": fmu_dir / "VehiclePlant.fmu", "abs": fmu_dir / "AbsController.fmu",
@@ -189,13 +204,15 @@ def build_system(fmu_dir: str | os.PathLike = "fmus", out: str | os.PathLike | N
     ts_var = next((v for v in abs_md.modelVariables if v.name == "Ts"), None)
     ts = float(ts_var.start) if ts_var is not None and ts_var.start is not None else 1e-3
     specs = {
-        "plant": component_spec("plant", files["plant"], {"v0": 100.0 / 3.6}),
+        "plant": component_spec("plant", files["plant"], {"v0": V0_DEFAULT}),
         "abs": component_spec("abs", files["abs"], {"Ts": ts, "abs_enabled": True}),
     }
+    if with_driver is None:
+        with_driver = files["driver"].is_file()
     if with_driver:
         if not files["driver"].is_file():
-            raise FileNotFoundError(f"{files['driver']} not found")
-        specs["driver"] = component_spec("driver", files["driver"])
+            raise FileNotFoundError(f"{files['driver']} not found: build it first (make fmus)")
+        specs["driver"] = component_spec("driver", files["driver"], DRIVER_BINDINGS)
     write_ssp(out, "AbsSystem", list(specs.values()), default_connections(specs), 0.0, 5.0, ts)
     return out
 
@@ -204,7 +221,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="co_sim build-ssp", description="write fmus/AbsSystem.ssp from the built FMUs")
     ap.add_argument("--fmus", default="fmus", help="folder with VehiclePlant.fmu and AbsController.fmu")
     ap.add_argument("--out", default=None, help="output .ssp (default FMUS/AbsSystem.ssp)")
-    ap.add_argument("--with-driver", action="store_true", help="include fmus/Driver.fmu as component 'driver'")
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--with-driver", dest="with_driver", action="store_const", const=True, default=None,
+                   help="require fmus/Driver.fmu as component 'driver' (default: included when it exists)")
+    g.add_argument("--no-driver", dest="with_driver", action="store_const", const=False,
+                   help="plant and controller only")
     a = ap.parse_args(argv)
     path = build_system(a.fmus, a.out, a.with_driver)
     print(f"wrote {path}")

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .kpi import KPI_NAMES, jsonable
+from .kpi import KPI_NAMES, LAP_KPI_NAMES, jsonable
 from .results import atomic_write_text, csv_bytes
 from .scenario import ScenarioError
 
@@ -146,14 +146,19 @@ def write_summary(out_dir: Path, cases: list[Case], records: dict[str, dict[str,
     buf = io.StringIO()
     w = csv.writer(buf)
     keys = sorted({k for c in cases for k in c.overrides})
-    w.writerow(["case", "scenario", *keys, "status", *KPI_NAMES, "error"])
+    kpi_sets = [set((records.get(c.case_id) or {}).get("kpi") or {}) for c in cases]
+    lap = [*LAP_KPI_NAMES, "lap_completed", "max_wheel_offset_m"]
+    any_lap = any("lap_time_s" in s for s in kpi_sets)
+    all_lap = any_lap and all("lap_time_s" in s for s in kpi_sets if s)
+    kpi_names = ([] if all_lap else list(KPI_NAMES)) + (lap if any_lap else [])
+    w.writerow(["case", "scenario", *keys, "status", *kpi_names, "error"])
     for c in cases:
         r = records.get(c.case_id)
         if r is None:
             continue
         kp = r.get("kpi") or {}
         w.writerow([c.case_id, Path(c.scenario).name, *[c.overrides.get(k, "") for k in keys], r["status"],
-                    *["" if kp.get(k) is None else kp.get(k) for k in KPI_NAMES], r.get("error", "")])
+                    *["" if kp.get(k) is None else kp.get(k) for k in kpi_names], r.get("error", "")])
     path = out_dir / "summary.csv"
     atomic_write_text(path, buf.getvalue())
     return path

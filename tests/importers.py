@@ -240,11 +240,19 @@ def run_ecos(ssp_path: str | os.PathLike, stim: Stimulus) -> np.ndarray:
     names = ["time"] + [f"{c}.{n}" for c, n, _, _ in cols]
     rec = np.full((stim.steps + 1, len(names)), np.nan)
     rec[:, 0] = stim.h * np.arange(stim.steps + 1)
+    # Ecos applies the SSP's parameter set at init, over values set before: parameters the SSP binds get
+    # their scenario values in a copy of the SSP, the others are set before init
+    bound = {k: v for k, v in stim.initial.items() if k[1] in ssp.components[k[0]].bindings}
+    tmp = tempfile.TemporaryDirectory(prefix="ecos_ssp_")
+    if bound:
+        ssp_path = _with_bindings(Path(ssp_path), bound, Path(tmp.name) / "variant.ssp")
     sim = EcosSimulation(ssp_path=str(ssp_path), step_size=stim.h)
     try:
         setters = {"Real": sim.set_real, "Integer": sim.set_integer, "Boolean": sim.set_bool,
                    "String": sim.set_string}
         for (comp, name), value in stim.initial.items():
+            if (comp, name) in bound:
+                continue
             typ = ssp.components[comp].var(name).type
             setters[typ](f"{comp}::{name}", {"Real": float, "Integer": int, "Boolean": bool}.get(typ, str)(value))
         getters = {"Real": sim.get_real, "Integer": sim.get_integer, "Boolean": sim.get_bool}
@@ -272,7 +280,30 @@ def run_ecos(ssp_path: str | os.PathLike, stim: Stimulus) -> np.ndarray:
         sim.terminate()
     finally:
         sim.free()
+        tmp.cleanup()
     return _to_struct(names, rec[1:stim.steps])
+
+
+def _with_bindings(ssp_path: Path, values: dict[tuple[str, str], Value], out: Path) -> Path:
+    """A copy of the SSP with the given bound parameters' values replaced (edited with lxml)."""
+    import io
+
+    with zipfile.ZipFile(ssp_path) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        root = etree.fromstring(zin.read("SystemStructure.ssd"))
+        for (comp, name), value in values.items():
+            (c,) = root.xpath(f".//ssd:Component[@name='{comp}']", namespaces=NS)
+            (par,) = c.xpath(f".//ssv:Parameter[@name='{name}']", namespaces=NS)
+            typ = etree.QName(par[0]).localname
+            par[0].set("value", ("true" if value else "false") if typ == "Boolean" else
+                       str(int(value)) if typ == "Integer" else repr(float(value)) if typ == "Real" else str(value))
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                buf = io.BytesIO()
+                etree.ElementTree(root).write(buf, xml_declaration=True, encoding="UTF-8")
+                data = buf.getvalue()
+            zout.writestr(item, data)
+    return out
 
 
 # ------------------------------------------------------------------ comparison

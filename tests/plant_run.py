@@ -167,15 +167,20 @@ def locked_wheel_stop(
 
 
 def abs_bench(fmu: PlantFmu, v0_kmh: float = 100.0, p_master_bar: float = 150.0, h: float = 1e-3,
-              repeats: int = 3, **params: float | int | str) -> dict[str, float]:
+              repeats: int = 3, lean: bool = False, **params: float | int | str) -> dict[str, float]:
     """The plant alone in a plain fmpy loop at 1 ms with a crude slip-threshold ABS in the
     loop (dump above 15 % slip, hold above 8 %, apply below, per wheel): a new valve
     command every step. Best of `repeats` runs, in process CPU time (robust against other
-    load on the machine); counters per step."""
+    load on the machine); counters per step.
+
+    lean=True: the same loop through preallocated ctypes buffers and fmpy's fmi2* function
+    handles (no per-call list/array conversion), i.e. the FMU's own cost plus the bare
+    ctypes call cost. One extra run times fmi2DoStep alone (dostep_us_per_step): the rest
+    of us_per_step is the importer's share."""
+    import ctypes
     import time
 
-    best = None
-    for _ in range(repeats):
+    def one(timed_dostep: bool) -> tuple[float, float, float, int, list[float]]:
         p = Plant(fmu, "bench")
         try:
             p.init(v0=v0_kmh / 3.6, **params)
@@ -183,26 +188,60 @@ def abs_bench(fmu: PlantFmu, v0_kmh: float = 100.0, p_master_bar: float = 150.0,
             uv = p.vr([f"u_valve_{w}" for w in WHEELS])
             ov = p.vr(["v_x"] + [f"slip_{w}" for w in WHEELS])
             p.set(p_master=p_master_bar * 1e5)
-            t, n, y = 0.0, 0, slave.getReal(ov)
-            t0 = time.process_time()
-            while y[0] > 0.5 and t < 10.0:
-                u = [-1.0 if sl > 0.15 else 0.0 if sl > 0.08 else 1.0 for sl in y[1:]]
-                u = [c + 1e-3 * (n % 7) if c < 1.0 else c for c in u]  # never the same command twice
-                slave.setReal(uv, u)
-                slave.doStep(t, h)
-                t += h
-                n += 1
-                y = slave.getReal(ov)
-            wall = time.process_time() - t0
+            pt = time.process_time
+            t, n, y, t_step = 0.0, 0, slave.getReal(ov), 0.0
+            if lean:
+                c = slave.component
+                uv_a = (ctypes.c_uint * 4)(*uv)
+                ov_a = (ctypes.c_uint * 5)(*ov)
+                u_a = (ctypes.c_double * 4)()
+                y_a = (ctypes.c_double * 5)(*y)
+                set_real, get_real, do_step = slave.fmi2SetReal, slave.fmi2GetReal, slave.fmi2DoStep
+                t0 = pt()
+                while y_a[0] > 0.5 and t < 10.0:
+                    for k in range(4):
+                        sl = y_a[1 + k]
+                        cmd = -1.0 if sl > 0.15 else 0.0 if sl > 0.08 else 1.0
+                        u_a[k] = cmd + 1e-3 * (n % 7) if cmd < 1.0 else cmd
+                    set_real(c, uv_a, 4, u_a)
+                    do_step(c, t, h, 1)
+                    t += h
+                    n += 1
+                    get_real(c, ov_a, 5, y_a)
+                wall = pt() - t0
+            else:
+                t0 = pt()
+                while y[0] > 0.5 and t < 10.0:
+                    u = [-1.0 if sl > 0.15 else 0.0 if sl > 0.08 else 1.0 for sl in y[1:]]
+                    u = [c + 1e-3 * (n % 7) if c < 1.0 else c for c in u]  # never the same command twice
+                    slave.setReal(uv, u)
+                    if timed_dostep:
+                        a = pt()
+                        slave.doStep(t, h)
+                        t_step += pt() - a
+                    else:
+                        slave.doStep(t, h)
+                    t += h
+                    n += 1
+                    y = slave.getReal(ov)
+                wall = pt() - t0
             st = p.get("n_steps", "n_rhs", "n_jac", "n_reinit", "n_roots", "n_lsetups", "s")
         finally:
             p.free()
+        return wall, t_step, t, n, st
+
+    best = None
+    for _ in range(repeats):
+        wall, _, t, n, st = one(False)
         if best is None or wall < best["cpu_time"]:
             best = {"cpu_time": wall, "sim_time": t, "steps": n, "us_per_step": wall / n * 1e6,
                     "realtime_factor": t / wall, "distance": st[6],
                     **{k + "_per_step": v / n for k, v in zip(
                         ("n_steps", "n_rhs", "n_jac", "n_reinit", "n_roots", "n_lsetups"), st[:6], strict=True)}}
     assert best is not None
+    if not lean:
+        ts = min(one(True)[1] for _ in range(repeats))
+        best["dostep_us_per_step"] = ts / best["steps"] * 1e6
     return best
 
 
@@ -212,12 +251,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--v0-kmh", type=float, default=100.0)
     ap.add_argument("--p-bar", type=float, default=150.0, help="master cylinder pressure [bar]")
     ap.add_argument("--bench", action="store_true", help="time the plant alone in a 1 ms ABS-like loop")
+    ap.add_argument("--lean", action="store_true",
+                    help="with --bench: preallocated ctypes buffers instead of fmpy's list-based methods")
     args = ap.parse_args(argv)
     fmu = PlantFmu(args.fmu)
     try:
         if args.bench:
-            b = abs_bench(fmu, args.v0_kmh, args.p_bar)
-            print("VehiclePlant ABS-like stop at 1 ms through fmpy: " + ", ".join(
+            b = abs_bench(fmu, args.v0_kmh, args.p_bar, lean=args.lean)
+            how = "fmpy fmi2* handles, ctypes buffers" if args.lean else "fmpy"
+            print(f"VehiclePlant ABS-like stop at 1 ms through {how}: " + ", ".join(
                 f"{k} {v:.4g}" for k, v in b.items()))
             return 0
         r = locked_wheel_stop(fmu, args.v0_kmh, args.p_bar)

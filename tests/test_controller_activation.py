@@ -104,28 +104,37 @@ def test_release_hysteresis_and_driver_release() -> None:
 
 
 def test_hand_back_below_v_min() -> None:
-    """Active in a stop at 10 m/s^2; once a conservative (upper-bound) speed
-    max(v_ref (1 + v_min_margin), fastest wheel) falls below v_min the wheel is handed
-    back (u = +1, p_ref = p_master) and does not re-enter although it slips.
+    """Active in a stop at 10 m/s^2; once a conservative (upper-bound) speed falls below
+    v_min the wheel is handed back (u = +1, p_ref = p_master) and does not re-enter
+    although it slips. The bound is the largest of v_ref (1 + v_min_margin), v_ref plus
+    the drift the accelerometer-bias uncertainty allows since the estimate was last
+    anchored (est_bias_unc times the time in ABS: no rear wheel is in ABS here, so there
+    is no re-anchoring), and the fastest wheel's road speed; it is recomputed here.
     (Changed: the hand-back used to be decided on v_ref itself; a v_ref reading low
-    then handed a car still above v_min back to the driver, who locked the wheels.)
-    The other wheels here roll at slip 0, so the fastest wheel reads the true speed:
-    the hand-back waits for the true speed as well."""
+    then handed a car still above v_min back to the driver, who locked the wheels.)"""
     rig = Rig(4.0)
-    v_min = rig.core.get("v_min") / (1.0 + rig.core.get("v_min_margin"))
+    v_min, margin, unc = rig.core.get("v_min"), rig.core.get("v_min_margin"), rig.core.get("est_bias_unc")
     out = rig.run(ramp(0.3, 0.03), 50 * BAR, 0.04, decel=10.0)
     assert out.active[0] == 1
-    seen_active_below, handed_back_at = False, None
+    # time in ABS before this tick; entry came during the 0.04 s ramp (at most 0.03 s
+    # too much: 0.015 m/s of drift bound, inside the 0.02 m/s tolerance below)
+    t_abs = 0.04
+    handed_back_at, bound_prev = None, None
     for _ in range(300):
+        v_true = rig.v
         out = rig.run(lambda t: (0.3, 0, 0, 0), 50 * BAR, rig.ts, decel=10.0)
-        if out.active[0] and out.v_ref < v_min:
-            seen_active_below = True
-        if not out.active[0] and handed_back_at is None:
-            handed_back_at = out.v_ref
-        if handed_back_at is not None:
+        bound = max(out.v_ref * (1 + margin), out.v_ref + unc * t_abs, v_true)
+        if handed_back_at is None:
+            if out.active[0]:
+                assert bound > v_min - 0.02
+            else:
+                handed_back_at = out.v_ref
+                assert bound < v_min + 0.02 and bound_prev is not None and bound_prev > v_min - 0.02
+            t_abs += rig.ts
+        else:
             assert out.active[0] == 0 and out.u_valve[0] == 1.0 and out.p_ref[0] == 50 * BAR
-    assert not seen_active_below
-    assert handed_back_at is not None and v_min - 0.02 < handed_back_at < v_min
+        bound_prev = bound
+    assert handed_back_at is not None and handed_back_at < v_min / (1 + margin)
 
 
 def test_exit_when_reference_wants_full_pressure() -> None:

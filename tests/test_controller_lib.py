@@ -39,6 +39,8 @@ class Outputs(ctypes.Structure):
         ("a_wheel", D4),
         ("ax_bias", ctypes.c_double),
         ("phase", I4),
+        ("anchor_wheel", ctypes.c_int),
+        ("gma_dp", ctypes.c_double),
     ]
 
 

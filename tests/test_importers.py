@@ -4,8 +4,10 @@ libcosim (Open Simulation Platform, C++ with the FMI Library inside, via libcosi
 each load the SSP themselves. The default ABS stop (scenarios/default.toml: 100 km/h, dry asphalt, ABS on)
 is run in each and compared with co_sim's master:
 
-- against the master with one extra sample of ECU delay (what a Jacobi fixed-step importer does, see
-  tests/importers.py) and against the master as it runs by default (Gauss-Seidel, no extra delay): every
+- against the master with one extra sample of ECU delay and the driver's brake ramp one sample later
+  (what a Jacobi fixed-step importer does, see tests/importers.py) and against the master as it runs by
+  default (Gauss-Seidel, no extra delay; with the driver component in the SSP, its brake ramp one sample
+  later, because a Jacobi importer hands the driver's time-only pressure ramp on one sample late): every
   compared signal within fmpy's band (validate_signal) with no outlier at all (the fmi-cross-check
   acceptance allows 10 %), and the KPIs within 1 %;
 - libcosim against Ecos likewise.
@@ -59,9 +61,18 @@ pytestmark = pytest.mark.skipif(not SSP.is_file(), reason="fmus/AbsSystem.ssp no
 def runs() -> dict[str, object]:
     scn0 = load_scenario(DEFAULT, {"system": str(SSP)})
     scn1 = load_scenario(DEFAULT, {"system": str(SSP), "sensors.ecu_delay_samples": 1})
-    ref0, ref1 = master.run(scn0), master.run(scn1)
     ssp = read_ssp(SSP)
-    stim = stimulus_from_scenario(scn1, ssp, len(ref1.data))
+    ref0_scn, ref1_scn = scn0, scn1
+    if "driver" in ssp.components:
+        # Jacobi also hands the driver's pressure (a function of time only in the brake test) to plant and
+        # controller one sample late: for the master that is the brake ramp one sample later
+        t_brake = float(scn1.parameters["driver"]["t_brake"]) + scn1.step
+        ref0_scn = load_scenario(DEFAULT, {"system": str(SSP), "driver.t_brake": t_brake})
+        ref1_scn = load_scenario(DEFAULT, {"system": str(SSP), "sensors.ecu_delay_samples": 1,
+                                           "driver.t_brake": t_brake})
+    ref0, ref1 = master.run(ref0_scn), master.run(ref1_scn)
+    # the importers run on a little past the master's stop, so that their own KPIs see their stop
+    stim = stimulus_from_scenario(scn1, ssp, int(len(ref1.data) * 1.05) + 10)
     out: dict[str, object] = {"master": ref0.data, "master_delay1": ref1.data, "stim": stim, "ssp": ssp,
                               "v_stop": scn0.v_stop}
     for name, fn in IMPORTERS.items():
@@ -91,10 +102,14 @@ def test_ssp_parameter_bindings_form_one_named_set(runs):
 
 
 def test_ssp_alone_expresses_the_default_scenario(runs):
-    """The default scenario adds nothing to the SSP but the driver's pressure ramp and the road friction."""
+    """The default scenario adds nothing to the SSP but the road friction (and, in an SSP without the
+    driver component, the driver's pressure ramp)."""
     stim = runs["stim"]
     assert stim.initial == {}, f"scenario parameters the SSP does not bind: {stim.initial}"
     fed = {f"{c}.{n}" for c, n in stim.inputs}
+    if "driver" in runs["ssp"].components:  # the driver FMU brakes (mode 1): only the road is fed
+        assert fed == {f"plant.mu_{w}" for w in W}
+        return
     assert {"plant.p_master", "abs.p_master"} <= fed
     assert fed <= {"plant.p_master", "abs.p_master", "plant.steer"} | {f"plant.mu_{w}" for w in W}
 
@@ -107,7 +122,8 @@ def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
     assert not bad, f"{importer} vs master (ECU delay 1): signals outside fmpy's band: {bad}"
     dev = max_relative_deviation(res[["time"] + PHYSICAL], ref[["time"] + PHYSICAL])
     assert max(dev[n] for n in ("plant.v_x", "plant.s")) < 0.01, dev
-    k_res, k_ref = compute_kpis(signal_map(res), runs["v_stop"]), compute_kpis(signal_map(ref), runs["v_stop"])
+    k_res = compute_kpis(signal_map(_result(runs, importer)), runs["v_stop"])
+    k_ref = compute_kpis(signal_map(ref), runs["v_stop"])
     assert k_res["stopped"] and k_ref["stopped"]
     diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
     assert max(diff.values()) < 0.01, f"{importer}: KPI relative differences {diff}"
@@ -119,7 +135,8 @@ def test_default_stop_agrees_with_default_master(runs, importer: str):
     frac = outlier_fractions(res, ref, PHYSICAL)
     bad = {n: f for n, f in frac.items() if f > 0.0}
     assert not bad, f"{importer} vs master (Gauss-Seidel): signals outside fmpy's band: {bad}"
-    k_res, k_ref = compute_kpis(signal_map(res), runs["v_stop"]), compute_kpis(signal_map(ref), runs["v_stop"])
+    k_res = compute_kpis(signal_map(_result(runs, importer)), runs["v_stop"])
+    k_ref = compute_kpis(signal_map(ref), runs["v_stop"])
     diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
     assert max(diff.values()) < 0.01, f"{importer}: KPI relative differences {diff}"
 
@@ -186,11 +203,13 @@ LAP_WIRING = ([("plant", s, "driver", s) for s in ("x", "y", "psi", "v_x", "s")]
 LAP_SIGNALS = ["plant.v_x", "plant.x", "plant.y", "plant.psi", "plant.s", "plant.p_master", "plant.steer",
                "driver.s_track"]
 LAP_SECONDS = 32.0
+LAP_SCENARIO = ROOT / "scenarios" / "lap_fsg.toml"
 
 
 @pytest.fixture(scope="module")
 def lap(tmp_path_factory) -> dict[str, object]:
-    """The SSP with the driver (written by co_sim's own SSP writer), run in both importers over an FSG lap."""
+    """The SSP with the driver (written by co_sim's own SSP writer), run in both importers over the FSG lap
+    of scenarios/lap_fsg.toml (its parameters, e.g. driver mode 2 and the track, as initial values)."""
     if not (ROOT / "fmus" / "Driver.fmu").is_file():
         pytest.skip("fmus/Driver.fmu not built")
     from co_sim.ssp import build_system
@@ -200,9 +219,12 @@ def lap(tmp_path_factory) -> dict[str, object]:
     missing = [c for c in LAP_WIRING if c not in ssp.connections]
     assert not missing, (f"co_sim's SSP with the driver lacks the connections {missing}: without them no importer "
                          "can drive the lap from the SSP alone")
-    h = float(ssp.components["abs"].bindings.get("Ts", 1e-3))
-    stim = Stimulus({("plant", f"mu_{w}"): (lambda t: 1.0) for w in W}, {}, h, int(round(LAP_SECONDS / h)))
-    out: dict[str, object] = {"ssp": ssp, "path": path}
+    scn = load_scenario(LAP_SCENARIO, {"system": str(path)})
+    h = scn.step
+    stim = stimulus_from_scenario(scn, ssp, int(round(LAP_SECONDS / h)))
+    assert {f"{c}.{n}" for c, n in stim.inputs} == {f"plant.mu_{w}" for w in W}
+    assert stim.initial[("driver", "mode")] == 2
+    out: dict[str, object] = {"ssp": ssp, "path": path, "scenario": scn}
     for name, fn in IMPORTERS.items():
         out[name] = fn(path, stim)
     return out
@@ -227,12 +249,17 @@ def test_fsg_lap_in_both_importers(lap):
 
 
 def test_fsg_lap_agrees_with_master(lap):
-    scn_file = ROOT / "scenarios" / "fsg_lap.toml"
-    if not scn_file.is_file():
-        pytest.skip("no scenarios/fsg_lap.toml: co_sim's master does not run the lap with the driver yet")
-    ref = master.run(load_scenario(scn_file, {"system": str(lap["path"])})).data
+    ref = master.run(lap["scenario"]).data
+    assert ref["driver.lap_count"][-1] == 1  # the master stopped at the end of the lap
+    # Jacobi hands the driver's commands to the plant one sample later than the master (Gauss-Seidel), so the
+    # plant's pedal input lags by 1 ms: the driver's own outputs are compared instead, and the pedal pressure,
+    # rate-limited at 2000 bar/s (2 bar per sample), may leave fmpy's band at its fastest edges on at most
+    # 0.2 % of the samples; every other signal has no outlier at all
+    names = [n for n in LAP_SIGNALS if n not in ("plant.p_master", "plant.steer")] + ["driver.p_master",
+                                                                                     "driver.steer"]
     for name in IMPORTERS:
         a, b = common(lap[name], ref[1:])
         assert abs(_lap_time(a) - _lap_time(b)) / _lap_time(b) < 0.01
-        frac = outlier_fractions(a, b, [n for n in LAP_SIGNALS if n in b.dtype.names])
+        frac = outlier_fractions(a, b, names)
+        assert frac.pop("driver.p_master") < 0.002, f"{name} vs master over the lap: pedal pressure"
         assert max(frac.values()) == 0.0, f"{name} vs master over the lap: {frac}"

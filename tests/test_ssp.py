@@ -11,7 +11,15 @@ from lxml import etree
 
 from co_sim.master import run
 from co_sim.scenario import load_scenario
-from co_sim.ssp import COMMAND_SIGNALS, SENSOR_SIGNALS, Connection, build_system, component_spec, write_ssp
+from co_sim.ssp import (
+    COMMAND_SIGNALS,
+    DRIVER_BINDINGS,
+    SENSOR_SIGNALS,
+    Connection,
+    build_system,
+    component_spec,
+    write_ssp,
+)
 from co_sim.system import default_system_path, load_system
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,6 +30,19 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
 
 
+HAS_DRIVER = (FMUS / "Driver.fmu").is_file()
+FMU_FILES = {"plant": "VehiclePlant.fmu", "abs": "AbsController.fmu", "driver": "Driver.fmu"}
+COMPONENTS = {"plant", "abs", "driver"} if HAS_DRIVER else {"plant", "abs"}
+# the wiring of issues 4 and 5, written out here
+WIRING = ({("plant", s, "abs", s) for s in ["omega_fl", "omega_fr", "omega_rl", "omega_rr", "a_x",
+                                           "p_fl", "p_fr", "p_rl", "p_rr"]}
+          | {("abs", f"u_valve_{w}", "plant", f"u_valve_{w}") for w in ("fl", "fr", "rl", "rr")})
+if HAS_DRIVER:
+    WIRING |= ({("plant", s, "driver", s) for s in ("x", "y", "psi", "v_x", "s")}
+               | {("driver", s, "plant", s) for s in ("p_master", "steer", "T_drive_rl", "T_drive_rr")}
+               | {("driver", "p_master", "abs", "p_master")})
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     return build_system(FMUS, tmp_path_factory.mktemp("ssp") / "AbsSystem.ssp")
@@ -30,8 +51,8 @@ def built(tmp_path_factory):
 def test_archive_layout_and_fmus_unchanged(built):
     with zipfile.ZipFile(built) as zf:
         names = set(zf.namelist())
-        assert {"SystemStructure.ssd", "resources/VehiclePlant.fmu", "resources/AbsController.fmu"} <= names
-        for n in ("VehiclePlant.fmu", "AbsController.fmu"):
+        assert {"SystemStructure.ssd", *(f"resources/{FMU_FILES[c]}" for c in COMPONENTS)} <= names
+        for n in (FMU_FILES[c] for c in COMPONENTS):
             assert zf.read(f"resources/{n}") == (FMUS / n).read_bytes()
 
 
@@ -39,10 +60,9 @@ def test_ssd_is_valid_ssp10_with_declared_connectors(built):
     ssd = read_ssd(str(built), validate=True)  # schema-validated by fmpy's reader
     assert ssd.version == "1.0"
     comps = {c.name: c for c in ssd.system.elements}
-    assert set(comps) == {"plant", "abs"}
+    assert set(comps) == COMPONENTS
     assert comps["plant"].source == "resources/VehiclePlant.fmu"
-    mds = {"plant": read_model_description(str(FMUS / "VehiclePlant.fmu")),
-           "abs": read_model_description(str(FMUS / "AbsController.fmu"))}
+    mds = {c: read_model_description(str(FMUS / FMU_FILES[c])) for c in COMPONENTS}
     for name, c in comps.items():
         md_vars = {v.name: v for v in mds[name].modelVariables}
         for k in c.connectors:
@@ -60,8 +80,7 @@ def test_ssd_is_valid_ssp10_with_declared_connectors(built):
         assert kinds[con.startElement, con.startConnector] == "output"
         assert kinds[con.endElement, con.endConnector] == "input"
         got.add((con.startElement, con.startConnector, con.endElement, con.endConnector))
-    expect = {("plant", s, "abs", s) for s in SENSOR_SIGNALS} | {("abs", s, "plant", s) for s in COMMAND_SIGNALS}
-    assert got == expect
+    assert got == WIRING
 
 
 def test_parameter_bindings_inline_and_default_experiment(built):
@@ -82,14 +101,26 @@ def test_parameter_bindings_inline_and_default_experiment(built):
     s = load_system(built)
     assert s.step_size == 1e-3 and s.start_time == 0.0
     assert s.components["abs"].bindings == {"Ts": 0.001, "abs_enabled": True}
+    if HAS_DRIVER:
+        # the default straight-line stop as driver mode 1: 100 bar ramp over 0.1 s from 0.1 s, coasting before
+        assert s.components["driver"].bindings == {"mode": 1, "v0": pytest.approx(100 / 3.6), "t_brake": 0.1,
+                                                   "p_brake": 100e5, "t_ramp": 0.1, "steer_hold": 0.0,
+                                                   "T_drive_max": 0.0}
+        assert vals["driver", "mode"] == ("Integer", "1")
+    # one parameter set name for all components (Ecos applies one named set)
+    assert {p.get("name") for p in root.findall(".//ssv:ParameterSet", NS)} == {"default"}
 
 
 def test_master_takes_its_wiring_from_the_file(tmp_path):
     """Drop the accelerometer connection: the master must then leave abs.a_x at its start value."""
+    if not HAS_DRIVER:
+        pytest.skip("fmus/Driver.fmu not built")
     specs = {"plant": component_spec("plant", FMUS / "VehiclePlant.fmu", {"v0": 10.0}),
-             "abs": component_spec("abs", FMUS / "AbsController.fmu", {"Ts": 1e-3})}
+             "abs": component_spec("abs", FMUS / "AbsController.fmu", {"Ts": 1e-3}),
+             "driver": component_spec("driver", FMUS / "Driver.fmu", DRIVER_BINDINGS)}
     cons = [Connection("plant", s, "abs", s) for s in SENSOR_SIGNALS if s != "a_x"]
     cons += [Connection("abs", s, "plant", s) for s in COMMAND_SIGNALS]
+    cons += [Connection(*c) for c in sorted(WIRING) if "driver" in (c[0], c[2])]
     path = tmp_path / "NoAccel.ssp"
     write_ssp(path, "NoAccel", list(specs.values()), cons)
     system = load_system(path)
@@ -102,6 +133,30 @@ def test_master_takes_its_wiring_from_the_file(tmp_path):
     assert np.ptp(d["plant.a_x"]) > 5.0            # the plant did brake
     np.testing.assert_array_equal(d["abs.omega_fl"], d["plant.omega_fl"])  # other links still there
     assert d["plant.v_x"][0] == pytest.approx(10.0)  # the binding v0 = 10 m/s of this file was applied
+
+
+def test_master_runs_a_system_without_driver(tmp_path):
+    """Plant and controller only: nothing drives p_master, so it stays at its start value and the car coasts."""
+    specs = {"plant": component_spec("plant", FMUS / "VehiclePlant.fmu", {"v0": 10.0}),
+             "abs": component_spec("abs", FMUS / "AbsController.fmu", {"Ts": 1e-3})}
+    cons = [Connection("plant", s, "abs", s) for s in SENSOR_SIGNALS]
+    cons += [Connection("abs", s, "plant", s) for s in COMMAND_SIGNALS]
+    path = tmp_path / "NoDriver.ssp"
+    write_ssp(path, "NoDriver", list(specs.values()), cons)
+    scn_file = tmp_path / "s.toml"
+    scn_file.write_text(f'system = "{path}"\n[stop]\nt_max = 0.2\n')
+    d = run(load_scenario(scn_file)).data
+    assert not any(n.startswith("driver.") for n in d.dtype.names)
+    start = float(load_system(path).components["plant"].variables["p_master"].start or 0.0)
+    np.testing.assert_array_equal(d["plant.p_master"], start)
+    np.testing.assert_array_equal(d["plant.p_fl"] < 1e4, True)
+    # coasting 0.2 s from 10 m/s: drag and rolling resistance take well under 0.2 m/s
+    assert 9.8 < d["plant.v_x"][-1] < 10.0
+    # a [driver] section needs a driver component
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'system = "{path}"\n[driver]\nt_brake = 0.0\n')
+    with pytest.raises(Exception, match="no component 'driver'"):
+        load_scenario(bad)
 
 
 def test_libcosim_runs_the_same_ssp_like_our_master(tmp_path):
@@ -118,8 +173,14 @@ def test_libcosim_runs_the_same_ssp_like_our_master(tmp_path):
     pi, ai = ex.slave_index_from_instance_name("plant"), ex.slave_index_from_instance_name("abs")
     pv = {v.name.decode(): v.reference for v in ex.slave_variables(pi)}
     av = {v.name.decode(): v.reference for v in ex.slave_variables(ai)}
-    ex.real_initial_value(pi, pv["p_master"], 60e5)
-    ex.real_initial_value(ai, av["p_master"], 60e5)
+    if HAS_DRIVER:  # the driver brakes: 60 bar from t = 0, no ramp
+        di = ex.slave_index_from_instance_name("driver")
+        dv = {v.name.decode(): v.reference for v in ex.slave_variables(di)}
+        for name, value in (("p_brake", 60e5), ("t_brake", 0.0), ("t_ramp", 0.0)):
+            ex.real_initial_value(di, dv[name], value)
+    else:
+        ex.real_initial_value(pi, pv["p_master"], 60e5)
+        ex.real_initial_value(ai, av["p_master"], 60e5)
     ex.boolean_initial_value(ai, av["abs_enabled"], False)
     assert ex.simulate_until(int(0.5e9))
     lc = obs.last_real_values(pi, [pv["v_x"], pv["s"], pv["p_fl"]])

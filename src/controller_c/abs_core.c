@@ -161,6 +161,8 @@ static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs
     int i;
     out->v_ref = s->v_hat;
     out->ax_bias = s->b_hat;
+    out->anchor_wheel = s->anc.wheel;
+    out->gma_dp = s->gma_dp;
     for (i = 0; i < ABS_NW; i++) {
         const AbsWheelState *w = &s->w[i];
         out->u_valve[i] = u ? u[i] : 1.0;
@@ -180,6 +182,7 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
     s->anc.sig_b = p->est_bias_unc;
+    s->gma_dp = p->gma_dp0;
     /* Importers that initialise all FMUs at once show the controller zero wheel
      * speeds here; seeding then would start the estimate at 0 and rate-limit it
      * up. Without a wheel signal, abs_step seeds on the first real sample. */
@@ -215,11 +218,16 @@ double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double
 
 /* Speed the hand-back decides on: an upper bound of the car's speed, so a
  * low-reading estimate cannot hand a still-fast car back to the driver (who
- * would lock the wheels above v_min). */
+ * would lock the wheels above v_min): the largest of v_ref (1 + v_min_margin),
+ * v_ref plus the drift the bias uncertainty allows since the estimate was
+ * last anchored, and the fastest wheel. */
 static double v_handback(const AbsParams *p, const AbsState *s, const AbsInputs *in)
 {
+    /* the drift the bias uncertainty allows since the last re-anchoring, too */
+    const double drift = s->v_hat + s->anc.sig_b * s->anc.t_since;
     double v = s->v_hat * (1.0 + p->v_min_margin);
     int i;
+    if (drift > v) v = drift;
     for (i = 0; i < ABS_NW; i++)
         if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
     return v;
@@ -282,15 +290,16 @@ static void gma_limit(const AbsParams *p, AbsState *s)
 /* Schedule a release of one rear wheel: the estimate has had no free-rolling
  * wheel since t_since, and the bias it may have integrated meanwhile
  * (sig_b t_since) has reached est_anchor_dv of the speed. */
-static void anchor_schedule(const AbsParams *p, AbsState *s, int braking, int any_active)
+static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking, int any_active)
 {
     AbsAnchor *a = &s->anc;
     int k;
     if (!braking) {
         a->wheel = -1;
         a->t_since = 0.0;
-        a->sig_b = p->est_bias_unc;
-        a->n_ok = 0;
+        /* the bias observer converges with est_bias_tau while cruising */
+        a->sig_b = p->est_bias_tau > 0.0 ? p->est_bias_unc * exp(-s->t_learn / p->est_bias_tau) : p->est_bias_unc;
+        if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
         return;
     }
     if (any_active) a->t_since += p->Ts;
@@ -306,6 +315,9 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, int braking, int an
         if (s->w[w].active) {
             a->wheel = w;
             a->next = w == ABS_RL ? ABS_RR : ABS_RL; /* alternate: no steady yaw moment */
+            a->p_hold = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
+            /* a wheel already unbraked cannot gain speed: no rise expected */
+            a->gap0 = in->p[w] < p->est_anchor_p ? 0.0 : s->v_hat - in->omega[w] * p->r_wheel;
             a->have = 0;
             a->t_run = a->t_flat = a->best = a->m_ref = 0.0;
             return;
@@ -361,7 +373,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         }
     }
     for (i = 0; i < ABS_NW; i++) any_active |= s->w[i].active;
-    anchor_schedule(p, s, braking, any_active);
+    anchor_schedule(p, s, in, braking, any_active);
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
@@ -377,7 +389,16 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             w->phase = -1;
         }
     }
-    if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && s->anc.wheel < ABS_RL) {
+    if (p->select_low_rear && s->anc.wheel >= ABS_RL) {
+        /* While one rear wheel is released its partner keeps the select-low
+         * pressure of before: a high-mu rear wheel at its own pressure next to
+         * the released one would yaw the car. */
+        AbsWheelState *o = &s->w[s->anc.wheel ^ 1];
+        if (o->active && o->p_ref > s->anc.p_hold) {
+            o->p_ref = s->anc.p_hold;
+            if (o->p_int > o->p_ref) o->p_int = o->p_ref;
+        }
+    } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active) {
         const double lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
         /* anti-windup: the high-mu wheel's memory must not climb above what it gets */

@@ -27,7 +27,7 @@ typedef struct {
     double slip_target, Ts, r_wheel, v_min, v_min_margin;
     double est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;
     double est_a_max, est_anchor_dv, est_bias_unc, est_bias_floor, est_anchor_gain, est_anchor_period_min;
-    double est_anchor_vmin, est_anchor_p, est_anchor_slip, est_anchor_eps, est_anchor_settle, est_anchor_tmax;
+    double est_anchor_vmin, est_anchor_p, est_anchor_slip, est_anchor_cx, est_anchor_rise, est_anchor_eps, est_anchor_settle, est_anchor_tmax;
     double est_p_brake, est_v_eps, est_wacc_tau, est_srate_tau;
     double act_p_on, act_p_off, act_slip, act_decel, act_slip_decel, act_exit_time, act_p_drop;
     double pd_kp, pd_td, pd_tau_d, pd_hold_band, pd_deadband;
@@ -56,6 +56,8 @@ typedef struct {
     double a_wheel[ABS_NW]; /* filtered wheel circumferential acceleration [m/s2] */
     double ax_bias;         /* learned accelerometer bias [m/s2] */
     int phase[ABS_NW];      /* threshold algorithm phase (THR_*), -1 when not in use */
+    int anchor_wheel;       /* rear wheel released for re-anchoring (ABS_RL, ABS_RR), -1 none */
+    double gma_dp;          /* front pressure-reference difference GMA allows now [Pa] */
 } AbsOutputs;
 
 /* Inner loop (pressure PD) memory of one wheel. */
@@ -82,16 +84,16 @@ typedef struct {
     int wheel;         /* released wheel, -1 when none */
     int next;          /* rear wheel to release next (alternates) */
     int have;          /* a candidate measurement exists */
-    int n_ok;          /* accepted anchors in this stop */
     int n;             /* samples in the settled window */
     double t_since;    /* time since the estimate was last anchored (or ABS began) [s] */
     double t_run;      /* time into the current release [s] */
     double t_try;      /* time since the last release ended [s] */
     double m_ref;      /* released wheel's speed over the estimate where the flat window began [m/s] */
     double best;       /* its mean over the settled window [m/s] */
-    double t_flat;     /* time the released wheel's speed has stopped rising [s] */
+    double t_flat;     /* time the released wheel has stayed inside the settling band [s] */
     double sig_b;      /* accelerometer bias uncertainty [m/s2] */
-    double last_dv;    /* last accepted correction [m/s] */
+    double p_hold;     /* rear select-low reference when the release began [Pa] */
+    double gap0;       /* how far the wheel read below the estimate when released, 0 if unbraked then [m/s] */
 } AbsAnchor;
 
 typedef struct {
@@ -101,6 +103,8 @@ typedef struct {
     int was_braking;
     AbsAnchor anc;
     double gma_dp;     /* front pressure-reference difference allowed now [Pa] */
+    double t_learn;    /* time the bias observer has been learning (not braking) [s] */
+    double t_free[ABS_NW]; /* time each caliper has been empty (unbraked wheel) [s] */
     int partner[ABS_NW]; /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
 } AbsState;
 

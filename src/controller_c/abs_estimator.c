@@ -25,18 +25,27 @@ static double lowpass(double y, double x, double tau, double Ts)
     return y + (x - y) * (1.0 - exp(-Ts / tau));
 }
 
+/* Slip of an unbraked wheel while the car decelerates at `decel` (> 0): the
+ * tyre must decelerate the wheel's inertia, i.e. push it like a driven wheel,
+ * so the wheel runs slightly faster than the car (negative slip). */
+static double free_slip(const AbsParams *p, double decel)
+{
+    const double d = decel > 0.0 ? decel : 0.0;
+    return p->est_anchor_slip - p->smc_J * d / (p->r_wheel * p->r_wheel * p->est_anchor_cx);
+}
+
 /* The released reference wheel: once its caliper is empty, follow how far it
- * reads above the estimate; when that stops rising (spun up), it is the car's
+ * reads above the estimate; when it has settled (spun up), it is the car's
  * speed. The correction also says how wrong the integrated accelerometer was
  * since the last anchor, i.e. the bias. */
-static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in)
+static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in, double decel)
 {
     AbsAnchor *a = &s->anc;
     const int w = a->wheel;
     if (w < 0) return;
     a->t_run += p->Ts;
     if (in->p[w] < p->est_anchor_p) {
-        const double m = in->omega[w] * p->r_wheel / (1.0 - p->est_anchor_slip) - s->v_hat;
+        const double m = in->omega[w] * p->r_wheel / (1.0 - free_slip(p, decel)) - s->v_hat;
         /* Settled: within est_anchor_eps of where the window began for
          * est_anchor_settle (spin-up and the tyre's overshoot are over). */
         if (!a->have || fabs(m - a->m_ref) > p->est_anchor_eps) {
@@ -56,20 +65,32 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in)
             int j, plausible = 1;
             for (j = 0; j < ABS_NW; j++)
                 if (j != w && in->omega[j] * p->r_wheel > in->omega[w] * p->r_wheel + p->est_anchor_eps) plausible = 0;
+            /* Released at slip s (relative to the estimate), a free wheel gains
+             * about s v over the estimate's trajectory, less the estimate's
+             * error; gaining much less means it never came free (residual
+             * caliper torque on ice), not that the estimate is that far off. */
+            if (a->gap0 > 0.0 && a->best < -(1.0 - p->est_anchor_rise) * a->gap0) plausible = 0;
             if (!plausible) {
                 a->wheel = -1;
                 a->t_try = 0.0;
                 return;
             }
-            const double T = a->t_since > p->est_anchor_period_min ? a->t_since : p->est_anchor_period_min;
-            const double db = clampd(p->est_anchor_gain * a->best / T, -a->sig_b, a->sig_b);
-            s->v_hat += a->best;
-            if (s->v_hat < 0.0) s->v_hat = 0.0;
-            s->b_hat -= db;
-            a->sig_b *= 1.0 - p->est_anchor_gain;
-            if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
-            a->last_dv = a->best;
-            a->n_ok++;
+            {
+                const double T = a->t_since > p->est_anchor_period_min ? a->t_since : p->est_anchor_period_min;
+                const double dv = a->best;
+                s->v_hat += dv;
+                if (s->v_hat < 0.0) s->v_hat = 0.0;
+                /* A drift faster than any bias we allow for is not a bias
+                 * (wheel not free after all, yaw): correct, do not learn. */
+                if (fabs(a->best) <= p->est_bias_unc * T) {
+                    /* within the measurement band the correction is noise, not bias */
+                    const double dv_b = dv > 0.0 ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : 0.0)
+                                                 : (dv < -p->est_anchor_eps ? dv + p->est_anchor_eps : 0.0);
+                    s->b_hat -= clampd(p->est_anchor_gain * dv_b / T, -a->sig_b, a->sig_b);
+                    a->sig_b *= 1.0 - p->est_anchor_gain;
+                    if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
+                }
+            }
             a->wheel = -1;
             a->t_since = 0.0;
             a->t_try = 0.0;
@@ -114,6 +135,26 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         e = s->v_wref - s->v_hat;
         k = wc;
         if (braking) {
+            /* A wheel in ABS whose controller has asked for (nearly) no pressure,
+             * caliper empty, for est_anchor_tmax is unbraked and spun up: it rolls
+             * at the car's speed. An estimate above it is too high (e.g. lifted
+             * by a wheel's overshoot on a friction jump) and, left alone, would
+             * keep the brakes released, since every wheel then looks slipping. */
+            double v_free = -1.0;
+            for (i = 0; i < ABS_NW; i++) {
+                const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
+                s->t_free[i] = empty ? s->t_free[i] + Ts : 0.0;
+                if (s->t_free[i] >= p->est_anchor_tmax && i != s->anc.wheel) {
+                    const double vf = in->omega[i] * r / (1.0 - free_slip(p, -a));
+                    if (vf > v_free) v_free = vf;
+                }
+            }
+            if (v_free >= 0.0 && v_free < s->v_hat) {
+                s->v_hat += (1.0 - exp(-wc * p->est_up_gain * Ts)) * (v_free - s->v_hat);
+                e = s->v_wref - s->v_hat;
+            }
+        }
+        if (braking) {
             /* In ABS every wheel runs at target slip by design, so a low wheel
              * reference says nothing about the car: only wheels reading high
              * (recovering in a dump) may correct the integrated accelerometer. */
@@ -126,9 +167,12 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         s->v_hat += Ts * a + (1.0 - exp(-k * Ts)) * e;
         if (s->v_hat < 0.0) s->v_hat = 0.0;
         /* Bias learning (PI observer) only while wheel speeds are trustworthy. */
-        if (!braking && p->est_bias_tau > 0.0) s->b_hat -= Ts * (wc / p->est_bias_tau) * e;
+        if (!braking && p->est_bias_tau > 0.0) {
+            s->b_hat -= Ts * (wc / p->est_bias_tau) * e;
+            if (s->t_learn < 100.0 * p->est_bias_tau) s->t_learn += Ts;
+        }
     }
-    anchor_measure(p, s, in);
+    anchor_measure(p, s, in, -clampd(in->a_x - s->b_hat, -p->est_a_max, 0.0));
 
     {
         const double vd = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;

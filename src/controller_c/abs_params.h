@@ -44,7 +44,7 @@
        "Front axle yaw-moment build-up limitation: the pressure difference between the front wheels may grow only at gma_rate") \
     XR("gma_dp0", gma_dp0, 10e5, 0.0, 3e7, "Pa", "bar",                                             \
        "Front pressure-reference difference always allowed (no yaw moment limitation below it)")   \
-    XR("gma_rate", gma_rate, 20e5, 0.0, 1e10, "Pa/s", "bar/s",                                      \
+    XR("gma_rate", gma_rate, 5e5, 0.0, 1e10, "Pa/s", "bar/s",                                      \
        "Rate at which the allowed front pressure-reference difference may grow (yaw moment build-up)") \
     XR("slip_target", slip_target, 0.12, 0.02, 0.5, "1", NULL,                                     \
        "Target longitudinal slip (just below the tyre's peak-friction slip, about 0.15 for the scaled R25B)") \
@@ -64,7 +64,7 @@
        "As est_down_gain, while any wheel is in ABS (its wheels slip on purpose)")                  \
     XR("est_a_tol_down", est_a_tol_down, 2.0, 0.0, 100.0, "m/s2", NULL,                            \
        "Wheel reference may fall at most this much faster than the accelerometer says")             \
-    XR("est_a_tol_up", est_a_tol_up, 30.0, 0.0, 1000.0, "m/s2", NULL,                              \
+    XR("est_a_tol_up", est_a_tol_up, 20.0, 0.0, 1000.0, "m/s2", NULL,                              \
        "Wheel reference may rise at most this much faster than the accelerometer says")             \
     XR("est_bias_tau", est_bias_tau, 10.0, 0.0, 1e4, "s", NULL,                                    \
        "Time constant of accelerometer bias learning while not braking (0 = off)")                  \
@@ -75,19 +75,23 @@
     XR("est_anchor_dv", est_anchor_dv, 0.02, 0.001, 0.5, "1", NULL,                                \
        "Relative speed error the bias uncertainty may build up before the next re-anchoring")       \
     XR("est_bias_unc", est_bias_unc, 0.5, 0.01, 10.0, "m/s2", NULL,                                \
-       "Accelerometer bias uncertainty assumed at the start of a stop (schedules re-anchoring)")     \
+       "Accelerometer bias uncertainty at the start of a stop without prior bias learning; decays as exp(-t_learn/est_bias_tau) with cruising time") \
     XR("est_bias_floor", est_bias_floor, 0.1, 0.001, 10.0, "m/s2", NULL,                           \
        "Lower bound of the bias uncertainty after re-anchorings (unmodelled drift, pitch)")         \
-    XR("est_anchor_gain", est_anchor_gain, 0.4, 0.0, 1.0, "1", NULL,                               \
+    XR("est_anchor_gain", est_anchor_gain, 0.7, 0.0, 1.0, "1", NULL,                               \
        "Fraction of the bias implied by an anchor's speed correction that is learned (also the uncertainty reduction)") \
     XR("est_anchor_period_min", est_anchor_period_min, 0.3, 0.01, 100.0, "s", NULL,              \
        "Shortest time between two re-anchorings")                                                   \
     XR("est_anchor_vmin", est_anchor_vmin, 4.0, 0.0, 100.0, "m/s", NULL,                          \
        "No re-anchoring below this speed estimate")                                                 \
-    XR("est_anchor_p", est_anchor_p, 3e5, 0.0, 1e7, "Pa", "bar",                                   \
+    XR("est_anchor_p", est_anchor_p, 1.5e5, 0.0, 1e7, "Pa", "bar",                                   \
        "Caliper pressure below which the released reference wheel counts as unbraked")              \
-    XR("est_anchor_slip", est_anchor_slip, 0.005, 0.0, 0.1, "1", NULL,                             \
-       "Slip an unbraked wheel still carries while the car decelerates (wheel inertia, drag)")      \
+    XR("est_anchor_slip", est_anchor_slip, 0.0, -0.05, 0.05, "1", NULL,                           \
+       "Slip offset of an unbraked wheel besides its inertia term (drag, residual caliper torque)")   \
+    XR("est_anchor_cx", est_anchor_cx, 2e4, 1e3, 1e6, "N", NULL,                                   \
+       "Tyre slip stiffness assumed for an unbraked wheel: decelerating its inertia (smc_J) at a takes slip -smc_J a / (r^2 est_anchor_cx)") \
+    XR("est_anchor_rise", est_anchor_rise, 0.5, 0.0, 1.0, "1", NULL,                            \
+       "A released wheel must recover at least this fraction of its gap below the estimate, else it did not come free (no measurement)") \
     XR("est_anchor_eps", est_anchor_eps, 0.03, 0.0, 1.0, "m/s", NULL,                              \
        "The released wheel counts as settled once its speed over the estimate stays within this band for est_anchor_settle") \
     XR("est_anchor_settle", est_anchor_settle, 0.015, 0.0, 1.0, "s", NULL,                         \

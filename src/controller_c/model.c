@@ -64,6 +64,10 @@ static const FmuVar vars[] = {
     PER_WHEEL(W_AW, 0)
     OUT_REAL("ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Learned accelerometer bias")
     PER_WHEEL(W_PH, 0)
+    OUT_INT("anchor_wheel", anchor_wheel, -1, 3,
+            "Rear wheel released to re-anchor the speed estimate: 2 rl, 3 rr; -1 none")
+    OUT_REAL("gma_dp", gma_dp, 0.0, FMU_NO_MAX, 1e6, "Pa", "bar",
+             "Front pressure-reference difference the yaw-moment build-up limitation allows now")
     ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
 };
 

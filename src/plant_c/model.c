@@ -128,7 +128,7 @@ static const FmuVar VARS[] = {
     PAR("mu_scale_tire", OFF(mu_scale_tire), 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road)"),
     IPAR("max_steps", OFF(max_steps), 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
     IPAR("analytic_jac", OFF(analytic_jac), 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences), 0: CVODE difference quotients"),
-    IPAR("fast_kernels", OFF(fast_kernels), 1, 0, 1, "1: optimised dense LU and vector kernels (same algorithms as SUNDIALS'), 0: SUNDIALS' own"),
+    IPAR("fast_kernels", OFF(fast_kernels), 1, 0, 1, "1: optimised kernels (block elimination of the Newton matrix with analytic_jac, else a dense LU as SUNDIALS'; vector operations), 0: SUNDIALS' own"),
     PAR("reinit_du", OFF(sys.thr.du), 1.5, 0.0, 3.0, "1", NULL, "Valve command jump that re-initialises the solver (smaller changes are smoothed by the valve lag)"),
     PAR("reinit_dp", OFF(sys.thr.dp), 1e6, 0.0, 1e8, "Pa", "bar", "Master pressure jump that re-initialises the solver"),
     PAR("reinit_dsteer", OFF(sys.thr.dsteer), 0.02, 0.0, 10.0, "rad", "deg", "Steering jump that re-initialises the solver"),
@@ -221,7 +221,9 @@ static void update_outputs(PlantData *d)
     double xdot[PLANT_NX];
     VehOut o;
     int i;
-    plant_rhs(s, x, xdot, &o);
+    /* the vehicle part of plant_rhs only: the outputs need no hydraulic derivatives */
+    hyd_brake_torque(&s->hp, x + PLANT_IX_HYD, d->T_brake);
+    veh_rhs(&s->vp, &s->vd, &s->tire, &s->vin, s->locked, d->T_brake, x, xdot, &o);
     d->v_x = x[VX_VX];
     d->v_y = x[VX_VY];
     d->yaw_rate = x[VX_R];
@@ -234,7 +236,6 @@ static void update_outputs(PlantData *d)
     d->heave = x[VX_Z];
     d->pitch = x[VX_TH];
     d->roll = x[VX_PH];
-    hyd_brake_torque(&s->hp, x + PLANT_IX_HYD, d->T_brake);
     veh_patch_positions(&s->vd, x, d->px, d->py);
     for (i = 0; i < 4; i++) {
         d->omega[i] = x[VX_OM0 + i];

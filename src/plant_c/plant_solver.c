@@ -32,10 +32,13 @@ struct PlantSolver {
     long n_fd_rhs;          /* RHS calls made inside cv_jac */
     int pos[PLANT_NY];      /* position of each state in the Jacobian's storage order */
     /* block factors of the Newton matrix (see the block solver below) */
-    double lu_ax[2][BLK_AX * BLK_AX], w_ax[2][BLK_AX * BLK_CORE];
-    double lu_core[BLK_CORE * BLK_CORE], lu_kin[BLK_KIN * BLK_KIN];
-    sunindextype piv_ax[2][BLK_AX], piv_core[BLK_CORE], piv_kin[BLK_KIN];
-    const double *m_a;      /* the Newton matrix of the last setup (owned by CVODE) */
+    double lu_ax[2][BLK_AX * BLK_AX];     /* LU of A_b */
+    double w_ax[2][BLK_AX * BLK_CORE];    /* W_b = A_b^-1 B_b */
+    double d_ax[2][BLK_CORE * BLK_AX];    /* D_b */
+    double lu_core[BLK_CORE * BLK_CORE];  /* LU of S */
+    double kc[BLK_KIN * BLK_CORE];        /* Kc */
+    double lu_kin[BLK_KIN * BLK_KIN];     /* LU of Kk */
+    int piv_ax[2][BLK_AX], piv_core[BLK_CORE], piv_kin[BLK_KIN];
     sunindextype ls_flag;
 };
 
@@ -43,14 +46,13 @@ struct PlantSolver {
 #define IY_P(i) (VEH_NSTATES + (i))
 #define IY_V(c) (VEH_NSTATES + 4 + (c))
 
-/* Elimination order of the Newton matrix (cv_jac stores J in this order when the
- * optimised kernels are on): states that couple only within one axle (unsprung
- * heights and speeds, wheel speeds, slips, caliper pressures and the circuit's
- * accumulator) first, the states every tyre sees (v_x, v_y, yaw rate, the sprung-mass
- * ride) last. M is then an arrowhead matrix: the front block never touches the rear
- * block's columns, which the LU skips, and the fill stays in the last 13 x 13 corner.
- * World x, y, s, psi (rows of pure kinematics) go first. Partial pivoting keeps the LU
- * exact whatever row swaps it makes. */
+/* Storage order of the Newton matrix (cv_jac stores J in this order when the optimised
+ * kernels are on): world x, y, s, psi (rows of pure kinematics) first, then per axle the
+ * states that couple only within that axle (unsprung heights and speeds, wheel speeds,
+ * slips, caliper pressures and the circuit's accumulator), the states every tyre sees
+ * (v_x, v_y, yaw rate, the sprung-mass ride) last. M = I - gamma J is then block
+ * arrowhead (the front block never touches the rear block's columns), which the block
+ * solver (k_block_setup) eliminates block by block. */
 #define AXLE_BLOCK(l, r, c)                                                                                   \
     VX_ZU0 + (l), VX_ZU0 + (r), VX_VZU0 + (l), VX_VZU0 + (r), VX_OM0 + (l), VX_OM0 + (r), VX_KA0 + (l),      \
         VX_KA0 + (r), VX_AL0 + (l), VX_AL0 + (r), IY_P(l), IY_P(r), IY_V(c)
@@ -252,64 +254,85 @@ static void on_error(int code, const char *function, const char *msg, void *data
  * the cost of a step. The same algorithms (LU with partial pivoting as in
  * SUNDlsMat_denseGETRF/GETRS, element-wise vector operations) are installed
  * here into the ops tables of the serial vectors, the dense matrix and the
- * dense linear solver, which the SUNDIALS API allows (clones inherit them). */
+ * dense linear solver, which the SUNDIALS API allows (clones inherit them).
+ * With the structured Jacobian the dense LU is replaced by a block-elimination
+ * linear solver of our own (a custom SUNLinearSolver, see below). */
 
-static void k_linearsum(sunrealtype a, N_Vector x, sunrealtype b, N_Vector y, N_Vector z)
+/* Short vector and matrix loops are the hot spots: let GCC vectorise them whatever the
+ * global -O level. */
+#if defined(__GNUC__) && !defined(__clang__)
+#define HOT_LOOPS __attribute__((optimize("O3")))
+/* element-wise loops: z may be x or y (in place), which is safe index by index */
+#define IVDEP _Pragma("GCC ivdep")
+#else
+#define HOT_LOOPS
+#define IVDEP
+#endif
+
+HOT_LOOPS static void k_linearsum(sunrealtype a, N_Vector x, sunrealtype b, N_Vector y, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x), *yd = NV_DATA_S(y);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = a * xd[i] + b * yd[i];
 }
-static void k_const(sunrealtype c, N_Vector z)
+HOT_LOOPS static void k_const(sunrealtype c, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(z);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = c;
 }
-static void k_prod(N_Vector x, N_Vector y, N_Vector z)
+HOT_LOOPS static void k_prod(N_Vector x, N_Vector y, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x), *yd = NV_DATA_S(y);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = xd[i] * yd[i];
 }
-static void k_div(N_Vector x, N_Vector y, N_Vector z)
+HOT_LOOPS static void k_div(N_Vector x, N_Vector y, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x), *yd = NV_DATA_S(y);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = xd[i] / yd[i];
 }
-static void k_scale(sunrealtype c, N_Vector x, N_Vector z)
+HOT_LOOPS static void k_scale(sunrealtype c, N_Vector x, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = c * xd[i];
 }
-static void k_abs(N_Vector x, N_Vector z)
+HOT_LOOPS static void k_abs(N_Vector x, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = fabs(xd[i]);
 }
-static void k_inv(N_Vector x, N_Vector z)
+HOT_LOOPS static void k_inv(N_Vector x, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = 1.0 / xd[i];
 }
-static void k_addconst(N_Vector x, sunrealtype b, N_Vector z)
+HOT_LOOPS static void k_addconst(N_Vector x, sunrealtype b, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x);
     sunrealtype *zd = NV_DATA_S(z);
+    IVDEP
     for (i = 0; i < n; i++) zd[i] = xd[i] + b;
 }
-static sunrealtype k_wsqrsumlocal(N_Vector x, N_Vector w)
+HOT_LOOPS static sunrealtype k_wsqrsumlocal(N_Vector x, N_Vector w)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x), *wd = NV_DATA_S(w);
@@ -324,7 +347,7 @@ static sunrealtype k_wrmsnorm(N_Vector x, N_Vector w)
 {
     return sqrt(k_wsqrsumlocal(x, w) / (sunrealtype)NV_LENGTH_S(x));
 }
-static sunrealtype k_maxnorm(N_Vector x)
+HOT_LOOPS static sunrealtype k_maxnorm(N_Vector x)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x);
@@ -333,27 +356,31 @@ static sunrealtype k_maxnorm(N_Vector x)
         if (fabs(xd[i]) > m) m = fabs(xd[i]);
     return m;
 }
-static int k_linearcombination(int nv, sunrealtype *c, N_Vector *X, N_Vector z)
+HOT_LOOPS static int k_linearcombination(int nv, sunrealtype *c, N_Vector *X, N_Vector z)
 {
     sunindextype i, n = NV_LENGTH_S(z);
     sunrealtype *zd = NV_DATA_S(z);
     int k;
     if (nv < 1) return -1;
     if (X[0] == z) {
-        if (c[0] != 1.0)
+        if (c[0] != 1.0) {
+            IVDEP
             for (i = 0; i < n; i++) zd[i] *= c[0];
+        }
     } else {
         const sunrealtype *xd = NV_DATA_S(X[0]);
+        IVDEP
         for (i = 0; i < n; i++) zd[i] = c[0] * xd[i];
     }
     for (k = 1; k < nv; k++) {
         const sunrealtype *xd = NV_DATA_S(X[k]);
         sunrealtype ck = c[k];
+        IVDEP
         for (i = 0; i < n; i++) zd[i] += ck * xd[i];
     }
     return 0;
 }
-static int k_scaleaddmulti(int nv, sunrealtype *a, N_Vector x, N_Vector *Y, N_Vector *Z)
+HOT_LOOPS static int k_scaleaddmulti(int nv, sunrealtype *a, N_Vector x, N_Vector *Y, N_Vector *Z)
 {
     sunindextype i, n = NV_LENGTH_S(x);
     const sunrealtype *xd = NV_DATA_S(x);
@@ -362,6 +389,7 @@ static int k_scaleaddmulti(int nv, sunrealtype *a, N_Vector x, N_Vector *Y, N_Ve
         const sunrealtype *yd = NV_DATA_S(Y[k]);
         sunrealtype *zd = NV_DATA_S(Z[k]);
         sunrealtype ak = a[k];
+        IVDEP
         for (i = 0; i < n; i++) zd[i] = ak * xd[i] + yd[i];
     }
     return 0;
@@ -394,7 +422,7 @@ static int k_mat_zero(SUNMatrix A)
     memset(SM_DATA_D(A), 0, sizeof(sunrealtype) * (size_t)SM_LDATA_D(A));
     return 0;
 }
-static int k_mat_scaleaddi(sunrealtype c, SUNMatrix A)
+HOT_LOOPS static int k_mat_scaleaddi(sunrealtype c, SUNMatrix A)
 {
     sunindextype i, n = SM_COLUMNS_D(A), m = SM_ROWS_D(A), ld = SM_LDATA_D(A);
     sunrealtype *a = SM_DATA_D(A);
@@ -402,13 +430,6 @@ static int k_mat_scaleaddi(sunrealtype c, SUNMatrix A)
     for (i = 0; i < n && i < m; i++) a[i * m + i] += 1.0;
     return 0;
 }
-
-/* The LU loops are the hot spot: let GCC vectorise them whatever the global -O level. */
-#if defined(__GNUC__) && !defined(__clang__)
-#define HOT_LOOPS __attribute__((optimize("O3")))
-#else
-#define HOT_LOOPS
-#endif
 
 /* cj -= f * ck over [lo, n): two different columns, never aliased */
 HOT_LOOPS static void k_axpy(sunrealtype *restrict cj, const sunrealtype *restrict ck, sunrealtype f,
@@ -499,10 +520,11 @@ static int k_ls_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector b, su
  * (an axle's rows never see the other axle or the kinematics; the core rows never see
  * the kinematics). Block elimination factors A0, A1 (13 x 13, partial pivoting), forms
  * W = A^-1 B and the Schur complement S = C - D0 W0 - D1 W1 (9 x 9, partial pivoting) and
- * the kinematic block Kk (4 x 4): a third of the dense LU's work, and the solves touch
- * only the non-zero blocks. The entries outside the blocks are exact zeros of the
- * Jacobian (cv_jac computes every column from the same arithmetic as the RHS, so the
- * unaffected rows difference to 0), so this is the same linear system as the dense LU
+ * the kinematic block Kk (4 x 4): about a third of the dense LU's flops, and the solves
+ * touch only the non-zero blocks (about half the dense solve's). The entries outside the
+ * blocks are exact zeros of the Jacobian (cv_jac computes every column from the same
+ * arithmetic as the RHS, so the unaffected rows difference to 0; checked over the ABS
+ * benchmark), so this is the same linear system as the dense LU
  * solves, with pivoting restricted to within the diagonal blocks (which are diagonally
  * dominant for small gamma: M -> I); a zero pivot is reported as a recoverable failure
  * and CVODE retries with a smaller step. */
@@ -517,81 +539,135 @@ static void blk_get(const double *a, int r0, int c0, int rows, int cols, double 
     }
 }
 
-static int k_block_setup(SUNLinearSolver S, SUNMatrix A)
+/* y (+)= s M x, M rows x cols column-major; fixed small sizes, inlined so that GCC unrolls
+ * and vectorises each instance. */
+static inline void mv_acc(double *restrict y, const double *restrict M, const double *restrict x, int rows,
+                          int cols, double s, int overwrite)
+{
+    int i, j;
+    if (overwrite)
+        for (i = 0; i < rows; i++) y[i] = 0.0;
+    for (j = 0; j < cols; j++) {
+        const double f = s * x[j];
+        const double *mj = M + j * rows;
+        for (i = 0; i < rows; i++) y[i] += mj[i] * f;
+    }
+}
+
+/* LU with partial pivoting of the n x n column-major a in place (as k_getrf, inlined for
+ * the fixed block sizes). 0, or k + 1 at a zero pivot. */
+static inline int lu_factor(double *a, int n, int *piv)
+{
+    int i, j, k;
+    for (k = 0; k < n; k++) {
+        double *ck = a + k * n, big = fabs(ck[k]), inv;
+        int l = k;
+        for (i = k + 1; i < n; i++)
+            if (fabs(ck[i]) > big) {
+                big = fabs(ck[i]);
+                l = i;
+            }
+        piv[k] = l;
+        if (ck[l] == 0.0) return k + 1;
+        if (l != k)
+            for (j = 0; j < n; j++) {
+                double *cj = a + j * n, tmp = cj[l];
+                cj[l] = cj[k];
+                cj[k] = tmp;
+            }
+        inv = 1.0 / ck[k];
+        for (i = k + 1; i < n; i++) ck[i] *= inv;
+        for (j = k + 1; j < n; j++) {
+            double *cj = a + j * n;
+            const double f = cj[k];
+            if (f != 0.0)
+                for (i = k + 1; i < n; i++) cj[i] -= f * ck[i];
+        }
+    }
+    return 0;
+}
+
+/* b := a^-1 b for nrhs columns of length n, with the factors of lu_factor. */
+static inline void lu_solve(const double *a, int n, const int *piv, double *b, int nrhs)
+{
+    int c, i, k;
+    for (c = 0; c < nrhs; c++) {
+        double *x = b + c * n;
+        for (k = 0; k < n; k++)
+            if (piv[k] != k) {
+                const double tmp = x[k];
+                x[k] = x[piv[k]];
+                x[piv[k]] = tmp;
+            }
+        for (k = 0; k < n - 1; k++) {
+            const double *ck = a + k * n;
+            const double xk = x[k];
+            if (xk != 0.0)
+                for (i = k + 1; i < n; i++) x[i] -= ck[i] * xk;
+        }
+        for (k = n - 1; k >= 0; k--) {
+            const double *ck = a + k * n;
+            double xk;
+            x[k] /= ck[k];
+            xk = x[k];
+            if (xk != 0.0)
+                for (i = 0; i < k; i++) x[i] -= ck[i] * xk;
+        }
+    }
+}
+
+HOT_LOOPS static int k_block_setup(SUNLinearSolver S, SUNMatrix A)
 {
     PlantSolver *ps = (PlantSolver *)S->content;
     const double *a = SM_DATA_D(A);
     double *sc = ps->lu_core;
-    int b, i, j, k;
-    ps->m_a = a;
+    int b, j;
     ps->ls_flag = 0;
     blk_get(a, BLK_OFF_CORE, BLK_OFF_CORE, BLK_CORE, BLK_CORE, sc);
     for (b = 0; b < 2; b++) {
         const int o = BLK_OFF_AX(b);
-        double *lu = ps->lu_ax[b], *w = ps->w_ax[b];
+        double *lu = ps->lu_ax[b], *w = ps->w_ax[b], *d = ps->d_ax[b];
         blk_get(a, o, o, BLK_AX, BLK_AX, lu);
-        if ((ps->ls_flag = k_getrf(lu, BLK_AX, ps->piv_ax[b])) != 0) {
+        if ((ps->ls_flag = lu_factor(lu, BLK_AX, ps->piv_ax[b])) != 0) {
             ps->ls_flag += o;
             return SUNLS_LUFACT_FAIL;
         }
         blk_get(a, o, BLK_OFF_CORE, BLK_AX, BLK_CORE, w);
-        for (j = 0; j < BLK_CORE; j++) k_getrs(lu, BLK_AX, ps->piv_ax[b], w + j * BLK_AX);
-        /* S -= D W, D = rows of the core, columns of the axle */
-        for (j = 0; j < BLK_CORE; j++) {
-            double *sj = sc + j * BLK_CORE;
-            const double *wj = w + j * BLK_AX;
-            for (k = 0; k < BLK_AX; k++) {
-                const double f = wj[k];
-                const double *dk = a + (size_t)(o + k) * PLANT_NY + BLK_OFF_CORE;
-                if (f != 0.0)
-                    for (i = 0; i < BLK_CORE; i++) sj[i] -= dk[i] * f;
-            }
-        }
+        lu_solve(lu, BLK_AX, ps->piv_ax[b], w, BLK_CORE);
+        blk_get(a, BLK_OFF_CORE, o, BLK_CORE, BLK_AX, d);
+        for (j = 0; j < BLK_CORE; j++) mv_acc(sc + j * BLK_CORE, d, w + j * BLK_AX, BLK_CORE, BLK_AX, -1.0, 0);
     }
-    if ((ps->ls_flag = k_getrf(sc, BLK_CORE, ps->piv_core)) != 0) {
+    if ((ps->ls_flag = lu_factor(sc, BLK_CORE, ps->piv_core)) != 0) {
         ps->ls_flag += BLK_OFF_CORE;
         return SUNLS_LUFACT_FAIL;
     }
+    blk_get(a, 0, BLK_OFF_CORE, BLK_KIN, BLK_CORE, ps->kc);
     blk_get(a, 0, 0, BLK_KIN, BLK_KIN, ps->lu_kin);
-    if ((ps->ls_flag = k_getrf(ps->lu_kin, BLK_KIN, ps->piv_kin)) != 0) return SUNLS_LUFACT_FAIL;
+    if ((ps->ls_flag = lu_factor(ps->lu_kin, BLK_KIN, ps->piv_kin)) != 0) return SUNLS_LUFACT_FAIL;
     return SUNLS_SUCCESS;
 }
 
-static int k_block_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector bv, sunrealtype tol)
+HOT_LOOPS static int k_block_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector bv, sunrealtype tol)
 {
     PlantSolver *ps = (PlantSolver *)S->content;
-    const double *a = SM_DATA_D(A), *bd = NV_DATA_S(bv);
+    const double *bd = NV_DATA_S(bv);
     double *xd = NV_DATA_S(x), w[PLANT_NY];
     double *xc = w + BLK_OFF_CORE;
-    int b, i, j;
+    int b, i;
+    (void)A;
     (void)tol;
     for (i = 0; i < PLANT_NY; i++) w[i] = bd[LU_ORDER[i]];
-    /* y_b = A_b^-1 r_b, r_c -= D_b y_b */
+    /* y_b = A_b^-1 r_b, r_c -= D_b y_b, x_c = S^-1 r_c, x_b = y_b - W_b x_c */
     for (b = 0; b < 2; b++) {
         const int o = BLK_OFF_AX(b);
-        double *y = w + o;
-        k_getrs(ps->lu_ax[b], BLK_AX, ps->piv_ax[b], y);
-        for (j = 0; j < BLK_AX; j++) {
-            const double f = y[j];
-            const double *dj = a + (size_t)(o + j) * PLANT_NY + BLK_OFF_CORE;
-            if (f != 0.0)
-                for (i = 0; i < BLK_CORE; i++) xc[i] -= dj[i] * f;
-        }
+        lu_solve(ps->lu_ax[b], BLK_AX, ps->piv_ax[b], w + o, 1);
+        mv_acc(xc, ps->d_ax[b], w + o, BLK_CORE, BLK_AX, -1.0, 0);
     }
-    k_getrs(ps->lu_core, BLK_CORE, ps->piv_core, xc);
-    /* x_b = y_b - W_b x_c; kinematics: Kk x_k = r_k - Kc x_c */
-    for (j = 0; j < BLK_CORE; j++) {
-        const double f = xc[j];
-        const double *kc = a + (size_t)(BLK_OFF_CORE + j) * PLANT_NY;
-        if (f == 0.0) continue;
-        for (b = 0; b < 2; b++) {
-            const double *wj = ps->w_ax[b] + j * BLK_AX;
-            double *y = w + BLK_OFF_AX(b);
-            for (i = 0; i < BLK_AX; i++) y[i] -= wj[i] * f;
-        }
-        for (i = 0; i < BLK_KIN; i++) w[i] -= kc[i] * f;
-    }
-    k_getrs(ps->lu_kin, BLK_KIN, ps->piv_kin, w);
+    lu_solve(ps->lu_core, BLK_CORE, ps->piv_core, xc, 1);
+    for (b = 0; b < 2; b++) mv_acc(w + BLK_OFF_AX(b), ps->w_ax[b], xc, BLK_AX, BLK_CORE, -1.0, 0);
+    /* kinematics: x_k = Kk^-1 (r_k - Kc x_c) */
+    mv_acc(w, ps->kc, xc, BLK_KIN, BLK_CORE, -1.0, 0);
+    lu_solve(ps->lu_kin, BLK_KIN, ps->piv_kin, w, 1);
     for (i = 0; i < PLANT_NY; i++) xd[LU_ORDER[i]] = w[i];
     ps->ls_flag = SUNLS_SUCCESS;
     return SUNLS_SUCCESS;
@@ -662,6 +738,68 @@ static void install_matrix_kernels(SUNMatrix A, SUNLinearSolver LS)
     LS->ops->solve = k_ls_solve;
 }
 
+/* With the block solver only the block pattern of the Newton matrix is ever read (see
+ * k_block_setup), so CVODE's copies of the saved Jacobian and its M = I - gamma J touch only
+ * those entries: the kinematic columns' kinematic rows, an axle column's own axle and core
+ * rows, every row of a core column. */
+static void blk_col_ranges(int j, int r[4])
+{
+    if (j < BLK_KIN) {
+        r[0] = 0, r[1] = BLK_KIN, r[2] = r[3] = 0;
+    } else if (j < BLK_OFF_CORE) {
+        const int o = j < BLK_OFF_AX(1) ? BLK_OFF_AX(0) : BLK_OFF_AX(1);
+        r[0] = o, r[1] = o + BLK_AX, r[2] = BLK_OFF_CORE, r[3] = PLANT_NY;
+    } else {
+        r[0] = 0, r[1] = PLANT_NY, r[2] = r[3] = 0;
+    }
+}
+
+HOT_LOOPS static int k_blk_mat_copy(SUNMatrix A, SUNMatrix B)
+{
+    const sunrealtype *a = SM_DATA_D(A);
+    sunrealtype *b = SM_DATA_D(B);
+    int j, i, r[4];
+    for (j = 0; j < PLANT_NY; j++) {
+        const sunrealtype *aj = a + j * PLANT_NY;
+        sunrealtype *bj = b + j * PLANT_NY;
+        blk_col_ranges(j, r);
+        for (i = r[0]; i < r[1]; i++) bj[i] = aj[i];
+        for (i = r[2]; i < r[3]; i++) bj[i] = aj[i];
+    }
+    return 0;
+}
+
+HOT_LOOPS static int k_blk_mat_scaleaddi(sunrealtype c, SUNMatrix A)
+{
+    sunrealtype *a = SM_DATA_D(A);
+    int j, i, r[4];
+    for (j = 0; j < PLANT_NY; j++) {
+        sunrealtype *aj = a + j * PLANT_NY;
+        blk_col_ranges(j, r);
+        for (i = r[0]; i < r[1]; i++) aj[i] *= c;
+        for (i = r[2]; i < r[3]; i++) aj[i] *= c;
+        aj[j] += 1.0;
+    }
+    return 0;
+}
+
+static SUNMatrix k_blk_mat_clone(SUNMatrix A);
+
+static void install_blk_mat_ops(SUNMatrix A)
+{
+    A->ops->copy = k_blk_mat_copy;
+    A->ops->zero = k_mat_zero; /* entries outside the pattern stay exactly 0 */
+    A->ops->scaleaddi = k_blk_mat_scaleaddi;
+    A->ops->clone = k_blk_mat_clone;
+}
+
+static SUNMatrix k_blk_mat_clone(SUNMatrix A)
+{
+    SUNMatrix B = SUNDenseMatrix(SM_ROWS_D(A), SM_COLUMNS_D(A), A->sunctx);
+    if (B) install_blk_mat_ops(B);
+    return B;
+}
+
 /* ---- setup / teardown ----------------------------------------------------- */
 
 void ps_free(PlantSolver *ps)
@@ -709,7 +847,7 @@ int ps_setup(PlantSolver *ps, PlantSys *s, const PlantSolverOpts *o, char *err, 
         install_vector_kernels(ps->atol);
     }
     if (o->fast_kernels && o->analytic_jac) {
-        install_mat_ops(ps->A);
+        install_blk_mat_ops(ps->A);
         ps->LS = new_block_solver(ps);
     } else {
         ps->LS = SUNLinSol_Dense(ps->y, ps->A, ps->ctx);

@@ -80,7 +80,8 @@ typedef struct {
     int analytic_jac;    /* 1: structured Jacobian (exact hydraulics block, difference quotients of the
                           * vehicle columns that re-evaluate only the tyres a column touches),
                           * 0: CVODE's own difference quotients */
-    int fast_kernels;    /* 1: optimised dense LU / vector kernels (see plant_solver.c) */
+    int fast_kernels;    /* 1: optimised vector kernels and, with analytic_jac, the block-elimination
+                          * linear solver (else an optimised dense LU; see plant_solver.c) */
 } PlantSolverOpts;
 
 typedef struct PlantSolver PlantSolver;

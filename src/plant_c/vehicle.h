@@ -32,9 +32,10 @@
  * cannot store the deflection a linear carcass would (in the brush model the
  * relaxation length falls with the slope of the force curve), and without this a locked
  * wheel would keep kappa' = -1, i.e. its full sliding force, for sigma / v_low after the
- * car has stopped and drive it backwards. The force model sees
- * kappa' and alpha' (= tan alpha, handed to the force model as such) plus a low-speed damping term (slip velocity / v_sd, fading in below
- * v_damp) that damps the tyre-spring / vehicle-mass oscillation near rest.
+ * car has stopped and drive it backwards. The force model sees kappa' and alpha'
+ * (= tan alpha, handed to it as such) plus a low-speed damping term (slip velocity /
+ * v_sd, fading in below v_damp) that damps the tyre-spring / vehicle-mass oscillation
+ * near rest.
  */
 #ifndef VEHICLE_H
 #define VEHICLE_H

@@ -12,6 +12,7 @@
  *           threshold decisions
  * rtol 0: the FMU's default tolerance. The time reported is the best of `repeats` runs
  * (process CPU time).
+ * PLANT_BENCH_PBAR sets the master pressure [bar] (default 150).
  * With PLANT_BENCH_TRACE=file, t u_fl..rr v_x s omega_fl..rr p_fl..rr is written every step. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdarg.h>
@@ -72,7 +73,7 @@ static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay
     const char *vnames[] = {"u_valve_fl", "u_valve_fr", "u_valve_rl", "u_valve_rr"};
     char guid[40];
     fmi2ValueReference uv[4], ovr[14], svr[8], pm;
-    fmi2Real u[4] = {1, 1, 1, 1}, out[14] = {0}, p = 150e5;
+    fmi2Real u[4] = {1, 1, 1, 1}, out[14] = {0}, p = getenv("PLANT_BENCH_PBAR") ? 1e5 * atof(getenv("PLANT_BENCH_PBAR")) : 150e5;
     double t = 0.0, h = 1e-3, t0;
     unsigned rng = 12345u;
     long n = 0;
