@@ -253,9 +253,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bench", action="store_true", help="time the plant alone in a 1 ms ABS-like loop")
     ap.add_argument("--lean", action="store_true",
                     help="with --bench: preallocated ctypes buffers instead of fmpy's list-based methods")
+    ap.add_argument("--append-md", type=Path, default=None,
+                    help="with --bench: run both loops and append the plant table to this Markdown file")
     args = ap.parse_args(argv)
     fmu = PlantFmu(args.fmu)
     try:
+        if args.bench and args.append_md:
+            plain = abs_bench(fmu, args.v0_kmh, args.p_bar)
+            lean = abs_bench(fmu, args.v0_kmh, args.p_bar, lean=True)
+            rows = [("plain fmpy loop (FMU2Slave methods)", plain), ("fmpy handles, preallocated ctypes buffers", lean)]
+            lines = ["", "# Benchmarks (plant alone)", "",
+                     f"VehiclePlant stepped at 1 ms for a {args.v0_kmh:g} km/h stop at {args.p_bar:g} bar with a "
+                     "slip-threshold ABS in the loop (a new valve command every step). Best of 3, process CPU "
+                     "time. Target: real-time factor >= 100.", "",
+                     "| loop | us/step | x real time | internal steps | RHS | Jacobians | LU setups | reinits |",
+                     "|---|---|---|---|---|---|---|---|"]
+            for label, b in rows:
+                lines.append(f"| {label} | {b['us_per_step']:.1f} | **{b['realtime_factor']:.0f}** | "
+                             f"{b['n_steps_per_step']:.2f} | {b['n_rhs_per_step']:.2f} | {b['n_jac_per_step']:.3f} | "
+                             f"{b['n_lsetups_per_step']:.3f} | {b['n_reinit_per_step']:.3f} |")
+            lines += ["", f"Of the plain loop's {plain['us_per_step']:.1f} us/step, fmi2DoStep (the plant itself) "
+                      f"takes {plain['dostep_us_per_step']:.1f} us; the rest is fmpy's setReal/getReal and the "
+                      "Python ABS law. Per step counts are per 1 ms communication step.", ""]
+            with open(args.append_md, "a", encoding="utf-8") as f:
+                f.write("\n".join(lines))
+            print("\n".join(lines))
+            return 0
         if args.bench:
             b = abs_bench(fmu, args.v0_kmh, args.p_bar, lean=args.lean)
             how = "fmpy fmi2* handles, ctypes buffers" if args.lean else "fmpy"

@@ -223,11 +223,13 @@ double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double
  * last anchored, and the fastest wheel. */
 static double v_handback(const AbsParams *p, const AbsState *s, const AbsInputs *in)
 {
-    /* the drift the bias uncertainty allows since the last re-anchoring, too */
-    const double drift = s->v_hat + s->anc.sig_b * s->anc.t_since;
     double v = s->v_hat * (1.0 + p->v_min_margin);
-    int i;
-    if (drift > v) v = drift;
+    int i, any_free = 0;
+    for (i = 0; i < ABS_NW; i++) any_free |= s->t_free[i] >= p->est_anchor_tmax;
+    /* The drift the bias uncertainty allows since the last re-anchoring covers an
+     * estimate reading low. An unbraked wheel in ABS says it reads high instead;
+     * keeping ABS on for the drift then would keep the brakes off for good. */
+    if (!any_free && s->v_hat + s->anc.sig_b * s->anc.t_since > v) v = s->v_hat + s->anc.sig_b * s->anc.t_since;
     for (i = 0; i < ABS_NW; i++)
         if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
     return v;

@@ -80,9 +80,10 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
                 const double dv = a->best;
                 s->v_hat += dv;
                 if (s->v_hat < 0.0) s->v_hat = 0.0;
-                /* A drift faster than any bias we allow for is not a bias
-                 * (wheel not free after all, yaw): correct, do not learn. */
-                if (fabs(a->best) <= p->est_bias_unc * T) {
+                /* A drift well beyond any bias we allow for (twice the bound,
+                 * to leave room for noise) is not a bias (yaw, wheel not free
+                 * after all): correct the speed, do not learn. */
+                if (fabs(a->best) <= 2.0 * p->est_bias_unc * T) {
                     /* within the measurement band the correction is noise, not bias */
                     const double dv_b = dv > 0.0 ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : 0.0)
                                                  : (dv < -p->est_anchor_eps ? dv + p->est_anchor_eps : 0.0);
