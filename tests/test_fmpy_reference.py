@@ -81,8 +81,12 @@ def test_fmpy_simulate_fmu_reproduces_reference(model: str, tmp_path: Path):
                        output=outputs, start_values=_ssv_parameters(fmu, model))
     assert res["time"][-1] == pytest.approx(opt["StopTime"])
     assert ref["time"][0] == pytest.approx(opt["StartTime"]) and ref["time"][-1] == pytest.approx(opt["StopTime"])
-    # fmpy's band comparison (cross-check allows 10 % outliers; we require none)
-    assert validate_result(res, ref) == 0.0, f"{model}: fmpy result leaves the reference band"
+    # fmpy's band comparison (cross-check allows 10 % outliers; we require none), on the reference's own
+    # sample times: a valve blip shorter than the reference's output interval is in fmpy's finer result
+    # only and would count as an outlier although both runs agree at every common sample
+    at_ref = np.searchsorted(res["time"], ref["time"] - 1e-9)
+    assert np.allclose(res["time"][at_ref], ref["time"], rtol=0, atol=1e-9)
+    assert validate_result(res[at_ref], ref) == 0.0, f"{model}: fmpy result leaves the reference band"
     # and tighter: at every reference time the values agree to 1e-6 of each signal's range
     worst = {}
     for n in outputs:

@@ -238,7 +238,8 @@ static void update_outputs(PlantData *d)
     d->roll = x[VX_PH];
     veh_patch_positions(&s->vd, x, d->px, d->py);
     for (i = 0; i < 4; i++) {
-        d->omega[i] = x[VX_OM0 + i];
+        /* the mode defines a locked wheel's speed; the solver's state may carry ~1e-25 of Newton noise */
+        d->omega[i] = s->locked[i] ? 0.0 : x[VX_OM0 + i];
         d->slip[i] = o.slip[i];
         d->p[i] = hyd_caliper_pressure(x + PLANT_IX_HYD, i);
         d->Fx[i] = o.Fx[i];

@@ -1041,6 +1041,17 @@ int ps_advance(PlantSolver *ps, PlantSys *s, double t_end, PlantStats *st, char 
             }
             continue;
         }
+        /* A zero crossing within round-off of a segment end escapes CVODE's root
+         * test (omega ~ -1e-25): handle it as the lock event it is. */
+        for (i = 0; i < 4; i++)
+            if (!s->locked[i] && !(s->x[VX_OM0 + i] > 0.0)) break;
+        if (i < 4) {
+            ps->base.n_roots += plant_fix_modes(s);
+            /* a wheel the brake cannot hold touches zero and turns forward again */
+            for (i = 0; i < 4; i++)
+                if (!s->locked[i] && !(s->x[VX_OM0 + i] > 0.0)) s->x[VX_OM0 + i] = 0.0;
+            s->need_reinit = 1;
+        }
         s->t = seg_end;
     }
     s->t = t_end;
