@@ -11,6 +11,7 @@ caches by path and modification time), which is what sweep workers rely on.
 from __future__ import annotations
 
 import atexit
+import functools
 import os
 import shutil
 import tempfile
@@ -40,7 +41,7 @@ class Component:
     md: ModelDescription
     bindings: dict[str, Value] = field(default_factory=dict)
 
-    @property
+    @functools.cached_property
     def variables(self) -> dict[str, ScalarVariable]:
         return {v.name: v for v in self.md.modelVariables}
 
