@@ -12,7 +12,8 @@ first when the gap is about one spacing). Every track written here starts at the
 origin heading along +x, because the plant starts at x = y = psi = 0.
 
 Sources (see PROVENANCE.md): FSG.yaml (AMZ fssim cone map, MIT licence) and
-michigan_endurance_centerline.csv (nusfsae/NUS_LTS) from ../shared/data/tracks.
+michigan_endurance_centerline.csv (nusfsae/NUS_LTS) from scenarios/tracks/source/ (copies of the
+project's shared data, with their licence and provenance in PROVENANCE.md).
 
 Usage: .venv/bin/python scenarios/tracks/convert.py [--src DIR] [--out DIR]
 """
@@ -29,7 +30,7 @@ import yaml
 from scipy.interpolate import splev, splprep
 
 ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_SRC = ROOT.parent / "shared" / "data" / "tracks"
+DEFAULT_SRC = ROOT / "scenarios" / "tracks" / "source"  # copies of ../shared/data/tracks
 OUT_DIR = Path(__file__).resolve().parent
 RESOURCES = ROOT / "src" / "driver_c" / "resources"
 SPACING = 1.0  # resampling step [m]
