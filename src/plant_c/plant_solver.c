@@ -439,34 +439,16 @@ HOT_LOOPS static void k_axpy(sunrealtype *restrict cj, const sunrealtype *restri
     for (i = lo; i < n; i++) cj[i] -= f * ck[i];
 }
 
+static inline int lu_factor(double *a, int n, int *piv);
+
 /* LU with partial pivoting, column-major, as SUNDlsMat_denseGETRF. 0 or k+1 at a zero pivot. */
-HOT_LOOPS static sunindextype k_getrf(sunrealtype *a, sunindextype n, sunindextype *piv)
+static sunindextype k_getrf(sunrealtype *a, sunindextype n, sunindextype *piv)
 {
-    sunindextype i, j, k;
-    for (k = 0; k < n; k++) {
-        sunrealtype *ck = a + k * n, big = fabs(ck[k]), inv;
-        sunindextype l = k;
-        for (i = k + 1; i < n; i++)
-            if (fabs(ck[i]) > big) {
-                big = fabs(ck[i]);
-                l = i;
-            }
-        piv[k] = l;
-        if (ck[l] == 0.0) return k + 1;
-        if (l != k)
-            for (j = 0; j < n; j++) {
-                sunrealtype *cj = a + j * n, tmp = cj[l];
-                cj[l] = cj[k];
-                cj[k] = tmp;
-            }
-        inv = 1.0 / ck[k];
-        for (i = k + 1; i < n; i++) ck[i] *= inv;
-        for (j = k + 1; j < n; j++) {
-            sunrealtype *cj = a + j * n, f = cj[k];
-            if (f != 0.0) k_axpy(cj, ck, f, k + 1, n);
-        }
-    }
-    return 0;
+    int p[PLANT_NX], i, r;
+    if (n > PLANT_NX) return 1; /* cannot happen: the matrix is the solver's, of at most PLANT_NX states */
+    r = lu_factor(a, (int)n, p);
+    for (i = 0; i < (r ? r : (int)n); i++) piv[i] = p[i]; /* a zero pivot at k leaves the rest unset */
+    return r;
 }
 
 HOT_LOOPS static void k_getrs(const sunrealtype *a, sunindextype n, const sunindextype *piv, sunrealtype *b)
