@@ -245,6 +245,32 @@ def abs_bench(fmu: PlantFmu, v0_kmh: float = 100.0, p_master_bar: float = 150.0,
     return best
 
 
+def c_harness_bench() -> dict[str, float] | None:
+    """tests/c/plant_bench.c (mode 3: the same slip-threshold loop, in C, linked with the plant
+    sources): the plant's own cost without any Python importer. None if it cannot be built."""
+    import re
+    import subprocess
+    import tempfile
+
+    from fmu_build import FMI_HEADERS, FRAMEWORK, SUNDIALS_LIBS, framework_sources
+
+    src = REPO / "src" / "plant_c"
+    with tempfile.TemporaryDirectory() as d:
+        exe = Path(d) / "plant_bench"
+        cmd = ["gcc", "-std=c99", "-O2", f"-I{FMI_HEADERS}", f"-I{FRAMEWORK}", f"-I{src}", "-o", str(exe),
+               str(REPO / "tests" / "c" / "plant_bench.c"), *map(str, framework_sources()),
+               *map(str, sorted(src.glob("*.c"))), *SUNDIALS_LIBS, "-lm"]
+        if subprocess.run(cmd, capture_output=True).returncode != 0:
+            return None
+        out = subprocess.run([str(exe), str(src / "resources") + "/", "3", "0", "3"], capture_output=True,
+                             text=True).stdout
+    m = re.search(r"([\d.]+) us/step, (\d+)x real time", out)
+    if not m:
+        return None
+    stats = {k: float(v) for k, v in re.findall(r"(n_\w+)/step ([\d.]+)", out)}
+    return {"us": float(m.group(1)), "rtf": float(m.group(2)), **stats}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmu", type=Path, default=None)
@@ -262,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
             plain = abs_bench(fmu, args.v0_kmh, args.p_bar)
             lean = abs_bench(fmu, args.v0_kmh, args.p_bar, lean=True)
             rows = [("plain fmpy loop (FMU2Slave methods)", plain), ("fmpy handles, preallocated ctypes buffers", lean)]
+            c_line = c_harness_bench()
             lines = ["", "# Benchmarks (plant alone)", "",
                      f"VehiclePlant stepped at 1 ms for a {args.v0_kmh:g} km/h stop at {args.p_bar:g} bar with a "
                      "slip-threshold ABS in the loop (a new valve command every step). Best of 3, process CPU "
@@ -272,6 +299,10 @@ def main(argv: list[str] | None = None) -> int:
                 lines.append(f"| {label} | {b['us_per_step']:.1f} | **{b['realtime_factor']:.0f}** | "
                              f"{b['n_steps_per_step']:.2f} | {b['n_rhs_per_step']:.2f} | {b['n_jac_per_step']:.3f} | "
                              f"{b['n_lsetups_per_step']:.3f} | {b['n_reinit_per_step']:.3f} |")
+            if c_line:
+                lines.append(f"| C harness, same loop (tests/c/plant_bench.c, mode 3) | {c_line['us']:.1f} | "
+                             f"**{c_line['rtf']:.0f}** | {c_line['n_steps']:.2f} | {c_line['n_rhs']:.2f} | "
+                             f"{c_line['n_jac']:.3f} | {c_line['n_lsetups']:.3f} | {c_line['n_reinit']:.3f} |")
             lines += ["", f"Of the plain loop's {plain['us_per_step']:.1f} us/step, fmi2DoStep (the plant itself) "
                       f"takes {plain['dostep_us_per_step']:.1f} us; the rest is fmpy's setReal/getReal and the "
                       "Python ABS law. Per step counts are per 1 ms communication step.", ""]
