@@ -245,7 +245,7 @@ def run_ecos(ssp_path: str | os.PathLike, stim: Stimulus) -> np.ndarray:
     bound = {k: v for k, v in stim.initial.items() if k[1] in ssp.components[k[0]].bindings}
     tmp = tempfile.TemporaryDirectory(prefix="ecos_ssp_")
     if bound:
-        ssp_path = _with_bindings(Path(ssp_path), bound, Path(tmp.name) / "variant.ssp")
+        ssp_path = with_bindings(Path(ssp_path), bound, Path(tmp.name) / "variant.ssp")
     sim = EcosSimulation(ssp_path=str(ssp_path), step_size=stim.h)
     try:
         setters = {"Real": sim.set_real, "Integer": sim.set_integer, "Boolean": sim.set_bool,
@@ -284,7 +284,7 @@ def run_ecos(ssp_path: str | os.PathLike, stim: Stimulus) -> np.ndarray:
     return _to_struct(names, rec[1:stim.steps])
 
 
-def _with_bindings(ssp_path: Path, values: dict[tuple[str, str], Value], out: Path) -> Path:
+def with_bindings(ssp_path: Path, values: dict[tuple[str, str], Value], out: Path) -> Path:
     """A copy of the SSP with the given bound parameters' values replaced (edited with lxml)."""
     import io
 

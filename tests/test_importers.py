@@ -21,14 +21,11 @@ KPI valve_switches (the count of hold/dump crossings), which is reported by the 
 
 from __future__ import annotations
 
-import io
 import os
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from lxml import etree
 
 from co_sim import master
 from co_sim.kpi import KPI_NAMES, compute_kpis
@@ -47,6 +44,7 @@ from importers import (
     run_libcosim,
     signal_map,
     stimulus_from_scenario,
+    with_bindings,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -157,32 +155,12 @@ def test_importers_agree_with_each_other(runs):
     assert max(diff.values()) < 0.01, diff
 
 
-def _variant_ssp(tmp: Path, component: str, parameter: str, value: str) -> Path:
-    """A copy of the SSP with one parameter binding's value changed (edited here with lxml)."""
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
-    out = tmp / "variant.ssp"
-    with zipfile.ZipFile(SSP) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
-        root = etree.fromstring(zin.read("SystemStructure.ssd"))
-        (comp,) = root.xpath(f".//ssd:Component[@name='{component}']", namespaces=ns)
-        (par,) = comp.xpath(f".//ssv:Parameter[@name='{parameter}']", namespaces=ns)
-        par[0].set("value", value)
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "SystemStructure.ssd":
-                buf = io.BytesIO()
-                etree.ElementTree(root).write(buf, xml_declaration=True, encoding="UTF-8")
-                data = buf.getvalue()
-            zout.writestr(item, data)
-    return out
-
-
 @pytest.mark.parametrize("importer", list(IMPORTERS))
 def test_importer_applies_parameter_bindings(tmp_path: Path, importer: str, runs):
     """Change the SSP's plant.v0 binding to 60 km/h: each importer must start the car at that speed."""
     assert "v0" in runs["ssp"].components["plant"].bindings, "the SSP binds no plant.v0"
     v0 = 60.0 / 3.6
-    ssp = _variant_ssp(tmp_path, "plant", "v0", repr(v0))
+    ssp = with_bindings(SSP, {("plant", "v0"): v0}, tmp_path / "variant.ssp")
     stim = runs["stim"]
     short = Stimulus({k: f for k, f in stim.inputs.items() if k[1] != "p_master"}, {}, stim.h, 40)  # no braking
     res = IMPORTERS[importer](ssp, short)
@@ -195,7 +173,7 @@ def test_importer_applies_parameter_bindings(tmp_path: Path, importer: str, runs
 def test_importer_applies_boolean_binding(tmp_path: Path, importer: str, runs):
     """abs_enabled bound to false in the SSP: the controller never regulates, the wheels lock under 100 bar."""
     assert "abs_enabled" in runs["ssp"].components["abs"].bindings, "the SSP binds no abs.abs_enabled"
-    ssp = _variant_ssp(tmp_path, "abs", "abs_enabled", "false")
+    ssp = with_bindings(SSP, {("abs", "abs_enabled"): False}, tmp_path / "variant.ssp")
     stim = runs["stim"]
     res = IMPORTERS[importer](ssp, Stimulus(stim.inputs, {}, stim.h, 700))
     assert not np.any(res["abs.abs_active_fl"] > 0.5)
