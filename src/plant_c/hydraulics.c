@@ -1,61 +1,27 @@
 /* Brake hydraulics: master cylinder, two circuits, 4-channel ABS modulator.
  * Equations and state layout: see hydraulics.h. */
 #include "hydraulics.h"
+#include "hyd_params.h"
 
 #include <math.h>
 
 #define PI 3.14159265358979323846
 
-/* Parameter table. PO: lower bound exclusive, PC: inclusive. The message is
- * built by the preprocessor so hyd_check_params can return a static string. */
-#define PO(f, lo, hi, u, d) \
-    { #f, offsetof(HydParams, f), 0, lo, hi, 1, u, d, #f " must be a finite number in (" #lo ", " #hi "] " u }
-#define PC(f, lo, hi, u, d) \
-    { #f, offsetof(HydParams, f), 0, lo, hi, 0, u, d, #f " must be a finite number in [" #lo ", " #hi "] " u }
+/* Parameter table and defaults, both from hyd_params.h. The message is built
+ * by the preprocessor so hyd_check_params can return a static string. */
+#define HYD_MIN_OPEN_OPEN 1
+#define HYD_MIN_OPEN_CLOSED 0
+#define HYD_LBRACKET_OPEN "("
+#define HYD_LBRACKET_CLOSED "["
+#define ROW_R(f, n, d, lo, hi, lower, u, du, desc)                                             \
+    { #f, offsetof(HydParams, f), 0, lo, hi, HYD_MIN_OPEN_##lower, u, desc,                    \
+      #f " must be a finite number in " HYD_LBRACKET_##lower #lo ", " #hi "] " u },
+#define ROW_I(f, n, d, lo, hi, desc, msg) { #f, offsetof(HydParams, f), 1, lo, hi, 0, "1", desc, msg },
 
-static const HydParamInfo PARAMS[] = {
-    PO(rho, 500.0, 2000.0, "kg/m3", "Brake fluid density"),
-    PO(dp_lam, 1.0, 1e6, "Pa", "Orifice turbulent/laminar transition pressure difference"),
-    PC(ratio_f, 0.0, 5.0, "1", "Front circuit pressure / master pressure"),
-    PC(ratio_r, 0.0, 5.0, "1", "Rear circuit pressure / master pressure below the proportioning knee"),
-    PC(p_prop_knee, 0.0, 1e8, "Pa", "Rear proportioning valve knee pressure"),
-    PC(prop_slope, 0.0, 1.0, "1", "Rear pressure slope above the knee (1 = no proportioning)"),
-    PO(dp_prop_smooth, 0.0, 1e7, "Pa", "Rounding width of the proportioning knee"),
-    PO(Cd_in, 0.0, 1.0, "1", "Inlet valve discharge coefficient"),
-    PO(Cd_out, 0.0, 1.0, "1", "Outlet valve discharge coefficient"),
-    PO(d_in_f, 0.0, 0.01, "m", "Front inlet effective orifice diameter (valve and line)"),
-    PO(d_in_r, 0.0, 0.01, "m", "Rear inlet effective orifice diameter (valve and line)"),
-    PO(d_out_f, 0.0, 0.01, "m", "Front outlet valve orifice diameter"),
-    PO(d_out_r, 0.0, 0.01, "m", "Rear outlet valve orifice diameter"),
-    PO(tau_in, 1e-5, 0.1, "s", "Inlet valve magnetic lag time constant"),
-    PO(tau_out, 1e-5, 0.1, "s", "Outlet valve magnetic lag time constant"),
-    { "pwm_mode", offsetof(HydParams, pwm_mode), 1, 0.0, 1.0, 0, "1",
-      "Valve duty: 0 averaged opening, 1 simulate PWM switching edges",
-      "pwm_mode must be 0 (averaged duty) or 1 (PWM edges)" },
-    PO(f_pwm, 0.0, 1e5, "Hz", "Valve PWM frequency (pwm_mode 1)"),
-    PO(C0_f, 0.0, 1e-10, "m3/Pa", "Front caliper low-pressure compliance part"),
-    PO(C0_r, 0.0, 1e-10, "m3/Pa", "Rear caliper low-pressure compliance part"),
-    PC(Cinf_f, 0.0, 1e-10, "m3/Pa", "Front caliper/hose pressure-independent compliance"),
-    PC(Cinf_r, 0.0, 1e-10, "m3/Pa", "Rear caliper/hose pressure-independent compliance"),
-    PO(p_c_f, 0.0, 1e8, "Pa", "Front compliance stiffening pressure"),
-    PO(p_c_r, 0.0, 1e8, "Pa", "Rear compliance stiffening pressure"),
-    PO(A_piston_f, 0.0, 0.01, "m2", "Front piston area on one side of the disc"),
-    PO(A_piston_r, 0.0, 0.01, "m2", "Rear piston area on one side of the disc"),
-    PC(mu_pad_f, 0.0, 2.0, "1", "Front pad friction coefficient"),
-    PC(mu_pad_r, 0.0, 2.0, "1", "Rear pad friction coefficient"),
-    PO(r_eff_f, 0.0, 0.5, "m", "Front effective friction radius"),
-    PO(r_eff_r, 0.0, 0.5, "m", "Rear effective friction radius"),
-    PC(p_acc_pre, 0.0, 5e6, "Pa", "Low-pressure accumulator spring preload pressure"),
-    PC(k_acc, 0.0, 1e16, "Pa/m3", "Low-pressure accumulator spring rate"),
-    PO(V_acc_max, 0.0, 1e-4, "m3", "Low-pressure accumulator capacity (end stop)"),
-    PC(k_acc_stop, 0.0, 1e18, "Pa/m3", "Low-pressure accumulator end-stop stiffness"),
-    PO(V_acc_eps, 0.0, 1e-6, "m3", "Smoothing volume of accumulator preload and end stop"),
-    PC(Q_pump_max, 0.0, 1e-3, "m3/s", "Return pump delivery per circuit"),
-    PO(V_pump_eps, 0.0, 1e-5, "m3", "Accumulator volume below which the pump delivery fades"),
-};
+static const HydParamInfo PARAMS[] = {HYD_PARAM_LIST(ROW_R, ROW_I)};
 
-#undef PO
-#undef PC
+#undef ROW_R
+#undef ROW_I
 
 const HydParamInfo *hyd_param_table(size_t *n)
 {
@@ -63,50 +29,13 @@ const HydParamInfo *hyd_param_table(size_t *n)
     return PARAMS;
 }
 
-void hyd_default_params(HydParams *p)
-{
-    p->rho = 1050.0;          /* DOT 4 */
-    p->dp_lam = 1e4;          /* 0.1 bar: well below working pressures */
-    p->ratio_f = 1.0;
-    p->ratio_r = 1.0;
-    p->p_prop_knee = 3e6;
-    p->prop_slope = 1.0;      /* proportioning off by default */
-    p->dp_prop_smooth = 2e5;
-    p->Cd_in = 0.65;
-    p->Cd_out = 0.65;
-    /* Diameters sized for a 0 -> 100 bar t90 of about 20 ms on both axles. */
-    p->d_in_f = 0.68e-3;
-    p->d_in_r = 0.56e-3;
-    p->d_out_f = 0.70e-3;
-    p->d_out_r = 0.60e-3;
-    p->tau_in = 3e-3;
-    p->tau_out = 3e-3;
-    p->pwm_mode = 0;
-    p->f_pwm = 200.0;
-    /* About 0.50 cm3 (front) and 0.34 cm3 (rear) per caliper at 100 bar,
-     * rear scaled by piston area. */
-    p->C0_f = 1.31e-13;
-    p->C0_r = 0.89e-13;
-    p->Cinf_f = 1.0e-14;
-    p->Cinf_r = 0.7e-14;
-    p->p_c_f = 1.5e6;
-    p->p_c_r = 1.5e6;
-    /* Gains 6.55e-4 * 2 * 0.45 * 0.090 = 5.31e-5 N.m/Pa (5.31 N.m/bar) front,
-     * 4.45e-4 * 2 * 0.45 * 0.080 = 3.20e-5 (3.20 N.m/bar) rear. */
-    p->A_piston_f = 6.55e-4;
-    p->A_piston_r = 4.45e-4;
-    p->mu_pad_f = 0.45;
-    p->mu_pad_r = 0.45;
-    p->r_eff_f = 0.090;
-    p->r_eff_r = 0.080;
-    p->p_acc_pre = 2e5;
-    p->k_acc = 1e11;          /* +3 bar at full */
-    p->V_acc_max = 3e-6;
-    p->k_acc_stop = 1e14;
-    p->V_acc_eps = 1e-8;
-    p->Q_pump_max = 4e-6;
-    p->V_pump_eps = 2e-8;
-}
+#define DEF_R(f, n, d, lo, hi, lower, u, du, desc) p->f = d;
+#define DEF_I(f, n, d, lo, hi, desc, msg) p->f = d;
+
+void hyd_default_params(HydParams *p) { HYD_PARAM_LIST(DEF_R, DEF_I) }
+
+#undef DEF_R
+#undef DEF_I
 
 const char *hyd_check_params(const HydParams *p)
 {

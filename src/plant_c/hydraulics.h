@@ -50,6 +50,7 @@
 /* Axle (= circuit) of wheel i. */
 #define HYD_AXLE(i) ((i) < 2 ? 0 : 1)
 
+/* Defaults, ranges, units and FMU names of these fields: hyd_params.h (same order). */
 typedef struct {
     /* fluid and orifice law */
     double rho;            /* brake fluid density [kg/m3] */

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "fmu.h"
+#include "hyd_params.h"
 #include "hydraulics.h"
 #include "plant_solver.h"
 #include "tire.h"
@@ -52,6 +53,9 @@ typedef struct {
 #define OUT(n, off, lo, hi, u, du, d) {n, FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, off, 0, lo, hi, 0, u, du, d, NULL}
 #define IOUT(n, off, d) {n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, off, 0, NOMIN, NOMAX, 0, NULL, NULL, d, NULL}
 #define BOUT(n, off, d) {n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, off, 0, NOMIN, NOMAX, 0, NULL, NULL, d, NULL}
+
+#define HYD_PAR(f, n, d, lo, hi, lower, u, du, desc) PAR(n, HP(f), d, lo, hi, u, du, desc),
+#define HYD_IPAR(f, n, d, lo, hi, desc, msg) IPAR(n, HP(f), d, lo, hi, desc),
 
 #define WHEEL_OUT(base, field, lo, hi, u, du, d)                                                            \
     OUT(base "_fl", OFF(field[0]), lo, hi, u, du, d " (front left)"),                                        \
@@ -173,43 +177,8 @@ static const FmuVar VARS[] = {
     PAR("h_cp", VP(h_cp), 0.40, 0.0, 3.0, "m", NULL, "Height at which the drag acts"),
     PAR("g", VP(g), 9.81, 1.0, 30.0, "m/s2", NULL, "Gravitational acceleration"),
 
-    /* ---- hydraulics parameters (hydraulics.h) ---- */
-    PAR("rho_fluid", HP(rho), 1050.0, 500.0, 2000.0, "kg/m3", NULL, "Brake fluid density"),
-    PAR("dp_lam", HP(dp_lam), 1e4, 1.0, 1e6, "Pa", "bar", "Orifice turbulent/laminar transition pressure difference"),
-    PAR("ratio_f", HP(ratio_f), 1.0, 0.0, 5.0, "1", NULL, "Front circuit pressure / master pressure"),
-    PAR("ratio_r", HP(ratio_r), 1.0, 0.0, 5.0, "1", NULL, "Rear circuit pressure / master pressure below the proportioning knee"),
-    PAR("p_prop_knee", HP(p_prop_knee), 3e6, 0.0, 1e8, "Pa", "bar", "Rear proportioning valve knee pressure"),
-    PAR("prop_slope", HP(prop_slope), 1.0, 0.0, 1.0, "1", NULL, "Rear pressure slope above the knee (1 = no proportioning)"),
-    PAR("dp_prop_smooth", HP(dp_prop_smooth), 2e5, 0.0, 1e7, "Pa", "bar", "Rounding width of the proportioning knee"),
-    PAR("Cd_in", HP(Cd_in), 0.65, 0.0, 1.0, "1", NULL, "Inlet valve discharge coefficient"),
-    PAR("Cd_out", HP(Cd_out), 0.65, 0.0, 1.0, "1", NULL, "Outlet valve discharge coefficient"),
-    PAR("d_in_f", HP(d_in_f), 0.68e-3, 0.0, 0.01, "m", "mm", "Front inlet effective orifice diameter (valve and line)"),
-    PAR("d_in_r", HP(d_in_r), 0.56e-3, 0.0, 0.01, "m", "mm", "Rear inlet effective orifice diameter (valve and line)"),
-    PAR("d_out_f", HP(d_out_f), 0.70e-3, 0.0, 0.01, "m", "mm", "Front outlet valve orifice diameter"),
-    PAR("d_out_r", HP(d_out_r), 0.60e-3, 0.0, 0.01, "m", "mm", "Rear outlet valve orifice diameter"),
-    PAR("tau_in", HP(tau_in), 3e-3, 1e-5, 0.1, "s", "ms", "Inlet valve magnetic lag time constant"),
-    PAR("tau_out", HP(tau_out), 3e-3, 1e-5, 0.1, "s", "ms", "Outlet valve magnetic lag time constant"),
-    IPAR("pwm_mode", HP(pwm_mode), 0, 0, 1, "Valve duty: 0 averaged opening, 1 simulate PWM switching edges"),
-    PAR("f_pwm", HP(f_pwm), 200.0, 0.0, 1e5, "Hz", NULL, "Valve PWM frequency (pwm_mode 1)"),
-    PAR("C0_f", HP(C0_f), 1.31e-13, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Front caliper low-pressure compliance part"),
-    PAR("C0_r", HP(C0_r), 0.89e-13, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Rear caliper low-pressure compliance part"),
-    PAR("Cinf_f", HP(Cinf_f), 1.0e-14, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Front caliper/hose pressure-independent compliance"),
-    PAR("Cinf_r", HP(Cinf_r), 0.7e-14, 0.0, 1e-10, "m3/Pa", "cm3/bar", "Rear caliper/hose pressure-independent compliance"),
-    PAR("p_c_f", HP(p_c_f), 1.5e6, 0.0, 1e8, "Pa", "bar", "Front compliance stiffening pressure"),
-    PAR("p_c_r", HP(p_c_r), 1.5e6, 0.0, 1e8, "Pa", "bar", "Rear compliance stiffening pressure"),
-    PAR("A_piston_f", HP(A_piston_f), 6.55e-4, 0.0, 0.01, "m2", "cm2", "Front piston area on one side of the disc"),
-    PAR("A_piston_r", HP(A_piston_r), 4.45e-4, 0.0, 0.01, "m2", "cm2", "Rear piston area on one side of the disc"),
-    PAR("mu_pad_f", HP(mu_pad_f), 0.45, 0.0, 2.0, "1", NULL, "Front pad friction coefficient"),
-    PAR("mu_pad_r", HP(mu_pad_r), 0.45, 0.0, 2.0, "1", NULL, "Rear pad friction coefficient"),
-    PAR("r_eff_f", HP(r_eff_f), 0.090, 0.0, 0.5, "m", "mm", "Front effective friction radius"),
-    PAR("r_eff_r", HP(r_eff_r), 0.080, 0.0, 0.5, "m", "mm", "Rear effective friction radius"),
-    PAR("p_acc_pre", HP(p_acc_pre), 2e5, 0.0, 5e6, "Pa", "bar", "Low-pressure accumulator spring preload pressure"),
-    PAR("k_acc", HP(k_acc), 1e11, 0.0, 1e16, "Pa/m3", NULL, "Low-pressure accumulator spring rate"),
-    PAR("V_acc_max", HP(V_acc_max), 3e-6, 0.0, 1e-4, "m3", "cm3", "Low-pressure accumulator capacity (end stop)"),
-    PAR("k_acc_stop", HP(k_acc_stop), 1e14, 0.0, 1e18, "Pa/m3", NULL, "Low-pressure accumulator end-stop stiffness"),
-    PAR("V_acc_eps", HP(V_acc_eps), 1e-8, 0.0, 1e-6, "m3", "cm3", "Smoothing volume of accumulator preload and end stop"),
-    PAR("Q_pump_max", HP(Q_pump_max), 4e-6, 0.0, 1e-3, "m3/s", "cm3/s", "Return pump delivery per circuit"),
-    PAR("V_pump_eps", HP(V_pump_eps), 2e-8, 0.0, 1e-5, "m3", "cm3", "Accumulator volume below which the pump delivery fades"),
+    /* ---- hydraulics parameters (hyd_params.h) ---- */
+    HYD_PARAM_LIST(HYD_PAR, HYD_IPAR)
 };
 
 /* ---- outputs -------------------------------------------------------------- */
@@ -346,6 +315,23 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
     return FMU_OK;
 }
 
+/* hydraulics.c's messages start with the HydParams field name; the FMU
+ * variable of a field whose name differs (rho_fluid), else NULL. */
+#define HYD_NAME_R(f, n, d, lo, hi, lower, u, du, desc) {#f, n},
+#define HYD_NAME_I(f, n, d, lo, hi, desc, msg) {#f, n},
+static const char *const HYD_NAMES[][2] = {HYD_PARAM_LIST(HYD_NAME_R, HYD_NAME_I)};
+
+static const char *hyd_renamed(const char *msg)
+{
+    size_t i, k;
+    for (i = 0; i < sizeof HYD_NAMES / sizeof HYD_NAMES[0]; i++) {
+        k = strlen(HYD_NAMES[i][0]);
+        if (strncmp(msg, HYD_NAMES[i][0], k) == 0 && msg[k] == ' ' && strcmp(HYD_NAMES[i][0], HYD_NAMES[i][1]) != 0)
+            return HYD_NAMES[i][1];
+    }
+    return NULL;
+}
+
 /* Checks parameters, loads the tyre and sets the initial state and outputs:
  * shared by initialization-mode getters and fmi2ExitInitializationMode. */
 static FmuStatus prepare_initial_state(FmuInstance *inst)
@@ -367,9 +353,9 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
         return FMU_ERROR;
     }
     if ((msg = hyd_check_params(&s->hp)) != NULL) {
-        /* hydraulics.c names its fields; only "rho" is exposed under another name */
-        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "hydraulics parameter: %s%s", msg,
-                strncmp(msg, "rho", 3) == 0 && msg[3] != '_' ? " (variable rho_fluid)" : "");
+        const char *var = hyd_renamed(msg);
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "hydraulics parameter: %s%s%s%s", msg,
+                var ? " (variable " : "", var ? var : "", var ? ")" : "");
         return FMU_ERROR;
     }
     if ((st = load_tire(inst, d)) != FMU_OK) return st;

@@ -1,14 +1,32 @@
 /* Checks that the plant FMU's parameter start values (model.c's variable table) are the
  * physics modules' own defaults (veh_default_params, hyd_default_params), so the two
- * cannot drift apart. Prints one line per mismatch; exit status 1 if any. */
+ * cannot drift apart. Prints one line per mismatch; exit status 1 if any.
+ *
+ * Hydraulics: the FMU rows, hyd_param_table and hyd_default_params all expand the one list
+ * in hyd_params.h, so what is checked is what can still go wrong: a HydParams field left out
+ * of the list (never defaulted, range-checked or exposed), model.c's expansion of the list
+ * (name, type, offset, start, range, unit, description of each row; no other row pointing
+ * into HydParams) and defaults outside their own range. */
 #include <math.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "fmu.h"
+#include "hyd_params.h"
 #include "hydraulics.h"
 #include "vehicle.h"
+
+#define NAME_R(f, n, d, lo, hi, lower, u, du, desc) n,
+#define NAME_I(f, n, d, lo, hi, desc, msg) n,
+static const char *const hyd_fmu_name[] = {HYD_PARAM_LIST(NAME_R, NAME_I)};
+#define N_HYD_NAMES (sizeof hyd_fmu_name / sizeof hyd_fmu_name[0])
+
+struct align_probe {
+    char c;
+    double d;
+};
+#define DOUBLE_ALIGN offsetof(struct align_probe, d)
 
 static const FmuVar *find(const char *name)
 {
@@ -36,11 +54,105 @@ static int check(const char *name, double expected)
     return 0;
 }
 
+/* Every byte of HydParams belongs to exactly one table entry, except alignment padding,
+ * which can only follow an int (all fields are double or int). Limit: an int field left out
+ * right behind another int looks like that padding; HydParams has a single int. */
+static int check_hyd_layout(const HydParamInfo *info, size_t n)
+{
+    int owner[sizeof(HydParams)];
+    size_t i, k, a;
+    int bad = 0;
+    for (k = 0; k < sizeof(HydParams); k++) owner[k] = -1;
+    for (i = 0; i < n; i++) {
+        size_t size = info[i].is_int ? sizeof(int) : sizeof(double);
+        if (info[i].offset + size > sizeof(HydParams)) {
+            printf("%s: offset %lu + size %lu lies outside HydParams\n", info[i].name, (unsigned long)info[i].offset,
+                   (unsigned long)size);
+            bad++;
+            continue;
+        }
+        for (k = info[i].offset; k < info[i].offset + size; k++) {
+            if (owner[k] >= 0) {
+                printf("%s overlaps %s at byte %lu (field listed twice?)\n", info[i].name, info[owner[k]].name,
+                       (unsigned long)k);
+                bad++;
+                break;
+            }
+            owner[k] = (int)i;
+        }
+    }
+    for (a = 0; a < sizeof(HydParams); a = k) {
+        int padding;
+        for (k = a; k < sizeof(HydParams) && owner[k] < 0; k++) continue;
+        if (k == a) {
+            k++;
+            continue;
+        }
+        padding = a > 0 && owner[a - 1] >= 0 && info[owner[a - 1]].is_int && k - a < DOUBLE_ALIGN &&
+                  (k == sizeof(HydParams) || k % DOUBLE_ALIGN == 0);
+        if (!padding) {
+            printf("bytes %lu..%lu of HydParams are in no hyd_param_table entry (field missing from hyd_params.h?)\n",
+                   (unsigned long)a, (unsigned long)(k - 1));
+            bad++;
+        }
+    }
+    return bad;
+}
+
+/* model.c's row of each list entry: one parameter of the entry's type at the entry's place in
+ * PlantData's HydParams, with the module default as start and the module's range, unit and
+ * description; and no other row inside the HydParams block. */
+static int check_hyd_vars(const HydParamInfo *info, size_t n, const HydParams *hp)
+{
+    size_t i, k, base = 0;
+    int bad = 0, in_block = 0;
+    for (i = 0; i < n; i++) {
+        const char *name = hyd_fmu_name[i], *p = (const char *)hp + info[i].offset;
+        const FmuVar *v = find(name);
+        if (check(name, info[i].is_int ? (double)*(const int *)(const void *)p : *(const double *)(const void *)p)) {
+            bad++;
+            continue;
+        }
+        if (v->type != (info[i].is_int ? FMU_INTEGER : FMU_REAL)) {
+            printf("%s: FMU type %d, HydParams field %s is %s\n", name, (int)v->type, info[i].name,
+                   info[i].is_int ? "int" : "double");
+            bad++;
+        }
+        if (i == 0) base = v->offset - info[0].offset;
+        if (v->offset != base + info[i].offset) {
+            printf("%s: offset %lu in PlantData is not HydParams field %s (expected %lu)\n", name,
+                   (unsigned long)v->offset, info[i].name, (unsigned long)(base + info[i].offset));
+            bad++;
+        }
+        if (v->min != info[i].min || v->max != info[i].max) {
+            printf("%s: FMU range [%.17g, %.17g], hyd_check_params' [%.17g, %.17g]\n", name, v->min, v->max,
+                   info[i].min, info[i].max);
+            bad++;
+        }
+        if (!info[i].is_int && (!v->unit || strcmp(v->unit, info[i].unit) != 0)) {
+            printf("%s: FMU unit %s, hydraulics unit %s\n", name, v->unit ? v->unit : "(none)", info[i].unit);
+            bad++;
+        }
+        if (!v->description || strcmp(v->description, info[i].description) != 0) {
+            printf("%s: FMU description differs from hyd_param_table's\n", name);
+            bad++;
+        }
+    }
+    for (k = 0; k < fmu_model.nvars; k++)
+        if (fmu_model.vars[k].offset >= base && fmu_model.vars[k].offset < base + sizeof(HydParams)) in_block++;
+    if (in_block != (int)n) {
+        printf("%d FMU variables lie in HydParams, hyd_param_table has %lu entries\n", in_block, (unsigned long)n);
+        bad++;
+    }
+    return bad;
+}
+
 int main(void)
 {
     VehParams vp;
     HydParams hp;
-    size_t i, n;
+    size_t n;
+    const char *msg;
     int bad = 0, checked = 0;
     const HydParamInfo *info = hyd_param_table(&n);
     veh_default_params(&vp);
@@ -82,21 +194,17 @@ int main(void)
     V("aero_balance", aero_bal);
     V("h_cp", h_cp);
     V("g", g);
-    for (i = 0; i < n; i++) {
-        const char *name = strcmp(info[i].name, "rho") == 0 ? "rho_fluid" : info[i].name;
-        const char *p = (const char *)&hp + info[i].offset;
-        double value = info[i].is_int ? (double)*(const int *)p : *(const double *)p;
-        const FmuVar *v = find(name);
-        bad += check(name, value);
-        checked++;
-        if (v && !info[i].is_int && v->min > info[i].min) {
-            printf("%s: table min %g is stricter than hyd_check_params' %g\n", name, v->min, info[i].min);
-            bad++;
-        }
-        if (v && !info[i].is_int && v->max < info[i].max) {
-            printf("%s: table max %g is stricter than hyd_check_params' %g\n", name, v->max, info[i].max);
-            bad++;
-        }
+    bad += check_hyd_layout(info, n);
+    if (n != N_HYD_NAMES) {
+        printf("hyd_param_table has %lu entries, hyd_params.h %lu\n", (unsigned long)n, (unsigned long)N_HYD_NAMES);
+        bad++;
+    } else {
+        bad += check_hyd_vars(info, n, &hp);
+        checked += (int)n;
+    }
+    if ((msg = hyd_check_params(&hp)) != NULL) {
+        printf("hyd_default_params fails hyd_check_params: %s\n", msg);
+        bad++;
     }
     printf("%d parameters checked, %d mismatches\n", checked, bad);
     return bad ? 1 : 0;
