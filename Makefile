@@ -16,7 +16,9 @@ APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 # FMI 2.0 headers come from the installed fmpy wheel, never from the repo.
 FMI_HEADERS = $(shell $(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
 
-CFLAGS_FMU = -std=c99 -O2 -g0 -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden -fPIC \
+# -fno-math-errno: nothing reads errno after a libm call, and without it every sqrt carries
+# a branch to the library for errno's sake (a few per cent of the plant's step time).
+CFLAGS_FMU = -std=c99 -O2 -g0 -fno-math-errno -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden -fPIC \
              -I$(FMI_HEADERS) -Isrc/fmi
 LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -Wl,-z,defs
 

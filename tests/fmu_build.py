@@ -13,7 +13,7 @@ import fmpy
 ROOT = Path(__file__).resolve().parents[1]
 FRAMEWORK = ROOT / "src" / "fmi"
 FMI_HEADERS = Path(os.path.dirname(fmpy.__file__)) / "c-code"
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
+CFLAGS = ["-std=c99", "-O2", "-fno-math-errno", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
 
 
 def framework_sources() -> list[Path]:

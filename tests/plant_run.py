@@ -257,8 +257,8 @@ def c_harness_bench() -> dict[str, float] | None:
     src = REPO / "src" / "plant_c"
     with tempfile.TemporaryDirectory() as d:
         exe = Path(d) / "plant_bench"
-        cmd = ["gcc", "-std=c99", "-O2", f"-I{FMI_HEADERS}", f"-I{FRAMEWORK}", f"-I{src}", "-o", str(exe),
-               str(REPO / "tests" / "c" / "plant_bench.c"), *map(str, framework_sources()),
+        cmd = ["gcc", "-std=c99", "-O2", "-fno-math-errno", f"-I{FMI_HEADERS}", f"-I{FRAMEWORK}", f"-I{src}",
+               "-o", str(exe), str(REPO / "tests" / "c" / "plant_bench.c"), *map(str, framework_sources()),
                *map(str, sorted(src.glob("*.c"))), *SUNDIALS_LIBS, "-lm"]
         if subprocess.run(cmd, capture_output=True).returncode != 0:
             return None

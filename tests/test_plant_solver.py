@@ -272,3 +272,21 @@ def test_own_kernels_and_jacobian_agree_with_sundials(fmu: PlantFmu, options: di
     y = run(**options)
     scale = np.max(np.abs(ref), axis=0) + 1e-9
     assert np.max(np.abs(y - ref) / scale) < 1e-4  # the global error at rtol 1e-7 (see above)
+
+
+def test_block_solver_matches_gaussian_elimination(tmp_path: Path) -> None:
+    """tests/c/block_solve.c: the Newton-matrix block solver (structured axle blocks, and the
+    dense fallback when an axle block leaves the structured pattern) against Gaussian
+    elimination on random matrices of the plant's block pattern: backward errors at round-off
+    level and the path each case was built for."""
+    from fmu_build import FMI_HEADERS, FRAMEWORK, SUNDIALS_LIBS
+
+    src = REPO / "src" / "plant_c"
+    exe = tmp_path / "block_solve"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{FMI_HEADERS}",
+                    f"-I{FRAMEWORK}", f"-I{src}", "-o", str(exe), str(REPO / "tests" / "c" / "block_solve.c"),
+                    *(str(src / f) for f in ("vehicle.c", "tire.c", "hydraulics.c")), *SUNDIALS_LIBS, "-lm"],
+                   check=True)
+    r = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "case 0: structured 1 1" in r.stdout and "case 1: structured 0 0" in r.stdout, r.stdout

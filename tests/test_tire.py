@@ -8,6 +8,7 @@ nominal pressure, A_mu = 1) with their own .tir reader, not from the C code.
 from __future__ import annotations
 
 import ctypes as ct
+import math
 import re
 import shutil
 import subprocess
@@ -105,6 +106,8 @@ def lib(build: Path) -> ct.CDLL:
     L.tire_forces_side.restype = None
     L.tire_peak_long.argtypes = [ct.POINTER(TireModel), d, d, pd, pd]
     L.tire_peak_long.restype = None
+    L.tire_atan.argtypes = [d]
+    L.tire_atan.restype = d
     L.tire_surface_name.argtypes = [ct.c_int]
     L.tire_surface_name.restype = ct.c_char_p
     return L
@@ -608,3 +611,38 @@ def test_timing_report(build: Path) -> None:
     assert set(rows) == {"forces_mf", "peak_mf", "forces_burckhardt", "peak_burckhardt"}
     assert all(np.isfinite(chk) for _, chk in rows.values())
     print("\ntyre model cost [us per call]: " + ", ".join(f"{k} {v[0] / 1000:.3f}" for k, v in rows.items()))
+
+
+def test_tire_atan_within_two_ulp_of_numpy(lib: ct.CDLL) -> None:
+    """The MF's own atan (Cephes' rational approximation) against numpy's arctan over every
+    range-reduction branch and the branch edges, plus the special values."""
+    rng = np.random.default_rng(7)
+    edges = np.array([0.66, 2.41421356237309504880, 1e300, 5e-324, 1e-300, 1.0])
+    x = np.concatenate([
+        rng.uniform(-3.0, 3.0, 20000),
+        np.sign(rng.uniform(-1, 1, 20000)) * 10.0 ** rng.uniform(-20, 20, 20000),
+        np.concatenate([np.nextafter(edges, 0.0), edges, np.nextafter(edges, np.inf)]),
+    ])
+    x = np.concatenate([x, -x])
+    got = np.array([lib.tire_atan(float(v)) for v in x])
+    want = np.arctan(x)
+    ulp = np.abs(got - want) / np.spacing(np.abs(want))
+    assert ulp.max() <= 2.0, (ulp.max(), x[np.argmax(ulp)])
+    assert math.copysign(1.0, lib.tire_atan(-0.0)) == -1.0 and lib.tire_atan(0.0) == 0.0
+    assert lib.tire_atan(math.inf) == math.pi / 2 and lib.tire_atan(-math.inf) == -math.pi / 2
+    assert math.isnan(lib.tire_atan(math.nan))
+
+
+def test_peak_warm_start_gives_the_cold_result(lib: ct.CDLL) -> None:
+    """tire_peak_long starts its Newton solve from *slip_peak when that lies in (0, 1]: any
+    hint, good or bad, must give the cold-start peak (the same friction to the last bit, the
+    same slip to round-off)."""
+    t = mf_model(lib, lmu=0.65)
+    for fz in (150.0, 700.0, 1080.0, 2500.0):
+        mu0, s0 = peak(lib, t, fz)
+        assert 0.0 < s0 < 1.0
+        for hint in (s0, 0.5 * s0, 1.5 * s0, 1e-9, 0.999, 1.0):
+            mu, s = ct.c_double(), ct.c_double(hint)
+            lib.tire_peak_long(ct.byref(t), fz, 1.0, ct.byref(mu), ct.byref(s))
+            assert mu.value == mu0, (fz, hint)
+            assert s.value == pytest.approx(s0, rel=1e-13, abs=1e-15), (fz, hint)

@@ -14,6 +14,14 @@
 #define BLK_CORE 9
 #define BLK_OFF_AX(b) (BLK_KIN + (b) * BLK_AX)
 #define BLK_OFF_CORE (BLK_KIN + 2 * BLK_AX)
+/* Sub-blocks of an axle block (AXLE_BLOCK order): unsprung heights and speeds, one wheel's
+ * speed, slip and slip angle per side, the circuit's hydraulics. */
+#define AX_NZ 4
+#define AX_NW 3
+#define AX_NH 3
+#define AX_OZ 0
+#define AX_OW(side) (AX_NZ + (side) * AX_NW)
+#define AX_OH (AX_NZ + 2 * AX_NW)
 
 struct PlantSolver {
     SUNContext ctx;
@@ -39,6 +47,11 @@ struct PlantSolver {
     double kc[BLK_KIN * BLK_CORE];        /* Kc */
     double lu_kin[BLK_KIN * BLK_KIN];     /* LU of Kk */
     int piv_ax[2][BLK_AX], piv_core[BLK_CORE], piv_kin[BLK_KIN];
+    /* structured A_b (see axle_setup): the block itself, LUs of its diagonal sub-blocks */
+    int ax_structured[2];
+    double a_ax[2][BLK_AX * BLK_AX];
+    double inv_z[2][AX_NZ * AX_NZ], inv_h[2][AX_NH * AX_NH], inv_w[2][2][AX_NW * AX_NW];
+    int d_cols[2][BLK_AX], n_dcols[2];    /* the non-zero columns of D_b */
     sunindextype ls_flag;
 };
 
@@ -54,8 +67,8 @@ struct PlantSolver {
  * arrowhead (the front block never touches the rear block's columns), which the block
  * solver (k_block_setup) eliminates block by block. */
 #define AXLE_BLOCK(l, r, c)                                                                                   \
-    VX_ZU0 + (l), VX_ZU0 + (r), VX_VZU0 + (l), VX_VZU0 + (r), VX_OM0 + (l), VX_OM0 + (r), VX_KA0 + (l),      \
-        VX_KA0 + (r), VX_AL0 + (l), VX_AL0 + (r), IY_P(l), IY_P(r), IY_V(c)
+    VX_ZU0 + (l), VX_ZU0 + (r), VX_VZU0 + (l), VX_VZU0 + (r), VX_OM0 + (l), VX_KA0 + (l), VX_AL0 + (l),      \
+        VX_OM0 + (r), VX_KA0 + (r), VX_AL0 + (r), IY_P(l), IY_P(r), IY_V(c)
 static const int LU_ORDER[PLANT_NY] = {
     VX_X, VX_Y, VX_S, VX_PSI, AXLE_BLOCK(0, 1, 0), AXLE_BLOCK(2, 3, 1),
     VX_VX, VX_VY, VX_R, VX_Z, VX_TH, VX_PH, VX_VZ, VX_VTH, VX_VPH};
@@ -108,7 +121,8 @@ void ps_request_reinit(PlantSys *s) { s->need_reinit = 1; }
 static void hyd_state_at(const PlantSys *s, double t, const double *y, double xh[HYD_NSTATES])
 {
     int i;
-    double ein = exp(-(t - s->tv0) / s->hp.tau_in), eout = exp(-(t - s->tv0) / s->hp.tau_out);
+    const double ein = exp(-(t - s->tv0) / s->hp.tau_in);
+    const double eout = s->hp.tau_out == s->hp.tau_in ? ein : exp(-(t - s->tv0) / s->hp.tau_out);
     for (i = 0; i < 4; i++) {
         xh[HYD_IX_P(i)] = y[IY_P(i)];
         xh[HYD_IX_XIN(i)] = s->target_in[i] + (s->xv0[i] - s->target_in[i]) * ein;
@@ -598,6 +612,100 @@ static inline void lu_solve(const double *a, int n, const int *piv, double *b, i
     }
 }
 
+/* Inside an axle block A_b (order Z | W_left | W_right | H of AX_*), the unsprung rows see
+ * only Z, the hydraulic rows only H, and a wheel's rows Z, H and that wheel: A_b is block
+ * lower triangular after Z and H, so A_b^-1 is four small inverses (4, 3, 3, 3) and two
+ * coupling products instead of a 13 x 13 LU. axle_setup checks that every entry this
+ * ignores is an exact zero of the matrix at hand and otherwise keeps the dense LU of A_b;
+ * either way the linear system solved is the same. */
+static int axle_is_structured(const double *a)
+{
+    int i, j;
+    for (j = 0; j < BLK_AX; j++)
+        for (i = 0; i < BLK_AX; i++) {
+            const int ri = i < AX_OW(0) ? 0 : i < AX_OW(1) ? 1 : i < AX_OH ? 2 : 3;
+            const int cj = j < AX_OW(0) ? 0 : j < AX_OW(1) ? 1 : j < AX_OH ? 2 : 3;
+            /* allowed: own sub-block; wheel rows (1, 2) in Z and H columns (0, 3) */
+            const int ok = ri == cj || ((ri == 1 || ri == 2) && (cj == 0 || cj == 3));
+            if (!ok && a[j * BLK_AX + i] != 0.0) return 0;
+        }
+    return 1;
+}
+
+/* The n x n diagonal sub-block at (o, o) of the axle block a, inverted into inv (via LU with
+ * partial pivoting: a few dozen flops once per setup, after which every solve is branch-free
+ * small products). 0, or k + 1 at a zero pivot. */
+static int sub_inverse(const double *a, int o, int n, double *inv)
+{
+    double lu[AX_NZ * AX_NZ];
+    int piv[AX_NZ], i, j, k;
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            lu[j * n + i] = a[(o + j) * BLK_AX + o + i];
+            inv[j * n + i] = i == j ? 1.0 : 0.0;
+        }
+    if ((k = lu_factor(lu, n, piv)) != 0) return k;
+    lu_solve(lu, n, piv, inv, n);
+    return 0;
+}
+
+/* 0, or 1 + the axle-local index of a zero pivot */
+static int axle_setup(PlantSolver *ps, int b)
+{
+    const double *a = ps->a_ax[b];
+    int side, k;
+    ps->ax_structured[b] = axle_is_structured(a);
+    if (!ps->ax_structured[b]) {
+        memcpy(ps->lu_ax[b], a, sizeof ps->lu_ax[b]);
+        return lu_factor(ps->lu_ax[b], BLK_AX, ps->piv_ax[b]);
+    }
+    if ((k = sub_inverse(a, AX_OZ, AX_NZ, ps->inv_z[b])) != 0) return AX_OZ + k;
+    if ((k = sub_inverse(a, AX_OH, AX_NH, ps->inv_h[b])) != 0) return AX_OH + k;
+    for (side = 0; side < 2; side++)
+        if ((k = sub_inverse(a, AX_OW(side), AX_NW, ps->inv_w[b][side])) != 0) return AX_OW(side) + k;
+    return 0;
+}
+
+/* y = M x for a small n x m column-major M */
+static inline void small_mv(const double *restrict M, const double *restrict x, double *restrict y, int n, int m)
+{
+    int i, j;
+    for (i = 0; i < n; i++) y[i] = 0.0;
+    for (j = 0; j < m; j++)
+        for (i = 0; i < n; i++) y[i] += M[j * n + i] * x[j];
+}
+
+/* x := A_b^-1 x for nrhs columns of length BLK_AX */
+HOT_LOOPS static void axle_solve(const PlantSolver *ps, int b, double *x, int nrhs)
+{
+    const double *a = ps->a_ax[b];
+    int c, side, i, j;
+    if (!ps->ax_structured[b]) {
+        lu_solve(ps->lu_ax[b], BLK_AX, ps->piv_ax[b], x, nrhs);
+        return;
+    }
+    for (c = 0; c < nrhs; c++, x += BLK_AX) {
+        double r[AX_NZ];
+        memcpy(r, x + AX_OZ, sizeof(double) * AX_NZ);
+        small_mv(ps->inv_z[b], r, x + AX_OZ, AX_NZ, AX_NZ);
+        memcpy(r, x + AX_OH, sizeof(double) * AX_NH);
+        small_mv(ps->inv_h[b], r, x + AX_OH, AX_NH, AX_NH);
+        for (side = 0; side < 2; side++) {
+            double *xw = x + AX_OW(side);
+            for (i = 0; i < AX_NW; i++) r[i] = xw[i];
+            for (j = 0; j < AX_NZ; j++) {
+                const double *col = a + (AX_OZ + j) * BLK_AX + AX_OW(side);
+                for (i = 0; i < AX_NW; i++) r[i] -= col[i] * x[AX_OZ + j];
+            }
+            for (j = 0; j < AX_NH; j++) {
+                const double *col = a + (AX_OH + j) * BLK_AX + AX_OW(side);
+                for (i = 0; i < AX_NW; i++) r[i] -= col[i] * x[AX_OH + j];
+            }
+            small_mv(ps->inv_w[b][side], r, xw, AX_NW, AX_NW);
+        }
+    }
+}
+
 HOT_LOOPS static int k_block_setup(SUNLinearSolver S, SUNMatrix A)
 {
     PlantSolver *ps = (PlantSolver *)S->content;
@@ -608,16 +716,23 @@ HOT_LOOPS static int k_block_setup(SUNLinearSolver S, SUNMatrix A)
     blk_get(a, BLK_OFF_CORE, BLK_OFF_CORE, BLK_CORE, BLK_CORE, sc);
     for (b = 0; b < 2; b++) {
         const int o = BLK_OFF_AX(b);
-        double *lu = ps->lu_ax[b], *w = ps->w_ax[b], *d = ps->d_ax[b];
-        blk_get(a, o, o, BLK_AX, BLK_AX, lu);
-        if ((ps->ls_flag = lu_factor(lu, BLK_AX, ps->piv_ax[b])) != 0) {
+        double *w = ps->w_ax[b], *d = ps->d_ax[b];
+        int i, nd = 0;
+        blk_get(a, o, o, BLK_AX, BLK_AX, ps->a_ax[b]);
+        if ((ps->ls_flag = axle_setup(ps, b)) != 0) {
             ps->ls_flag += o;
             return SUNLS_LUFACT_FAIL;
         }
         blk_get(a, o, BLK_OFF_CORE, BLK_AX, BLK_CORE, w);
-        lu_solve(lu, BLK_AX, ps->piv_ax[b], w, BLK_CORE);
+        axle_solve(ps, b, w, BLK_CORE);
         blk_get(a, BLK_OFF_CORE, o, BLK_CORE, BLK_AX, d);
         for (j = 0; j < BLK_CORE; j++) mv_acc(sc + j * BLK_CORE, d, w + j * BLK_AX, BLK_CORE, BLK_AX, -1.0, 0);
+        /* the core rows see few axle states (tyre slips and the unsprung masses) */
+        for (j = 0; j < BLK_AX; j++) {
+            for (i = 0; i < BLK_CORE && d[j * BLK_CORE + i] == 0.0; i++) {}
+            if (i < BLK_CORE) ps->d_cols[b][nd++] = j;
+        }
+        ps->n_dcols[b] = nd;
     }
     if ((ps->ls_flag = lu_factor(sc, BLK_CORE, ps->piv_core)) != 0) {
         ps->ls_flag += BLK_OFF_CORE;
@@ -641,9 +756,14 @@ HOT_LOOPS static int k_block_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N
     for (i = 0; i < PLANT_NY; i++) w[i] = bd[LU_ORDER[i]];
     /* y_b = A_b^-1 r_b, r_c -= D_b y_b, x_c = S^-1 r_c, x_b = y_b - W_b x_c */
     for (b = 0; b < 2; b++) {
-        const int o = BLK_OFF_AX(b);
-        lu_solve(ps->lu_ax[b], BLK_AX, ps->piv_ax[b], w + o, 1);
-        mv_acc(xc, ps->d_ax[b], w + o, BLK_CORE, BLK_AX, -1.0, 0);
+        const double *y = w + BLK_OFF_AX(b);
+        int k;
+        axle_solve(ps, b, w + BLK_OFF_AX(b), 1);
+        for (k = 0; k < ps->n_dcols[b]; k++) {
+            const int j = ps->d_cols[b][k];
+            const double *dj = ps->d_ax[b] + j * BLK_CORE, f = y[j];
+            for (i = 0; i < BLK_CORE; i++) xc[i] -= dj[i] * f;
+        }
     }
     lu_solve(ps->lu_core, BLK_CORE, ps->piv_core, xc, 1);
     for (b = 0; b < 2; b++) mv_acc(w + BLK_OFF_AX(b), ps->w_ax[b], xc, BLK_AX, BLK_CORE, -1.0, 0);

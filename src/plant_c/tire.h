@@ -112,10 +112,16 @@ void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double 
 void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
                           double mu_scale, double *Fx, double *Fy);
 
+/* atan as the Magic Formula evaluates it (Cephes' rational approximation, within 1 ulp of
+ * glibc's atan; inf and nan as atan). */
+double tire_atan(double x);
+
 /* Peak of the pure longitudinal braking friction -Fx/Fz over kappa in [-1, 0] at this load and
  * scale, and the slip magnitude (positive) where it occurs.
  * MF: the peak of sin(C atan(.)) solved in closed form plus a bounded safeguarded Newton solve
- * (at most 40 iterations), checked against the ends kappa = 0 and -1. Fz <= 0 gives the limit
+ * (at most 40 iterations), started from *slip_peak when that is in (0, 1] (pass the previous
+ * result when the load moved a little, 0 for a cold start); the ends kappa = 0 and -1 when
+ * there is no interior peak. Fz <= 0 gives the limit
  * Fz -> 0+ (dfz = -1). Burckhardt: s* = ln(c1 c2 / c3) / c2 clamped to (0, 1]; ice (c3 = 0,
  * mu rising monotonically) gives the supremum at s = 1. mu_peak is scaled by mu_scale. */
 void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,

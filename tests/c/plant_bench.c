@@ -8,8 +8,10 @@
  *           15 % slip, hold above 8 %, apply below, never the same command twice), to
  *           0.5 m/s as there
  *   mode 4: open-loop replay of the valve commands in $PLANT_BENCH_REPLAY (a trace file
- *           written by another run), for accuracy comparisons free of the feedback's
- *           threshold decisions
+ *           written by another run, lines "t u_fl u_fr u_rl u_rr [p_master]"; with the
+ *           sixth column the master pressure [Pa] is replayed too), for accuracy
+ *           comparisons free of the feedback's threshold decisions and for replaying the
+ *           commands of a co-simulated ABS stop
  * rtol 0: the FMU's default tolerance. The time reported is the best of `repeats` runs
  * (process CPU time).
  * PLANT_BENCH_PBAR sets the master pressure [bar] (default 150).
@@ -67,7 +69,7 @@ typedef struct {
     fmi2Integer st[8];
 } Result;
 
-static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay)[4], long n_replay, Result *r)
+static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay)[5], long n_replay, Result *r)
 {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     const char *vnames[] = {"u_valve_fl", "u_valve_fr", "u_valve_rl", "u_valve_rr"};
@@ -115,13 +117,14 @@ static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay
             if (n >= n_replay) break;
             for (i = 0; i < 4; i++) u[i] = replay[n][i];
             fmi2SetReal(c, uv, 4, u);
+            if (replay[n][4] >= 0.0) fmi2SetReal(c, &pm, 1, &replay[n][4]);
         }
         if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) {
             fprintf(stderr, "doStep failed at %g\n", t);
             return 1;
         }
-        t += h;
         n++;
+        t = (double)n * h; /* as a co-simulation master counts time: replays stay bit-exact */
         fmi2GetReal(c, ovr, 14, out);
         if (tf) {
             fprintf(tf, "%.3f %.17g %.17g %.17g %.17g", t, u[0], u[1], u[2], u[3]);
@@ -148,7 +151,7 @@ int main(int argc, char **argv)
     int mode = argc > 2 ? atoi(argv[2]) : 1;
     double rtol = argc > 3 ? atof(argv[3]) : 0.0;
     int repeats = argc > 4 ? atoi(argv[4]) : 1;
-    static double replay[MAX_REPLAY][4];
+    static double replay[MAX_REPLAY][5];
     long n_replay = 0;
     Result best, r;
     memset(&best, 0, sizeof best);
@@ -167,9 +170,10 @@ int main(int argc, char **argv)
         }
         while (n_replay < MAX_REPLAY && fgets(line, sizeof line, f)) {
             double tt;
-            if (sscanf(line, "%lf %lf %lf %lf %lf", &tt, &replay[n_replay][0], &replay[n_replay][1],
-                       &replay[n_replay][2], &replay[n_replay][3]) == 5)
-                n_replay++;
+            int got = sscanf(line, "%lf %lf %lf %lf %lf %lf", &tt, &replay[n_replay][0], &replay[n_replay][1],
+                             &replay[n_replay][2], &replay[n_replay][3], &replay[n_replay][4]);
+            if (got == 5) replay[n_replay][4] = -1.0; /* no pressure column: keep PLANT_BENCH_PBAR */
+            if (got >= 5) n_replay++;
         }
         fclose(f);
     }

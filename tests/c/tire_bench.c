@@ -36,7 +36,7 @@ static void bench_peak(const char *name, const TireModel *t, int n)
     int i;
     t0 = now();
     for (i = 0; i < n; i++) {
-        double mu, s;
+        double mu, s = 0.0; /* cold start */
         tire_peak_long(t, 200.0 + (double)(i % 1000) * 2.0, 0.5 + (double)(i % 7) * 0.1, &mu, &s);
         sum += mu + s;
     }
