@@ -112,7 +112,7 @@ lint: $(VENV)
 
 bench: fmus ssp
 	$(PY) -m co_sim.bench
-	$(PY) tests/plant_run.py --bench --append-md BENCHMARKS.md
+	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
 
 # The FMUs in the layout of the fmi-cross-check rules, validated by fmpy.
 cross-check: fmus

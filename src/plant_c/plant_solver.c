@@ -44,6 +44,8 @@ struct PlantSolver {
     double w_ax[2][BLK_AX * BLK_CORE];    /* W_b = A_b^-1 B_b */
     double d_ax[2][BLK_CORE * BLK_AX];    /* D_b */
     double lu_core[BLK_CORE * BLK_CORE];  /* LU of S */
+    double inv_core[BLK_CORE * BLK_CORE]; /* S^-1 */
+    double inv_kin[BLK_KIN * BLK_KIN];    /* Kk^-1 */
     double kc[BLK_KIN * BLK_CORE];        /* Kc */
     double lu_kin[BLK_KIN * BLK_KIN];     /* LU of Kk */
     int piv_ax[2][BLK_AX], piv_core[BLK_CORE], piv_kin[BLK_KIN];
@@ -632,20 +634,26 @@ static int axle_is_structured(const double *a)
     return 1;
 }
 
-/* The n x n diagonal sub-block at (o, o) of the axle block a, inverted into inv (via LU with
- * partial pivoting: a few dozen flops once per setup, after which every solve is branch-free
- * small products). 0, or k + 1 at a zero pivot. */
+/* inv = A^-1 from the factors of lu_factor */
+static void lu_inverse(const double *lu, int n, const int *piv, double *inv)
+{
+    int i, j;
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) inv[j * n + i] = i == j ? 1.0 : 0.0;
+    lu_solve(lu, n, piv, inv, n);
+}
+
+/* The n x n diagonal sub-block at (o, o) of the axle block a, inverted into inv (LU with
+ * partial pivoting, once per setup; every solve is then branch-free small products).
+ * 0, or k + 1 at a zero pivot. */
 static int sub_inverse(const double *a, int o, int n, double *inv)
 {
     double lu[AX_NZ * AX_NZ];
     int piv[AX_NZ], i, j, k;
     for (j = 0; j < n; j++)
-        for (i = 0; i < n; i++) {
-            lu[j * n + i] = a[(o + j) * BLK_AX + o + i];
-            inv[j * n + i] = i == j ? 1.0 : 0.0;
-        }
+        for (i = 0; i < n; i++) lu[j * n + i] = a[(o + j) * BLK_AX + o + i];
     if ((k = lu_factor(lu, n, piv)) != 0) return k;
-    lu_solve(lu, n, piv, inv, n);
+    lu_inverse(lu, n, piv, inv);
     return 0;
 }
 
@@ -738,9 +746,11 @@ HOT_LOOPS static int k_block_setup(SUNLinearSolver S, SUNMatrix A)
         ps->ls_flag += BLK_OFF_CORE;
         return SUNLS_LUFACT_FAIL;
     }
+    lu_inverse(sc, BLK_CORE, ps->piv_core, ps->inv_core);
     blk_get(a, 0, BLK_OFF_CORE, BLK_KIN, BLK_CORE, ps->kc);
     blk_get(a, 0, 0, BLK_KIN, BLK_KIN, ps->lu_kin);
     if ((ps->ls_flag = lu_factor(ps->lu_kin, BLK_KIN, ps->piv_kin)) != 0) return SUNLS_LUFACT_FAIL;
+    lu_inverse(ps->lu_kin, BLK_KIN, ps->piv_kin, ps->inv_kin);
     return SUNLS_SUCCESS;
 }
 
@@ -748,7 +758,7 @@ HOT_LOOPS static int k_block_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N
 {
     PlantSolver *ps = (PlantSolver *)S->content;
     const double *bd = NV_DATA_S(bv);
-    double *xd = NV_DATA_S(x), w[PLANT_NY];
+    double *xd = NV_DATA_S(x), w[PLANT_NY], r[BLK_CORE];
     double *xc = w + BLK_OFF_CORE;
     int b, i;
     (void)A;
@@ -765,11 +775,13 @@ HOT_LOOPS static int k_block_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N
             for (i = 0; i < BLK_CORE; i++) xc[i] -= dj[i] * f;
         }
     }
-    lu_solve(ps->lu_core, BLK_CORE, ps->piv_core, xc, 1);
+    memcpy(r, xc, sizeof r);
+    small_mv(ps->inv_core, r, xc, BLK_CORE, BLK_CORE);
     for (b = 0; b < 2; b++) mv_acc(w + BLK_OFF_AX(b), ps->w_ax[b], xc, BLK_AX, BLK_CORE, -1.0, 0);
     /* kinematics: x_k = Kk^-1 (r_k - Kc x_c) */
     mv_acc(w, ps->kc, xc, BLK_KIN, BLK_CORE, -1.0, 0);
-    lu_solve(ps->lu_kin, BLK_KIN, ps->piv_kin, w, 1);
+    memcpy(r, w, sizeof(double) * BLK_KIN);
+    small_mv(ps->inv_kin, r, w, BLK_KIN, BLK_KIN);
     for (i = 0; i < PLANT_NY; i++) xd[LU_ORDER[i]] = w[i];
     ps->ls_flag = SUNLS_SUCCESS;
     return SUNLS_SUCCESS;

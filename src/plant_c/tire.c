@@ -136,6 +136,9 @@ static double dfz_used(double dfz)
     return TIRE_DFZ_KNEE + w * tanh((dfz - TIRE_DFZ_KNEE) / w);
 }
 
+/* min(e, 1) for the curvature factors E <= 1 (as fmin: a NaN gives 1), inlined */
+static double cap1(double e) { return e < 1.0 ? e : 1.0; }
+
 /* Normalised pure longitudinal characteristic at one load: Fx0/Fz = f(kappa). */
 typedef struct { double C, mu, B, SH, SVn, E_drive, E_brake; } LongShape;
 
@@ -148,8 +151,8 @@ static void long_shape(const MfCoeffs *m, double dfz, double lmux, LongShape *L)
     L->B = Kn / (L->C * L->mu + TIRE_EPS_B);                                  /* 4.E16 */
     L->SH = (m->PHX1 + m->PHX2 * dfz) * m->LHX;                               /* 4.E17 */
     L->SVn = (m->PVX1 + m->PVX2 * dfz) * m->LVX * lmux;                       /* 4.E18, A_mu=1 */
-    L->E_drive = fmin(e0 * (1.0 - m->PEX4), 1.0);                             /* 4.E14 */
-    L->E_brake = fmin(e0 * (1.0 + m->PEX4), 1.0);
+    L->E_drive = cap1(e0 * (1.0 - m->PEX4));                                  /* 4.E14 */
+    L->E_brake = cap1(e0 * (1.0 + m->PEX4));
 }
 
 /* atan for the MF hot path (four calls per tyre evaluation, the plant's largest single
@@ -264,20 +267,19 @@ static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, dou
     SHy = (m->PHY1 + m->PHY2 * dfz) * m->LHY;                                 /* 4.E27 */
     SVy = Fz * (m->PVY1 + m->PVY2 * dfz) * m->LVY * lmuy;                     /* 4.E29 */
     ay = ta + SHy;                                                            /* 4.E20 */
-    Ey = fmin((m->PEY1 + m->PEY2 * dfz) * (1.0 - m->PEY3 * (ay < 0.0 ? -1.0 : 1.0)) * m->LEY,
-              1.0);                                                           /* 4.E24 */
+    Ey = cap1((m->PEY1 + m->PEY2 * dfz) * (1.0 - m->PEY3 * (ay < 0.0 ? -1.0 : 1.0)) * m->LEY); /* 4.E24 */
     By = Kya / (Cy * Dy + TIRE_EPS_B * Fz);                                   /* 4.E26 */
     u = By * ay;
     Fy0 = Dy * sin_c_atan(Cy, u - Ey * (u - tire_atan(u))) + SVy;             /* 4.E19 */
 
     Bxa = m->RBX1 * cos_atan(m->RBX2 * kappa) * m->LXAL;                      /* 4.E54 */
-    Exa = fmin(m->REX1 + m->REX2 * dfz, 1.0);                                 /* 4.E56 */
+    Exa = cap1(m->REX1 + m->REX2 * dfz);                                      /* 4.E56 */
     Gxa = mf_weight(Bxa, m->RCX1, Exa, ta + m->RHX1) /                        /* 4.E51-53 */
           mf_weight(Bxa, m->RCX1, Exa, m->RHX1);
     *Fx = Gxa * Fx0;                                                          /* 4.E50 */
 
     Byk = m->RBY1 * cos_atan(m->RBY2 * (ta - m->RBY3)) * m->LYKA;             /* 4.E62 */
-    Eyk = fmin(m->REY1 + m->REY2 * dfz, 1.0);                                 /* 4.E64 */
+    Eyk = cap1(m->REY1 + m->REY2 * dfz);                                      /* 4.E64 */
     SHyk = m->RHY1 + m->RHY2 * dfz;                                           /* 4.E65 */
     Gyk = mf_weight(Byk, m->RCY1, Eyk, kappa + SHyk) /                        /* 4.E59-61 */
           mf_weight(Byk, m->RCY1, Eyk, SHyk);
@@ -320,12 +322,17 @@ static void mf_peak(const MfCoeffs *m, double Fz, double mus, double slip_hint, 
             for (i = 0; i < 40; i++) {
                 const double r = mf_psi(E, u) + t;
                 const double d = (1.0 - E) + E / (1.0 + u * u);
-                double un;
+                double un, tol = 1e-7;
                 if (r == 0.0) break; /* exact root: a Newton step of 0 would sit on the bracket end */
                 if (r > 0.0) hi = u; else lo = u;
                 un = u - r / d;
-                if (!(un > lo && un < hi)) un = 0.5 * (lo + hi); /* Newton left the bracket */
-                if (fabs(un - u) <= 1e-15 * (1.0 + fabs(u))) { u = un; break; }
+                if (!(un > lo && un < hi)) { /* Newton left the bracket */
+                    un = 0.5 * (lo + hi);
+                    tol = 1e-15;
+                }
+                /* Newton converges quadratically (|psi''| / (2 psi') < 3 for E <= 1, |E| <= 10):
+                 * after a Newton step below 1e-7 the error is below 1e-13 */
+                if (fabs(un - u) <= tol * (1.0 + fabs(u))) { u = un; break; }
                 u = un;
             }
             {

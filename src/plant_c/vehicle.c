@@ -213,7 +213,8 @@ void veh_rhs_ex(const VehParams *p, const VehDerived *d, const TireModel *tire, 
     double vx = x[VX_VX], vy = x[VX_VY], r = x[VX_R], psi = x[VX_PSI];
     double z = x[VX_Z], th = x[VX_TH], ph = x[VX_PH];
     double vz = x[VX_VZ], vth = x[VX_VTH], vph = x[VX_VPH];
-    double cd = cos(in->steer), sd = sin(in->steer);
+    /* straight ahead (most braking runs) skips a sincos per evaluation */
+    double cd = in->steer == 0.0 ? 1.0 : cos(in->steer), sd = in->steer == 0.0 ? 0.0 : sin(in->steer);
     double q = 0.5 * p->rho_air * vx * fabs(vx);
     double D = q * p->CdA;                       /* drag, opposing v_x */
     double F_df = 0.5 * p->rho_air * vx * vx * p->ClA;
