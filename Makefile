@@ -6,9 +6,6 @@ SHELL := /bin/bash
 PY      := .venv/bin/python
 VENV    := .venv/.installed
 BUILD   := build
-MULTIARCH := $(shell gcc -print-multiarch 2>/dev/null || echo x86_64-linux-gnu)
-SUNDIALS_LIBDIR ?= /usr/lib/$(MULTIARCH)
-SUNDIALS_LIBS := $(addprefix $(SUNDIALS_LIBDIR)/libsundials_,cvode.a nvecserial.a sunlinsoldense.a sunmatrixdense.a generic.a)
 APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
@@ -51,6 +48,7 @@ $(APT_STAMP):
 	fi
 	@touch $@
 
+include mk/sundials.mk
 include mk/win64.mk
 
 # ---- FMUs: one template, one instance per model ----------------------------
@@ -61,13 +59,13 @@ $(1)_HDR := $$(wildcard $(2)/*.h)
 $(1)_RES := $$(wildcard $(2)/resources/*)
 $(1)_DIR := $(BUILD)/$(1)/fmu
 
-$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP)
+$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(CFLAGS_FMU) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_FMU) $(3) -lm
+	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_FMU) $(3) -lm
 
-$(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP)
+$(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
+	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
 
 $(BUILD)/$(1)/$(1).dll: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call win64_deps,$(3))
 	@mkdir -p $$(@D)

@@ -20,16 +20,18 @@ def framework_sources() -> list[Path]:
     return sorted(FRAMEWORK.glob("*.c"))
 
 
-SUNDIALS_LIBDIR = Path("/usr/lib") / subprocess.run(["gcc", "-print-multiarch"], capture_output=True,
-                                                    text=True).stdout.strip()
-SUNDIALS_LIBS = [str(SUNDIALS_LIBDIR / f"libsundials_{n}.a")
+# SUNDIALS as the Makefile builds it (mk/sundials.mk: Debian's source package at -O2).
+SUNDIALS_DIR = ROOT / "build" / "sundials"
+SUNDIALS_INCLUDE = SUNDIALS_DIR / "include"
+SUNDIALS_LIBS = [str(SUNDIALS_DIR / "lib" / f"libsundials_{n}.a")
                  for n in ("cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "generic")]
+SUNDIALS_CFLAGS = [f"-I{SUNDIALS_INCLUDE}"]
 
-# Source folder and extra link libraries of each FMU, as in the Makefile.
-MODELS: dict[str, tuple[Path, list[str]]] = {
-    "VehiclePlant": (ROOT / "src" / "plant_c", SUNDIALS_LIBS),
-    "AbsController": (ROOT / "src" / "controller_c", []),
-    "Driver": (ROOT / "src" / "driver_c", []),
+# Source folder, extra link libraries and extra include folders of each FMU, as in the Makefile.
+MODELS: dict[str, tuple[Path, list[str], list[Path]]] = {
+    "VehiclePlant": (ROOT / "src" / "plant_c", SUNDIALS_LIBS, [SUNDIALS_INCLUDE]),
+    "AbsController": (ROOT / "src" / "controller_c", [], []),
+    "Driver": (ROOT / "src" / "driver_c", [], []),
 }
 
 
@@ -45,8 +47,9 @@ def compile_shared(sources: list[Path], out: Path, include: list[Path], libs: li
 
 def compile_model_variant(identifier: str, out: Path, extra_flags: list[str]) -> Path:
     """The binary of one project FMU built with other flags (sanitizers, profiling)."""
-    src, libs = MODELS[identifier]
-    return compile_shared(framework_sources() + sorted(src.glob("*.c")), out, [FRAMEWORK, src], libs, extra_flags)
+    src, libs, inc = MODELS[identifier]
+    return compile_shared(framework_sources() + sorted(src.glob("*.c")), out, [FRAMEWORK, src, *inc], libs,
+                          extra_flags)
 
 
 def build_fmu(identifier: str, model_sources: list[Path], workdir: Path, include: list[Path] = ()) -> Path:

@@ -1,6 +1,6 @@
 """`make bench`, plant alone: VehiclePlant stepped at 1 ms with a new valve command every step.
 
-    .venv/bin/python tests/plant_bench.py [--append-md BENCHMARKS.md] [--repeats 7]
+    .venv/bin/python tests/plant_bench.py [--append-md BENCHMARKS.md] [--repeats 9]
 
 Two workloads, 100 km/h stops on dry asphalt:
 1. ABS stop (the issue's target): the valve commands and master pressure the project's
@@ -14,7 +14,7 @@ Two workloads, 100 km/h stops on dry asphalt:
    above 8 %, apply below, full +-1 commands), far harsher on the solver than an ABS.
 Each loop three ways: fmpy's FMU2Slave methods (the plain loop), fmpy's fmi2* handles with
 preallocated ctypes buffers, and the C harness tests/c/plant_bench.c (no importer at all).
-Times are process CPU time, best of --repeats runs.
+Times are process CPU time, the best of --repeats rounds (every loop once per round).
 """
 
 from __future__ import annotations
@@ -165,30 +165,42 @@ def threshold_law(fmu: PlantFmu, lean: bool, repeats: int, v0_kmh: float = 100.0
     return best
 
 
-def c_harness(mode: int, repeats: int, trace: Path | None = None,
-              s_end: float | None = None) -> dict[str, float] | None:
-    """tests/c/plant_bench.c linked with the plant sources (mode 3: the threshold law, mode 4: the
-    replay of `trace`, which must end at distance s_end). None if it cannot be built."""
-    from fmu_build import FMI_HEADERS, FRAMEWORK, SUNDIALS_LIBS, framework_sources
+class CHarness:
+    """tests/c/plant_bench.c linked with the plant sources, built once into `workdir`."""
 
-    src = REPO / "src" / "plant_c"
-    with tempfile.TemporaryDirectory() as d:
-        exe = Path(d) / "plant_bench"
-        cmd = ["gcc", "-std=c99", "-O2", "-fno-math-errno", f"-I{FMI_HEADERS}", f"-I{FRAMEWORK}", f"-I{src}",
-               "-o", str(exe), str(REPO / "tests" / "c" / "plant_bench.c"), *map(str, framework_sources()),
-               *map(str, sorted(src.glob("*.c"))), *SUNDIALS_LIBS, "-lm"]
+    def __init__(self, workdir: Path) -> None:
+        from fmu_build import FMI_HEADERS, FRAMEWORK, SUNDIALS_CFLAGS, SUNDIALS_LIBS, framework_sources
+
+        self.src = REPO / "src" / "plant_c"
+        self.exe: Path | None = workdir / "plant_bench"
+        cmd = ["gcc", "-std=c99", "-O2", "-fno-math-errno", f"-I{FMI_HEADERS}", *SUNDIALS_CFLAGS, f"-I{FRAMEWORK}",
+               f"-I{self.src}",
+               "-o", str(self.exe), str(REPO / "tests" / "c" / "plant_bench.c"), *map(str, framework_sources()),
+               *map(str, sorted(self.src.glob("*.c"))), *SUNDIALS_LIBS, "-lm"]
         if subprocess.run(cmd, capture_output=True).returncode != 0:
+            self.exe = None
+
+    def run(self, mode: int, trace: Path | None = None, s_end: float | None = None) -> dict[str, float] | None:
+        """Mode 3: the threshold law; mode 4: the replay of `trace`, which must end at distance s_end."""
+        if self.exe is None:
             return None
         env = dict(os.environ, PLANT_BENCH_REPLAY=str(trace)) if trace else None
-        out = subprocess.run([str(exe), str(src / "resources") + "/", str(mode), "0", str(repeats)],
+        out = subprocess.run([str(self.exe), str(self.src / "resources") + "/", str(mode), "0", "1"],
                              capture_output=True, text=True, env=env).stdout
-    m = re.search(r"s = ([\d.]+) m, \d+ steps, ([\d.]+) us/step, (\d+)x real time", out)
-    if not m:
-        return None
-    if s_end is not None and abs(float(m.group(1)) - s_end) > 6e-4:  # printed to 1 mm
-        raise SystemExit(f"C harness replay ends at s = {m.group(1)} m, the co-simulation at {s_end:.4f} m")
-    st = {k + "_per_step": float(v) for k, v in re.findall(r"(n_\w+)/step ([\d.]+)", out)}
-    return {"us_per_step": float(m.group(2)), "realtime_factor": float(m.group(3)), **st}
+        m = re.search(r"s = ([\d.]+) m, (\d+) steps, ([\d.]+) us/step, (\d+)x real time", out)
+        if not m:
+            return None
+        if s_end is not None and abs(float(m.group(1)) - s_end) > 6e-4:  # printed to 1 mm
+            raise SystemExit(f"C harness replay ends at s = {m.group(1)} m, the co-simulation at {s_end:.4f} m")
+        st = {k + "_per_step": float(v) for k, v in re.findall(r"(n_\w+)/step ([\d.]+)", out)}
+        us = float(m.group(3))
+        return {"cpu_time": us * 1e-6 * int(m.group(2)), "us_per_step": us, "realtime_factor": float(m.group(4)), **st}
+
+
+def _better(best: dict[str, float] | None, b: dict[str, float] | None) -> dict[str, float] | None:
+    if b is None:
+        return best
+    return b if best is None or b["us_per_step"] < best["us_per_step"] else best
 
 
 def _row(label: str, b: dict[str, float] | None) -> str:
@@ -201,23 +213,37 @@ def _row(label: str, b: dict[str, float] | None) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--append-md", type=Path, default=None, help="append the tables to this Markdown file")
-    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "default.toml")
     args = ap.parse_args(argv)
     tr = Trace(args.scenario)
     fmu = PlantFmu()
-    r = args.repeats
-    try:
-        plain = {name: replay(fmu, tr, reads, False, r) for name, reads in READS.items()}
-        lean = replay(fmu, tr, READS["the controller's inputs"], True, r)
-        s_plain, s_lean = threshold_law(fmu, False, r), threshold_law(fmu, True, r)
-    finally:
-        fmu.cleanup()
+    best: dict[str, dict[str, float] | None] = {}
+
+    def take(key: str, b: dict[str, float] | None) -> None:
+        best[key] = _better(best.get(key), b)
+
+    # Round robin, one run of every loop per round: a burst of load on the shared machine then
+    # costs each loop one repetition instead of costing one loop all of them.
     with tempfile.TemporaryDirectory() as d:
         tf = Path(d) / "trace.txt"
         tr.write(tf)
-        c_replay = c_harness(4, 3 * r, tf, tr.s_end)
-    c_stress = c_harness(3, r)
+        ch = CHarness(Path(d))
+        try:
+            for _ in range(args.repeats):
+                for name, reads in READS.items():
+                    take(name, replay(fmu, tr, reads, False, 1))
+                take("lean", replay(fmu, tr, READS["the controller's inputs"], True, 1))
+                take("c_replay", ch.run(4, tf, tr.s_end))
+                take("s_plain", threshold_law(fmu, False, 1))
+                take("s_lean", threshold_law(fmu, True, 1))
+                take("c_stress", ch.run(3))
+        finally:
+            fmu.cleanup()
+    r = args.repeats
+    plain = {name: best[name] for name in READS}
+    lean, c_replay = best["lean"], best["c_replay"]
+    s_plain, s_lean, c_stress = best["s_plain"], best["s_lean"], best["c_stress"]
 
     head = ["| loop | us/step | x real time | internal steps | RHS | LU setups | reinits |",
             "|---|---|---|---|---|---|---|"]

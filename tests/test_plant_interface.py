@@ -62,17 +62,13 @@ def test_capabilities(md) -> None:
 
 
 def test_start_values_are_the_module_defaults(tmp_path: Path) -> None:
-    import fmpy
+    from fmu_build import FMI_HEADERS, SUNDIALS_CFLAGS, SUNDIALS_LIBS
 
-    fmi = Path(fmpy.__file__).parent / "c-code"
-    lib = Path("/usr/lib") / subprocess.run(["gcc", "-print-multiarch"], capture_output=True, text=True).stdout.strip()
-    sund = [str(lib / f"libsundials_{n}.a") for n in ("cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense",
-                                                       "generic")]
     exe = tmp_path / "plant_defaults"
     src = [str(p) for p in sorted((REPO / "src" / "fmi").glob("*.c")) + sorted((REPO / "src" / "plant_c").glob("*.c"))]
-    subprocess.run(["gcc", "-std=c99", "-O0", "-w", f"-I{fmi}", f"-I{REPO / 'src' / 'fmi'}",
+    subprocess.run(["gcc", "-std=c99", "-O0", "-w", f"-I{FMI_HEADERS}", *SUNDIALS_CFLAGS, f"-I{REPO / 'src' / 'fmi'}",
                     f"-I{REPO / 'src' / 'plant_c'}", "-o", str(exe), str(REPO / "tests" / "c" / "plant_defaults.c"),
-                    *src, *sund, "-lm"], check=True, timeout=120)
+                    *src, *SUNDIALS_LIBS, "-lm"], check=True, timeout=120)
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0, r.stdout
     assert "0 mismatches" in r.stdout
