@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import math
 import os
 import re
 import subprocess
@@ -32,7 +33,7 @@ from pathlib import Path
 from plant_run import REPO, WHEELS, Plant, PlantFmu
 
 VALVES = [f"u_valve_{w}" for w in WHEELS]
-STATS = ("n_steps", "n_rhs", "n_jac", "n_reinit", "n_lsetups")
+STATS = ("n_steps", "n_rhs", "n_jac", "n_reinit", "n_lsetups")  # the plant's own counters
 READS = {
     "nothing": [],
     "v_x, wheel speeds": ["v_x"] + [f"omega_{w}" for w in WHEELS],
@@ -193,8 +194,10 @@ class CHarness:
         if s_end is not None and abs(float(m.group(1)) - s_end) > 6e-4:  # printed to 1 mm
             raise SystemExit(f"C harness replay ends at s = {m.group(1)} m, the co-simulation at {s_end:.4f} m")
         st = {k + "_per_step": float(v) for k, v in re.findall(r"(n_\w+)/step ([\d.]+)", out)}
+        rhs = re.search(r"rhs_us ([\d.]+)", out)
         us = float(m.group(3))
-        return {"cpu_time": us * 1e-6 * int(m.group(2)), "us_per_step": us, "realtime_factor": float(m.group(4)), **st}
+        return {"cpu_time": us * 1e-6 * int(m.group(2)), "us_per_step": us, "realtime_factor": float(m.group(4)),
+                "rhs_us": float(rhs.group(1)) if rhs else math.nan, **st}
 
 
 def _better(best: dict[str, float] | None, b: dict[str, float] | None) -> dict[str, float] | None:
@@ -205,9 +208,10 @@ def _better(best: dict[str, float] | None, b: dict[str, float] | None) -> dict[s
 
 def _row(label: str, b: dict[str, float] | None) -> str:
     if b is None:
-        return f"| {label} | (could not be built) | | | | | |"
+        return f"| {label} | (could not be built) | | | | | | |"
     return (f"| {label} | {b['us_per_step']:.2f} | **{b['realtime_factor']:.0f}** | {b['n_steps_per_step']:.3f} | "
-            f"{b['n_rhs_per_step']:.3f} | {b['n_lsetups_per_step']:.3f} | {b['n_reinit_per_step']:.4f} |")
+            f"{b['n_rhs_per_step']:.3f} | {b['n_jac_per_step']:.3f} | {b['n_lsetups_per_step']:.3f} | "
+            f"{b['n_reinit_per_step']:.4f} |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -245,8 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     lean, c_replay = best["lean"], best["c_replay"]
     s_plain, s_lean, c_stress = best["s_plain"], best["s_lean"], best["c_stress"]
 
-    head = ["| loop | us/step | x real time | internal steps | RHS | LU setups | reinits |",
-            "|---|---|---|---|---|---|---|"]
+    head = ["| loop | us/step (= ms per simulated s) | x real time | internal steps | RHS | Jacobians | LU setups "
+            "| reinits |", "|---|---|---|---|---|---|---|---|"]
     lines = ["", "# Benchmarks (plant alone)", "",
              f"VehiclePlant at {tr.h * 1e3:g} ms, a new valve command every step, process CPU time, best of {r}. "
              "Counts are per communication step. Target: real-time factor >= 100 for the plain fmpy loop of an "
@@ -263,10 +267,19 @@ def main(argv: list[str] | None = None) -> int:
               _row("fmpy handles, preallocated ctypes buffers", s_lean),
               _row("C harness (tests/c/plant_bench.c mode 3)", c_stress)]
     if c_replay:
-        over = plain["the controller's inputs"]["us_per_step"] - c_replay["us_per_step"]
-        lines += ["", f"The plant's own cost in the ABS stop is {c_replay['us_per_step']:.2f} us/step (C harness); "
-                  f"fmpy's setReal, doStep and getReal wrappers add {over:.1f} us/step to the plain loop that reads "
-                  "the controller's inputs."]
+        full = plain["the controller's inputs"]
+        over = full["us_per_step"] - c_replay["us_per_step"] if full else math.nan
+        rhs, n_rhs = c_replay["rhs_us"], c_replay["n_rhs_per_step"]
+        lines += ["", "Where the time goes in the ABS stop: the plant itself takes "
+                  f"{c_replay['us_per_step']:.2f} us per step (C harness). One right-hand side evaluation (vehicle, "
+                  f"four Magic Formula tyres, hydraulics) costs {rhs:.2f} us, timed at mid-stop; the {n_rhs:.2f} "
+                  "evaluations per step, which include the Jacobian's difference-quotient columns (those "
+                  f"re-evaluate only the tyres a column touches), are at most {rhs * n_rhs:.2f} us of it, and the "
+                  "outputs at the end of each step take one more evaluation of vehicle and tyres. The rest is "
+                  "CVODE's step logic, the root functions and the block-structured Newton solves. Jacobians (one "
+                  f"every {1 / max(c_replay['n_jac_per_step'], 1e-9):.0f} steps) and re-initialisations (after "
+                  "wheel lock events and large input jumps only) are rare. fmpy's setReal, doStep and getReal "
+                  f"wrappers add {over:.1f} us per step to the plain loop that reads the controller's inputs."]
     lines.append("")
     text = "\n".join(lines)
     print(text)

@@ -13,7 +13,9 @@
  *           comparisons free of the feedback's threshold decisions and for replaying the
  *           commands of a co-simulated ABS stop
  * rtol 0: the FMU's default tolerance. The time reported is the best of `repeats` runs
- * (process CPU time).
+ * (process CPU time). Outside the timed loop, at step 400 (mid-stop, ABS cycling), the cost
+ * of one right-hand side evaluation (plant_rhs: vehicle, four tyres, hydraulics) is timed on a
+ * copy of the plant's state ("rhs_us").
  * PLANT_BENCH_PBAR sets the master pressure [bar] (default 150).
  * With PLANT_BENCH_TRACE=file, t u_fl..rr v_x s omega_fl..rr p_fl..rr is written every step. */
 #define _POSIX_C_SOURCE 199309L
@@ -25,6 +27,7 @@
 
 #include "fmi2Functions.h"
 #include "fmu.h"
+#include "plant_solver.h"
 
 #define MAX_REPLAY 20000
 
@@ -64,10 +67,33 @@ static const char *const ONAMES[] = {"v_x",      "s",        "slip_fl",  "slip_f
                                      "p_fl",     "p_fr",     "p_rl",     "p_rr"};
 
 typedef struct {
-    double t, s, wall;
+    double t, s, wall, rhs_us;
     long n;
     fmi2Integer st[8];
 } Result;
+
+/* Cost of one plant_rhs on a copy of the instance's PlantSys (the first member of the model's
+ * data, see src/plant_c/model.c), best of 5 batches. */
+static double rhs_cost(fmi2Component c)
+{
+    PlantSys *sys = malloc(sizeof *sys);
+    double xdot[PLANT_NX], best = 1e30, sink = 0.0;
+    int k, i;
+    if (!sys) return -1.0;
+    *sys = *(const PlantSys *)fmu_data((const FmuInstance *)c);
+    for (k = 0; k < 5; k++) {
+        double t0 = now(), dt;
+        for (i = 0; i < 2000; i++) {
+            sys->x[VX_VX] += 1e-13; /* a fresh state each call: nothing cached */
+            plant_rhs(sys, sys->x, xdot, NULL);
+            sink += xdot[VX_VX];
+        }
+        dt = (now() - t0) / 2000.0;
+        if (dt < best) best = dt;
+    }
+    free(sys);
+    return sink == sink ? best * 1e6 : -1.0;
+}
 
 static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay)[5], long n_replay, Result *r)
 {
@@ -118,6 +144,11 @@ static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay
             for (i = 0; i < 4; i++) u[i] = replay[n][i];
             fmi2SetReal(c, uv, 4, u);
             if (replay[n][4] >= 0.0) fmi2SetReal(c, &pm, 1, &replay[n][4]);
+        }
+        if (n == 400) {
+            const double paused = now();
+            r->rhs_us = rhs_cost(c);
+            t0 += now() - paused; /* not part of the run's time */
         }
         if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) {
             fprintf(stderr, "doStep failed at %g\n", t);
@@ -187,5 +218,6 @@ int main(int argc, char **argv)
     printf("mode %d rtol %g: stop at t = %.3f s, s = %.3f m, %ld steps, %.2f us/step, %.0fx real time\n", mode,
            rtol, best.t, best.s, best.n, best.wall / best.n * 1e6, best.t / best.wall);
     for (i = 0; i < 8; i++) printf("  %s/step %.3f\n", SNAMES[i], (double)best.st[i] / best.n);
+    printf("  rhs_us %.3f\n", best.rhs_us);
     return 0;
 }
