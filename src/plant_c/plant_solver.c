@@ -49,7 +49,7 @@ struct PlantSolver {
     double kc[BLK_KIN * BLK_CORE];        /* Kc */
     double lu_kin[BLK_KIN * BLK_KIN];     /* LU of Kk */
     int piv_ax[2][BLK_AX], piv_core[BLK_CORE], piv_kin[BLK_KIN];
-    /* structured A_b (see axle_setup): the block itself, LUs of its diagonal sub-blocks */
+    /* structured A_b (see axle_setup): the block itself, inverses of its diagonal sub-blocks */
     int ax_structured[2];
     double a_ax[2][BLK_AX * BLK_AX];
     double inv_z[2][AX_NZ * AX_NZ], inv_h[2][AX_NH * AX_NH], inv_w[2][2][AX_NW * AX_NW];
@@ -63,8 +63,9 @@ struct PlantSolver {
 
 /* Storage order of the Newton matrix (cv_jac stores J in this order when the optimised
  * kernels are on): world x, y, s, psi (rows of pure kinematics) first, then per axle the
- * states that couple only within that axle (unsprung heights and speeds, wheel speeds,
- * slips, caliper pressures and the circuit's accumulator), the states every tyre sees
+ * states that couple only within that axle (unsprung heights and speeds, then per wheel its
+ * speed, slip and slip angle, then the caliper pressures and the circuit's accumulator), the
+ * states every tyre sees
  * (v_x, v_y, yaw rate, the sprung-mass ride) last. M = I - gamma J is then block
  * arrowhead (the front block never touches the rear block's columns), which the block
  * solver (k_block_setup) eliminates block by block. */
@@ -516,10 +517,11 @@ static int k_ls_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector b, su
  *     [ 0   0   A1  B1 ]   rear axle
  *     [ 0   D0  D1  C  ]   core: v_x, v_y, yaw rate, sprung-mass ride
  * (an axle's rows never see the other axle or the kinematics; the core rows never see
- * the kinematics). Block elimination factors A0, A1 (13 x 13, partial pivoting), forms
- * W = A^-1 B and the Schur complement S = C - D0 W0 - D1 W1 (9 x 9, partial pivoting) and
- * the kinematic block Kk (4 x 4): about a third of the dense LU's flops, and the solves
- * touch only the non-zero blocks (about half the dense solve's). The entries outside the
+ * the kinematics). Block elimination inverts A0, A1 through their own block structure
+ * (axle_setup below; a dense 13 x 13 LU when an axle block leaves it), forms W = A^-1 B and
+ * the Schur complement S = C - D0 W0 - D1 W1 (9 x 9, LU with partial pivoting, then
+ * inverted) and inverts the kinematic block Kk (4 x 4): a small fraction of the dense LU's
+ * flops, and the solves are small products over the non-zero blocks only. The entries outside the
  * blocks are exact zeros of the Jacobian (cv_jac computes every column from the same
  * arithmetic as the RHS, so the unaffected rows difference to 0; checked over the ABS
  * benchmark), so this is the same linear system as the dense LU
