@@ -57,7 +57,9 @@ def bench_default(reps: int) -> dict:
 
 def _bare_loop(scn, steps: int, raw: bool) -> float:
     """Closed loop with plain fmpy calls (no recording, no road map, no sensor model): plant outputs ->
-    driver -> controller -> plant, the same FMI calls as the master's."""
+    driver -> controller -> plant, one set, step and get of the real signals the loop passes on per FMU.
+    (The master also reads every other output, the discrete ones with a getBoolean and a getInteger per
+    FMU and step, to record them.)"""
     from fmpy import instantiate_fmu
 
     system = scn.system
@@ -383,9 +385,11 @@ def main(argv: list[str] | None = None) -> int:
           "| measurement | result |", "|---|---|"]
     md += [f"| {k} | {v} |" for k, v in rows]
     md += ["", "Notes:",
-           "- The bare loops perform the same FMI calls on the same closed loop (plant outputs -> driver -> "
-           "controller -> valve and driver commands -> plant) without recording, road map or sensor model, so the "
-           "FMUs do identical work.",
+           "- The bare loops run the same closed loop (plant outputs -> driver -> controller -> valve and driver "
+           "commands -> plant) with one set, one step and one get of the real signals it passes on per FMU, "
+           "without recording, road map or sensor model, so the FMUs do identical work. The master reads every "
+           "output of every FMU to record it, which takes a getBoolean and a getInteger per FMU and step more: "
+           "six calls of its own cost per step.",
            "- libcosim runs the SSP with its fixed-step algorithm (FMUs stepped in parallel with the inputs of the "
            "previous step, Jacobi-type), ours Gauss-Seidel. With ABS off both do the same work (end states agree). "
            "With ABS on the end speeds tell whether they did: if libcosim initialises the controller before it "
