@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FRAMEWORK = ROOT / "src" / "fmi"
 FMI_HEADERS = Path(os.path.dirname(fmpy.__file__)) / "c-code"
 CFLAGS = ["-std=c99", "-O2", "-fno-math-errno", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
+PROGRAM_CFLAGS = [f for f in CFLAGS if f != "-fPIC"]  # executables
 
 
 def framework_sources() -> list[Path]:
@@ -40,6 +41,21 @@ def compile_shared(sources: list[Path], out: Path, include: list[Path], libs: li
     cmd = ["gcc", *CFLAGS, *extra_flags, "-fvisibility=hidden", "-shared", "-Wl,--exclude-libs,ALL",
            "-o", str(out), *map(str, sources), *(f"-I{p}" for p in include), f"-I{FMI_HEADERS}", *libs, "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"compiling {out.name} failed:\n{res.stderr}")
+    return out
+
+
+def compile_plant_program(main: Path, out: Path, plant_sources: list[str] | None = None,
+                          flags: list[str] = PROGRAM_CFLAGS) -> Path:
+    """A C program (a test or benchmark harness) linked with plant sources (default: all of them and the
+    framework) and SUNDIALS as the FMU is; RuntimeError with gcc's messages if it does not compile."""
+    src = ROOT / "src" / "plant_c"
+    sources = ([*framework_sources(), *sorted(src.glob("*.c"))] if plant_sources is None
+               else [src / f for f in plant_sources])
+    cmd = ["gcc", *flags, f"-I{FMI_HEADERS}", *SUNDIALS_CFLAGS, f"-I{FRAMEWORK}", f"-I{src}", "-o", str(out),
+           str(main), *map(str, sources), *SUNDIALS_LIBS, "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     if res.returncode != 0:
         raise RuntimeError(f"compiling {out.name} failed:\n{res.stderr}")
     return out

@@ -72,113 +72,101 @@ class Trace:
                 f.write(" ".join(repr(x) for x in [k * self.h, *r]) + "\n")
 
 
-def _counters(p: Plant, n: int) -> dict[str, float]:
-    return {k + "_per_step": v / n for k, v in zip(STATS, p.get(*STATS), strict=True)}
+def _result(p: Plant, n: int, h: float, wall: float) -> dict[str, float]:
+    """One timed run: cost per step, real-time factor and the plant's own counters per step."""
+    return {"cpu_time": wall, "steps": n, "us_per_step": wall / n * 1e6, "realtime_factor": n * h / wall,
+            **{k + "_per_step": v / n for k, v in zip(STATS, p.get(*STATS), strict=True)}}
 
 
-def replay(fmu: PlantFmu, tr: Trace, reads: list[str], lean: bool, repeats: int) -> dict[str, float]:
-    """The trace through fmpy: setReal(valves, p_master), doStep, getReal(reads) per step."""
-    best: dict[str, float] | None = None
-    for _ in range(repeats):
-        p = Plant(fmu, "replay")
-        try:
-            p.init(v0=tr.v0, **tr.constant)
-            sl, vi, vo, rows, h, n = p.slave, p.vr(tr.names), p.vr(reads), tr.rows, tr.h, tr.n
-            if lean:
-                c, ni, no = sl.component, len(vi), len(vo)
-                vi_a, vo_a = (ctypes.c_uint * ni)(*vi), (ctypes.c_uint * max(no, 1))(*vo)
-                u_a, y_a = (ctypes.c_double * ni)(), (ctypes.c_double * max(no, 1))()
-                set_real, do_step, get_real = sl.fmi2SetReal, sl.fmi2DoStep, sl.fmi2GetReal
-                t0 = time.process_time()
+def replay(fmu: PlantFmu, tr: Trace, reads: list[str], lean: bool) -> dict[str, float]:
+    """One run of the trace through fmpy: setReal(valves, p_master), doStep, getReal(reads) per step."""
+    p = Plant(fmu, "replay")
+    try:
+        p.init(v0=tr.v0, **tr.constant)
+        sl, vi, vo, rows, h, n = p.slave, p.vr(tr.names), p.vr(reads), tr.rows, tr.h, tr.n
+        if lean:
+            c, ni, no = sl.component, len(vi), len(vo)
+            vi_a, vo_a = (ctypes.c_uint * ni)(*vi), (ctypes.c_uint * max(no, 1))(*vo)
+            u_a, y_a = (ctypes.c_double * ni)(), (ctypes.c_double * max(no, 1))()
+            set_real, do_step, get_real = sl.fmi2SetReal, sl.fmi2DoStep, sl.fmi2GetReal
+            t0 = time.process_time()
+            for k in range(n):
+                u_a[:] = rows[k]
+                set_real(c, vi_a, ni, u_a)
+                do_step(c, k * h, h, 1)
+                if no:
+                    get_real(c, vo_a, no, y_a)
+            wall = time.process_time() - t0
+        else:
+            t0 = time.process_time()
+            if vo:
                 for k in range(n):
-                    u_a[:] = rows[k]
-                    set_real(c, vi_a, ni, u_a)
-                    do_step(c, k * h, h, 1)
-                    if no:
-                        get_real(c, vo_a, no, y_a)
-                wall = time.process_time() - t0
+                    sl.setReal(vi, rows[k])
+                    sl.doStep(k * h, h)
+                    sl.getReal(vo)
             else:
-                t0 = time.process_time()
-                if vo:
-                    for k in range(n):
-                        sl.setReal(vi, rows[k])
-                        sl.doStep(k * h, h)
-                        sl.getReal(vo)
-                else:
-                    for k in range(n):
-                        sl.setReal(vi, rows[k])
-                        sl.doStep(k * h, h)
-                wall = time.process_time() - t0
-            s_end = p.get("s")[0]
-            if s_end != tr.s_end:
-                raise SystemExit(f"replay is not the co-simulated run: s = {s_end!r} m, co-simulation {tr.s_end!r} m")
-            if best is None or wall < best["cpu_time"]:
-                best = {"cpu_time": wall, "steps": n, "us_per_step": wall / n * 1e6, "realtime_factor": n * h / wall,
-                        **_counters(p, n)}
-        finally:
-            p.free()
-    assert best is not None
-    return best
+                for k in range(n):
+                    sl.setReal(vi, rows[k])
+                    sl.doStep(k * h, h)
+            wall = time.process_time() - t0
+        s_end = p.get("s")[0]
+        if s_end != tr.s_end:
+            raise SystemExit(f"replay is not the co-simulated run: s = {s_end!r} m, co-simulation {tr.s_end!r} m")
+        return _result(p, n, h, wall)
+    finally:
+        p.free()
 
 
-def threshold_law(fmu: PlantFmu, lean: bool, repeats: int, v0_kmh: float = 100.0, p_bar: float = 150.0,
+def threshold_law(fmu: PlantFmu, lean: bool, v0_kmh: float = 100.0, p_bar: float = 150.0,
                   h: float = 1e-3) -> dict[str, float]:
-    """The stress loop: the slip-threshold law in Python, reading v_x and the four slips."""
-    best: dict[str, float] | None = None
-    for _ in range(repeats):
-        p = Plant(fmu, "stress")
-        try:
-            p.init(v0=v0_kmh / 3.6)
-            sl, uv, ov = p.slave, p.vr(VALVES), p.vr(["v_x"] + [f"slip_{w}" for w in WHEELS])
-            p.set(p_master=p_bar * 1e5)
-            n, y = 0, sl.getReal(ov)
-            if lean:
-                c = sl.component
-                uv_a, ov_a = (ctypes.c_uint * 4)(*uv), (ctypes.c_uint * 5)(*ov)
-                u_a, y_a = (ctypes.c_double * 4)(), (ctypes.c_double * 5)(*y)
-                set_real, get_real, do_step = sl.fmi2SetReal, sl.fmi2GetReal, sl.fmi2DoStep
-                t0 = time.process_time()
-                while y_a[0] > 0.5 and n < 10000:
-                    for k in range(4):
-                        s = y_a[1 + k]
-                        cmd = -1.0 if s > 0.15 else 0.0 if s > 0.08 else 1.0
-                        u_a[k] = cmd + 1e-3 * (n % 7) if cmd < 1.0 else cmd  # never the same command twice
-                    set_real(c, uv_a, 4, u_a)
-                    do_step(c, n * h, h, 1)
-                    n += 1
-                    get_real(c, ov_a, 5, y_a)
-                wall = time.process_time() - t0
-            else:
-                t0 = time.process_time()
-                while y[0] > 0.5 and n < 10000:
-                    u = [-1.0 if s > 0.15 else 0.0 if s > 0.08 else 1.0 for s in y[1:]]
-                    sl.setReal(uv, [c + 1e-3 * (n % 7) if c < 1.0 else c for c in u])
-                    sl.doStep(n * h, h)
-                    n += 1
-                    y = sl.getReal(ov)
-                wall = time.process_time() - t0
-            if best is None or wall < best["cpu_time"]:
-                best = {"cpu_time": wall, "steps": n, "us_per_step": wall / n * 1e6, "realtime_factor": n * h / wall,
-                        **_counters(p, n)}
-        finally:
-            p.free()
-    assert best is not None
-    return best
+    """One run of the stress loop: the slip-threshold law in Python, reading v_x and the four slips."""
+    p = Plant(fmu, "stress")
+    try:
+        p.init(v0=v0_kmh / 3.6)
+        sl, uv, ov = p.slave, p.vr(VALVES), p.vr(["v_x"] + [f"slip_{w}" for w in WHEELS])
+        p.set(p_master=p_bar * 1e5)
+        n, y = 0, sl.getReal(ov)
+        if lean:
+            c = sl.component
+            uv_a, ov_a = (ctypes.c_uint * 4)(*uv), (ctypes.c_uint * 5)(*ov)
+            u_a, y_a = (ctypes.c_double * 4)(), (ctypes.c_double * 5)(*y)
+            set_real, get_real, do_step = sl.fmi2SetReal, sl.fmi2GetReal, sl.fmi2DoStep
+            t0 = time.process_time()
+            while y_a[0] > 0.5 and n < 10000:
+                for k in range(4):
+                    s = y_a[1 + k]
+                    cmd = -1.0 if s > 0.15 else 0.0 if s > 0.08 else 1.0
+                    u_a[k] = cmd + 1e-3 * (n % 7) if cmd < 1.0 else cmd  # never the same command twice
+                set_real(c, uv_a, 4, u_a)
+                do_step(c, n * h, h, 1)
+                n += 1
+                get_real(c, ov_a, 5, y_a)
+            wall = time.process_time() - t0
+        else:
+            t0 = time.process_time()
+            while y[0] > 0.5 and n < 10000:
+                u = [-1.0 if s > 0.15 else 0.0 if s > 0.08 else 1.0 for s in y[1:]]
+                sl.setReal(uv, [c + 1e-3 * (n % 7) if c < 1.0 else c for c in u])
+                sl.doStep(n * h, h)
+                n += 1
+                y = sl.getReal(ov)
+            wall = time.process_time() - t0
+        return _result(p, n, h, wall)
+    finally:
+        p.free()
 
 
 class CHarness:
     """tests/c/plant_bench.c linked with the plant sources, built once into `workdir`."""
 
     def __init__(self, workdir: Path) -> None:
-        from fmu_build import FMI_HEADERS, FRAMEWORK, SUNDIALS_CFLAGS, SUNDIALS_LIBS, framework_sources
+        from fmu_build import compile_plant_program
 
         self.src = REPO / "src" / "plant_c"
         self.exe: Path | None = workdir / "plant_bench"
-        cmd = ["gcc", "-std=c99", "-O2", "-fno-math-errno", f"-I{FMI_HEADERS}", *SUNDIALS_CFLAGS, f"-I{FRAMEWORK}",
-               f"-I{self.src}",
-               "-o", str(self.exe), str(REPO / "tests" / "c" / "plant_bench.c"), *map(str, framework_sources()),
-               *map(str, sorted(self.src.glob("*.c"))), *SUNDIALS_LIBS, "-lm"]
-        if subprocess.run(cmd, capture_output=True).returncode != 0:
+        try:
+            compile_plant_program(REPO / "tests" / "c" / "plant_bench.c", self.exe)
+        except RuntimeError:
             self.exe = None
 
     def run(self, mode: int, trace: Path | None = None, s_end: float | None = None) -> dict[str, float] | None:
@@ -236,11 +224,11 @@ def main(argv: list[str] | None = None) -> int:
         try:
             for _ in range(args.repeats):
                 for name, reads in READS.items():
-                    take(name, replay(fmu, tr, reads, False, 1))
-                take("lean", replay(fmu, tr, READS["the controller's inputs"], True, 1))
+                    take(name, replay(fmu, tr, reads, False))
+                take("lean", replay(fmu, tr, READS["the controller's inputs"], True))
                 take("c_replay", ch.run(4, tf, tr.s_end))
-                take("s_plain", threshold_law(fmu, False, 1))
-                take("s_lean", threshold_law(fmu, True, 1))
+                take("s_plain", threshold_law(fmu, False))
+                take("s_lean", threshold_law(fmu, True))
                 take("c_stress", ch.run(3))
         finally:
             fmu.cleanup()

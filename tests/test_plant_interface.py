@@ -62,13 +62,10 @@ def test_capabilities(md) -> None:
 
 
 def test_start_values_are_the_module_defaults(tmp_path: Path) -> None:
-    from fmu_build import FMI_HEADERS, SUNDIALS_CFLAGS, SUNDIALS_LIBS
+    from fmu_build import compile_plant_program
 
-    exe = tmp_path / "plant_defaults"
-    src = [str(p) for p in sorted((REPO / "src" / "fmi").glob("*.c")) + sorted((REPO / "src" / "plant_c").glob("*.c"))]
-    subprocess.run(["gcc", "-std=c99", "-O0", "-w", f"-I{FMI_HEADERS}", *SUNDIALS_CFLAGS, f"-I{REPO / 'src' / 'fmi'}",
-                    f"-I{REPO / 'src' / 'plant_c'}", "-o", str(exe), str(REPO / "tests" / "c" / "plant_defaults.c"),
-                    *src, *SUNDIALS_LIBS, "-lm"], check=True, timeout=120)
+    exe = compile_plant_program(REPO / "tests" / "c" / "plant_defaults.c", tmp_path / "plant_defaults",
+                                flags=["-std=c99", "-O0", "-w"])
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0, r.stdout
     assert "0 mismatches" in r.stdout

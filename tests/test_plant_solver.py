@@ -279,15 +279,10 @@ def test_block_solver_matches_gaussian_elimination(tmp_path: Path) -> None:
     dense fallback when an axle block leaves the structured pattern) against Gaussian
     elimination on random matrices of the plant's block pattern: backward errors at round-off
     level and the path each case was built for."""
-    from fmu_build import FMI_HEADERS, FRAMEWORK, SUNDIALS_CFLAGS, SUNDIALS_LIBS
+    from fmu_build import compile_plant_program
 
-    src = REPO / "src" / "plant_c"
-    exe = tmp_path / "block_solve"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{FMI_HEADERS}",
-                    *SUNDIALS_CFLAGS, f"-I{FRAMEWORK}", f"-I{src}", "-o", str(exe),
-                    str(REPO / "tests" / "c" / "block_solve.c"),
-                    *(str(src / f) for f in ("vehicle.c", "tire.c", "hydraulics.c")), *SUNDIALS_LIBS, "-lm"],
-                   check=True)
+    exe = compile_plant_program(REPO / "tests" / "c" / "block_solve.c", tmp_path / "block_solve",
+                                plant_sources=["vehicle.c", "tire.c", "hydraulics.c"])
     r = subprocess.run([str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "case 0: structured 1 1" in r.stdout and "case 1: structured 0 0" in r.stdout, r.stdout
