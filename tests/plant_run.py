@@ -26,6 +26,7 @@ from fmpy.fmi2 import (
 
 REPO = Path(__file__).resolve().parent.parent
 WHEELS = ("fl", "fr", "rl", "rr")
+R25B_TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"  # the plant's default tyre
 
 
 def plant_fmu_path() -> Path:

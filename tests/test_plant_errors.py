@@ -9,16 +9,7 @@ from pathlib import Path
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from plant_run import REPO, Plant, PlantFmu
-
-TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"
-
-
-@pytest.fixture(scope="module")
-def fmu() -> PlantFmu:
-    f = PlantFmu()
-    yield f
-    f.cleanup()
+from plant_run import R25B_TIR, Plant, PlantFmu
 
 
 @pytest.fixture()
@@ -92,7 +83,7 @@ def test_unreadable_tire_file(plant: Plant) -> None:
 
 
 def test_bad_number_in_tire_file(plant: Plant, tmp_path: Path) -> None:
-    lines = TIR.read_text().splitlines()
+    lines = R25B_TIR.read_text().splitlines()
     k = next(i for i, s in enumerate(lines) if s.startswith("PDX1"))
     lines[k] = "PDX1                         = 2.47x22"
     bad = tmp_path / "bad.tir"
@@ -107,7 +98,7 @@ def test_bad_number_in_tire_file(plant: Plant, tmp_path: Path) -> None:
 
 
 def test_missing_section_in_tire_file(plant: Plant, tmp_path: Path) -> None:
-    text = TIR.read_text().replace("[LONGITUDINAL_COEFFICIENTS]", "[SOMETHING_ELSE]")
+    text = R25B_TIR.read_text().replace("[LONGITUDINAL_COEFFICIENTS]", "[SOMETHING_ELSE]")
     bad = tmp_path / "nosection.tir"
     bad.write_text(text)
     plant.slave.setupExperiment(startTime=0.0)

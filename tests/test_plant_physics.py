@@ -10,16 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from plant_run import REPO, WHEELS, Plant, PlantFmu, simulate
-
-TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"
-
-
-@pytest.fixture(scope="module")
-def fmu() -> PlantFmu:
-    f = PlantFmu()
-    yield f
-    f.cleanup()
+from plant_run import R25B_TIR, WHEELS, Plant, PlantFmu, simulate
 
 
 def par(fmu: PlantFmu, *names: str) -> list[float]:
@@ -168,7 +159,7 @@ def mf_peak(c: dict[str, float], fz: float, lmux: float) -> tuple[float, float]:
 
 
 def test_mf_peak_outputs_match_numpy(fmu: PlantFmu) -> None:
-    c = read_tir(TIR)
+    c = read_tir(R25B_TIR)
     lmux = fmu.start("mu_scale_tire")
     mu_road = [1.0, 0.8, 1.0, 0.5]
     out = FZ + [f"mu_peak_{w}" for w in WHEELS] + [f"slip_peak_{w}" for w in WHEELS]

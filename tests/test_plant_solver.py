@@ -18,13 +18,6 @@ OUT = ["v_x", "s", "a_x", "pitch"] + [f"{q}_{w}" for q in ("omega", "p", "Fx", "
 STATS = ["n_steps", "n_rhs", "n_jac", "n_reinit", "n_roots"]
 
 
-@pytest.fixture(scope="module")
-def fmu() -> PlantFmu:
-    f = PlantFmu()
-    yield f
-    f.cleanup()
-
-
 def valve_pattern(n: int) -> list[float]:
     """A deterministic ABS-like command sequence: apply/hold/dump phases plus PWM-like
     duties, a new value every step."""
