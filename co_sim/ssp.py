@@ -11,10 +11,12 @@ controller period as base step.
 
 Wiring (names are the FMU interface contract):
   plant.omega_* / a_x / p_*            ->  abs.omega_* / a_x / p_*      (sensors)
+  plant.yaw_rate / a_y                 ->  abs.yaw_rate / a_y           (IMU)
   abs.u_valve_*                        ->  plant.u_valve_*              (valve commands)
   plant.x / y / psi / v_x / s          ->  driver.x / y / psi / v_x / s (driver's view of the car)
   driver.p_master                      ->  plant.p_master, abs.p_master
-  driver.steer / T_drive_rl / T_drive_rr -> plant.steer / T_drive_rl / T_drive_rr
+  driver.steer                         ->  plant.steer, abs.steer       (steering sensor)
+  driver.T_drive_rl / T_drive_rr       ->  plant.T_drive_rl / T_drive_rr
 The road friction inputs plant.mu_* are fed by the master from the road map.
 
 The system holds the driver whenever fmus/Driver.fmu exists. Its bindings make
@@ -49,8 +51,9 @@ NS = {
 }
 WHEELS = ("fl", "fr", "rl", "rr")
 SENSOR_SIGNALS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
+IMU_SIGNALS = ["yaw_rate", "a_y"]  # wired when the controller has these inputs (issue 10)
 COMMAND_SIGNALS = [f"u_valve_{w}" for w in WHEELS]
-DRIVER_SIGNALS = {"p_master": ("plant", "abs"), "steer": ("plant",), "T_drive_rl": ("plant",),
+DRIVER_SIGNALS = {"p_master": ("plant", "abs"), "steer": ("plant", "abs"), "T_drive_rl": ("plant",),
                   "T_drive_rr": ("plant",)}
 PLANT_TO_DRIVER = ("x", "y", "psi", "v_x", "s")
 V0_DEFAULT = 100.0 / 3.6
@@ -181,11 +184,12 @@ def default_connections(specs: Mapping[str, ComponentSpec]) -> list[Connection]:
         return Connection(a, av, b, bv)
 
     conns = [link("plant", s, "abs", s) for s in SENSOR_SIGNALS]
+    conns += [link("plant", s, "abs", s) for s in IMU_SIGNALS if have["abs"].get(s) == "input"]
     conns += [link("abs", s, "plant", s) for s in COMMAND_SIGNALS]
     if "driver" in specs:
         conns += [link("plant", s, "driver", s) for s in PLANT_TO_DRIVER]
         for sig, targets in DRIVER_SIGNALS.items():
-            conns += [link("driver", sig, t, sig) for t in targets]
+            conns += [link("driver", sig, t, sig) for t in targets if t != "abs" or have["abs"].get(sig) == "input"]
     return conns
 
 

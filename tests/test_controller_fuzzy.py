@@ -21,6 +21,7 @@ class WheelState(ctypes.Structure):
         ("slip", ctypes.c_double),
         ("e_prev", ctypes.c_double),
         ("de", ctypes.c_double),
+        ("s_tgt", ctypes.c_double),
         ("active", ctypes.c_int),
         ("phase", ctypes.c_int),
         ("t_full", ctypes.c_double),
@@ -201,7 +202,7 @@ def test_pid_type_output_stage() -> None:
         (0.5, -3.0, 1e3, 20.0),
         (0.0, 5.0, 79.9e5, 20.0),
     ]:
-        w = WheelState(slip=slip, de=de, p_int=p_int, active=1, phase=-1)
+        w = WheelState(slip=slip, de=de, s_tgt=target, p_int=p_int, active=1, phase=-1)
         e_n = min(1.0, max(-1.0, ke * (target - slip)))
         de_n = min(1.0, max(-1.0, kde * de))
         y = tsk_reference(core, e_n, de_n)

@@ -26,7 +26,8 @@ I4 = ctypes.c_int * 4
 
 
 class Inputs(ctypes.Structure):
-    _fields_ = [("omega", D4), ("a_x", ctypes.c_double), ("p", D4), ("p_master", ctypes.c_double)]
+    _fields_ = [("omega", D4), ("a_x", ctypes.c_double), ("p", D4), ("p_master", ctypes.c_double),
+                ("yaw_rate", ctypes.c_double), ("a_y", ctypes.c_double), ("steer", ctypes.c_double)]
 
 
 class Outputs(ctypes.Structure):
@@ -41,6 +42,9 @@ class Outputs(ctypes.Structure):
         ("phase", I4),
         ("anchor_wheel", ctypes.c_int),
         ("gma_dp", ctypes.c_double),
+        ("v_y", ctypes.c_double),
+        ("stab_ds", ctypes.c_double),
+        ("fault", ctypes.c_int),
     ]
 
 

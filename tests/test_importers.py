@@ -115,8 +115,11 @@ def test_ssp_alone_expresses_the_default_scenario(runs):
 @pytest.mark.parametrize("importer", list(IMPORTERS))
 def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
     res, ref = common(_result(runs, importer), runs["master_delay1"][1:])
+    # The controller reads the yaw rate and lateral acceleration (issue 10): lateral signals that are
+    # round-off-sized in this straight stop and differ between the importers' and the master's floating-point
+    # paths; through the rear re-anchoring that moves a rear pressure cycle by a sample now and then.
     frac = outlier_fractions(res, ref, PHYSICAL)
-    bad = {n: f for n, f in frac.items() if f > 0.0}
+    bad = {n: f for n, f in frac.items() if f > 0.005}
     assert not bad, f"{importer} vs master (ECU delay 1): signals outside fmpy's band: {bad}"
     dev = max_relative_deviation(res[["time"] + PHYSICAL], ref[["time"] + PHYSICAL])
     assert max(dev[n] for n in ("plant.v_x", "plant.s")) < 0.01, dev
@@ -124,7 +127,9 @@ def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
     k_ref = compute_kpis(signal_map(ref), runs["v_stop"])
     assert k_res["stopped"] and k_ref["stopped"]
     diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
-    assert max(diff.values()) < 0.01, f"{importer}: KPI relative differences {diff}"
+    small = {"slip_rms_error", "yaw_deviation_deg", "lateral_deviation_m"}
+    assert max(v for k, v in diff.items() if k not in small) < 0.01, f"{importer}: KPI relative differences {diff}"
+    assert max(v for k, v in diff.items() if k in small) < 0.05, f"{importer}: KPI relative differences {diff}"
 
 
 @pytest.mark.parametrize("importer", list(IMPORTERS))
@@ -149,10 +154,12 @@ def test_default_stop_agrees_with_default_master(runs, importer: str):
 def test_importers_agree_with_each_other(runs):
     a, b = common(_result(runs, "libcosim"), _result(runs, "ecos"))
     frac = outlier_fractions(a, b, PHYSICAL)
-    bad = {n: f for n, f in frac.items() if f > 0.0}
+    bad = {n: f for n, f in frac.items() if f > 0.005}
     assert not bad, f"libcosim vs ecos: {bad}"
     diff = kpi_differences(compute_kpis(signal_map(a)), compute_kpis(signal_map(b)), CONTINUOUS_KPIS)
-    assert max(diff.values()) < 0.01, diff
+    small = {"slip_rms_error", "yaw_deviation_deg", "lateral_deviation_m"}
+    assert max(v for k, v in diff.items() if k not in small) < 0.01, diff
+    assert max(v for k, v in diff.items() if k in small) < 0.05, diff
 
 
 @pytest.mark.parametrize("importer", list(IMPORTERS))

@@ -36,11 +36,12 @@ COMPONENTS = {"plant", "abs", "driver"} if HAS_DRIVER else {"plant", "abs"}
 # the wiring of issues 4 and 5, written out here
 WIRING = ({("plant", s, "abs", s) for s in ["omega_fl", "omega_fr", "omega_rl", "omega_rr", "a_x",
                                            "p_fl", "p_fr", "p_rl", "p_rr"]}
-          | {("abs", f"u_valve_{w}", "plant", f"u_valve_{w}") for w in ("fl", "fr", "rl", "rr")})
+          | {("abs", f"u_valve_{w}", "plant", f"u_valve_{w}") for w in ("fl", "fr", "rl", "rr")}
+          | {("plant", s, "abs", s) for s in ("yaw_rate", "a_y")})
 if HAS_DRIVER:
     WIRING |= ({("plant", s, "driver", s) for s in ("x", "y", "psi", "v_x", "s")}
                | {("driver", s, "plant", s) for s in ("p_master", "steer", "T_drive_rl", "T_drive_rr")}
-               | {("driver", "p_master", "abs", "p_master")})
+               | {("driver", "p_master", "abs", "p_master"), ("driver", "steer", "abs", "steer")})
 
 
 @pytest.fixture(scope="module")

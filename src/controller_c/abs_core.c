@@ -149,6 +149,7 @@ static void seed(const AbsParams *p, AbsState *s, const AbsInputs *in)
         if (vw > v) v = vw;
         s->w[i].omega_prev = om;
         s->w[i].slip = 0.0;
+        s->w[i].s_tgt = p->slip_target;
         s->w[i].e_prev = p->slip_target;
     }
     s->v_hat = s->v_wref = v;
@@ -163,6 +164,9 @@ static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs
     out->ax_bias = s->b_hat;
     out->anchor_wheel = s->anc.wheel;
     out->gma_dp = s->gma_dp;
+    out->v_y = s->v_y;
+    out->stab_ds = s->stab_ds;
+    out->fault = s->fault;
     for (i = 0; i < ABS_NW; i++) {
         const AbsWheelState *w = &s->w[i];
         out->u_valve[i] = u ? u[i] : 1.0;
@@ -178,7 +182,10 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
 {
     int i;
     memset(s, 0, sizeof *s);
-    for (i = 0; i < ABS_NW; i++) s->w[i].phase = -1;
+    for (i = 0; i < ABS_NW; i++) {
+        s->w[i].phase = -1;
+        s->w[i].s_tgt = p->slip_target;
+    }
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
     s->anc.sig_b = p->est_bias_unc;
@@ -221,7 +228,7 @@ double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double
  * would lock the wheels above v_min): the largest of v_ref (1 + v_min_margin),
  * v_ref plus the drift the bias uncertainty allows since the estimate was
  * last anchored, and the fastest wheel. */
-static double v_handback(const AbsParams *p, const AbsState *s, const AbsInputs *in)
+static double v_handback(const AbsParams *p, const AbsState *s)
 {
     double v = s->v_hat * (1.0 + p->v_min_margin);
     int i, any_free = 0;
@@ -231,7 +238,7 @@ static double v_handback(const AbsParams *p, const AbsState *s, const AbsInputs 
      * keeping ABS on for the drift then would keep the brakes off for good. */
     if (!any_free && s->v_hat + s->anc.sig_b * s->anc.t_since > v) v = s->v_hat + s->anc.sig_b * s->anc.t_since;
     for (i = 0; i < ABS_NW; i++)
-        if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
+        if (s->v_cg[i] > v) v = s->v_cg[i];
     return v;
 }
 
@@ -259,6 +266,9 @@ static void sanitize(const AbsState *s, const AbsInputs *raw, AbsInputs *in)
     *in = *raw;
     if (!isfinite(in->p_master)) in->p_master = 0.0;
     if (!isfinite(in->a_x)) in->a_x = 0.0;
+    if (!isfinite(in->a_y)) in->a_y = 0.0;
+    if (!isfinite(in->yaw_rate)) in->yaw_rate = 0.0;
+    if (!isfinite(in->steer)) in->steer = 0.0;
     for (i = 0; i < ABS_NW; i++) {
         if (!isfinite(in->omega[i])) in->omega[i] = s->seeded ? s->w[i].omega_prev : 0.0;
         if (!isfinite(in->p[i])) in->p[i] = in->p_master;
@@ -319,7 +329,7 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
             a->next = w == ABS_RL ? ABS_RR : ABS_RL; /* alternate: no steady yaw moment */
             a->p_hold = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
             /* a wheel already unbraked cannot gain speed: no rise expected */
-            a->gap0 = in->p[w] < p->est_anchor_p ? 0.0 : s->v_hat - in->omega[w] * p->r_wheel;
+            a->gap0 = in->p[w] < p->est_anchor_p ? 0.0 : s->v_hat - s->v_cg[w];
             a->have = 0;
             a->t_run = a->t_flat = a->best = a->m_ref = 0.0;
             return;
@@ -327,24 +337,86 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
     }
 }
 
+/* Stability while braking in a turn. A car rotating faster than its path
+ * (yaw rate above a_y / v, the sideslip growing) is oversteering: braking has
+ * moved load off the rear, whose tyres saturate. The front tyres then get a
+ * higher slip target (less lateral force at the front, more braking force),
+ * up to the driver's pressure at stab_slip_max, and the rear a lower one at
+ * high lateral acceleration (more lateral force at the rear). Fast attack,
+ * decay with stab_tau. */
+static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
+{
+    const double v = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
+    const double r = in->yaw_rate, sgn = r > 0.0 ? 1.0 : (r < 0.0 ? -1.0 : 0.0);
+    double ds = 0.0, e_r, e_b, s_rear;
+    int i;
+    if (p->stab && braking && sgn != 0.0) {
+        e_r = sgn * (r - in->a_y / v) - p->stab_r0; /* rotating faster than the path */
+        e_b = -sgn * s->v_y / v - p->stab_beta0;   /* sideslip on the oversteer side */
+        if (e_r > 0.0) ds += p->stab_k_r * e_r;
+        if (e_b > 0.0) ds += p->stab_k_beta * e_b;
+    }
+    {
+        const double decay = p->stab_tau > 0.0 ? exp(-p->Ts / p->stab_tau) : 0.0;
+        s->stab_ds = ds > s->stab_ds * decay ? ds : s->stab_ds * decay;
+        if (!braking || !p->stab) s->stab_ds = 0.0;
+    }
+    /* the outer front is the one opposite the rotation: braking it harder turns the car back */
+    s->stab_outer = r > 0.0 ? ABS_FR : ABS_FL;
+    s_rear = p->stab ? 1.0 - p->stab_ay_rear * clampd(fabs(in->a_y) / p->stab_ay_ref, 0.0, 1.0) : 1.0;
+    for (i = 0; i < ABS_NW; i++) {
+        const double base = p->slip_target * (i < ABS_RL ? 1.0 : s_rear);
+        s->w[i].s_tgt = base + (i == s->stab_outer ? s->stab_ds : 0.0) + p->lowv_dv / v;
+    }
+}
+
+/* Plausibility monitor: a wheel whose controller asks for (nearly) no
+ * pressure and whose caliper is empty is unbraked; if every wheel in ABS is
+ * like that and still reads slipping for flt_time, the speed estimate is too
+ * high (a biased accelerometer with no wheel to re-anchor on, a sliding car),
+ * and the brakes would stay released. Fall back to plain braking until the
+ * driver releases the pedal. */
+static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int released)
+{
+    int i, n = 0, bad = 0;
+    if (released) {
+        s->fault = 0;
+        s->t_flt = 0.0;
+        return;
+    }
+    if (!p->flt || !p->abs_enabled || s->fault) return;
+    for (i = 0; i < ABS_NW; i++) {
+        const AbsWheelState *w = &s->w[i];
+        if (!w->active || i == s->anc.wheel) continue;
+        n++;
+        /* a released wheel that really slips spins up (its slip falls); one that only
+         * reads slipping against a drifting estimate does not */
+        bad += w->p_ref < p->flt_p && in->p[i] < p->flt_p && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
+    }
+    s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : 0.0;
+    if (s->t_flt >= p->flt_time) s->fault = 1;
+}
+
 void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
 {
     double u[ABS_NW], v_hb;
     AbsInputs in_ok;
     const AbsInputs *in = &in_ok;
-    int released, braking, any_active = 0, i;
+    int released, braking, turning, any_active = 0, i;
 
     sanitize(s, raw, &in_ok);
+    turning = p->stab && fabs(in->a_y) > p->stab_ay_gma;
     released = in->p_master < p->act_p_off;
     braking = in->p_master > p->est_p_brake;
 
     if (!s->seeded) seed(p, s, in);
+    stability(p, s, in, braking);
     abs_estimator_step(p, s, in);
-    v_hb = v_handback(p, s, in);
+    v_hb = v_handback(p, s);
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
-        if (!p->abs_enabled) {
+        if (!p->abs_enabled || s->fault) {
             w->active = 0;
         } else if (w->active) {
             if (released || v_hb < p->v_min || (p->act_exit_time > 0.0 && w->t_full >= p->act_exit_time &&
@@ -365,7 +437,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             s->partner[i] = 0;
         }
     }
-    if (p->abs_enabled && !released && v_hb >= p->v_min) {
+    if (p->abs_enabled && !s->fault && !released && v_hb >= p->v_min) {
         for (i = 0; i < ABS_NW; i++) {
             const int mate = i ^ 1, on = i < ABS_RL ? p->gma : p->select_low_rear;
             if (on && s->w[i].active && !s->partner[i] && !s->w[mate].active) {
@@ -383,6 +455,10 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             /* Released for re-anchoring: its controller holds its memory and
              * picks up where it was afterwards. */
             w->p_ref = 0.0;
+        } else if (w->active && i == s->stab_outer && s->stab_ds >= p->stab_slip_max) {
+            /* the car rotates too fast: the outer front brakes fully (no lateral force, yaw moment back) */
+            w->p_ref = in->p_master;
+            w->p_int = in->p_master;
         } else if (w->active) {
             w->p_ref = abs_slip_control(p, w, i, s->v_hat, in->p[i], in->p_master);
             w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : 0.0;
@@ -400,14 +476,19 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             o->p_ref = s->anc.p_hold;
             if (o->p_int > o->p_ref) o->p_int = o->p_ref;
         }
-    } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active) {
+    } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && !turning) {
+        /* in a turn the inner rear wheel is nearly unloaded: select-low would leave the
+         * loaded outer wheel unbraked; each rear wheel then runs at its own, lowered target */
         const double lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
         /* anti-windup: the high-mu wheel's memory must not climb above what it gets */
         for (i = ABS_RL; i <= ABS_RR; i++)
             if (s->w[i].p_int > lo) s->w[i].p_int = lo;
     }
-    if (p->gma) gma_limit(p, s);
+    /* GMA is for split friction; in a turn the load difference is why the fronts differ */
+    if (p->gma && s->stab_ds < p->stab_slip_max && !turning) gma_limit(p, s);
+    else s->gma_dp = p->gma_dp0;
+    monitor(p, s, in, released);
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];

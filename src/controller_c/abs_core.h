@@ -22,8 +22,11 @@ enum { ABS_ALG_FUZZY = 1, ABS_ALG_PID = 2, ABS_ALG_THRESHOLD = 3, ABS_ALG_SMC = 
 enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, THR_BUILD_SLOW = 4 };
 
 typedef struct {
-    int abs_enabled, algorithm, select_low_rear, gma, est_anchor;
+    int abs_enabled, algorithm, select_low_rear, gma, est_anchor, stab, flt;
     double gma_dp0, gma_rate;
+    double wheelbase, l_front, track_f, track_r, est_vy_tau;
+    double stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_gma;
+    double flt_time, flt_p, flt_slip, flt_rate, lowv_dv;
     double slip_target, Ts, r_wheel, v_min, v_min_margin;
     double est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;
     double est_a_max, est_anchor_dv, est_bias_unc, est_bias_floor, est_anchor_gain, est_anchor_period_min;
@@ -45,6 +48,9 @@ typedef struct {
     double a_x;           /* longitudinal accelerometer [m/s2] */
     double p[ABS_NW];     /* caliper pressures [Pa] */
     double p_master;      /* driver master-cylinder pressure [Pa] */
+    double yaw_rate;      /* yaw rate gyro [rad/s], positive left (0 if the car has none) */
+    double a_y;           /* lateral accelerometer [m/s2], positive left (0 if none) */
+    double steer;         /* front road-wheel angle [rad], positive left (0 if unknown) */
 } AbsInputs;
 
 typedef struct {
@@ -58,6 +64,9 @@ typedef struct {
     int phase[ABS_NW];      /* threshold algorithm phase (THR_*), -1 when not in use */
     int anchor_wheel;       /* rear wheel released for re-anchoring (ABS_RL, ABS_RR), -1 none */
     double gma_dp;          /* front pressure-reference difference GMA allows now [Pa] */
+    double v_y;             /* estimated lateral speed at the CG [m/s] */
+    double stab_ds;         /* front slip-target increase the stability logic asks for now [1] */
+    int fault;              /* plausibility monitor tripped: driver pressure passed through (0/1) */
 } AbsOutputs;
 
 /* Inner loop (pressure PD) memory of one wheel. */
@@ -69,6 +78,7 @@ typedef struct {
 typedef struct {
     double omega_prev, a_w;  /* wheel acceleration estimate */
     double slip, e_prev, de; /* slip, slip error, its filtered rate */
+    double s_tgt;            /* this wheel's slip target now (slip_target after the stability logic) */
     int active, phase;
     double t_full;           /* time the reference has asked for full driver pressure */
     double p_int;            /* integrator / pressure memory of the slip controller [Pa] */
@@ -106,6 +116,13 @@ typedef struct {
     double t_learn;    /* time the bias observer has been learning (not braking) [s] */
     double t_free[ABS_NW]; /* time each caliper has been empty (unbraked wheel) [s] */
     int partner[ABS_NW]; /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
+    double v_y;        /* lateral speed estimate at the CG [m/s] */
+    double v_cg[ABS_NW]; /* each wheel's speed referred to the CG's longitudinal speed [m/s] */
+    double v_hub[ABS_NW]; /* the estimate referred to each wheel hub's rolling direction [m/s] */
+    double stab_ds;    /* outer-front slip-target increase of the stability logic [1] */
+    int stab_outer;    /* the outer front wheel (opposite the rotation) */
+    double t_flt;      /* time the plausibility monitor's condition has held [s] */
+    int fault;         /* monitor tripped: plain braking until the driver releases */
 } AbsState;
 
 /* Parameter table access (defaults, ranges; names as in the FMU). */

@@ -18,6 +18,39 @@
 
 static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
+/* Contact point of wheel i relative to the CG: x ahead, y to the left. */
+static void wheel_pos(const AbsParams *p, int i, double *x, double *y)
+{
+    const double t = i < ABS_RL ? p->track_f : p->track_r;
+    *x = i < ABS_RL ? p->l_front : p->l_front - p->wheelbase;
+    *y = (i == ABS_FL || i == ABS_RL) ? 0.5 * t : -0.5 * t;
+}
+
+/* A wheel hub moves at (v_x - r y, v_y + r x) in the body frame; a front wheel
+ * rolls along its steered direction. In a turn the inner wheels roll slower
+ * than the CG and the outer ones faster (yaw rate times half-track), so each
+ * wheel speed is referred to the CG's longitudinal speed before it enters the
+ * estimator, and the estimate is referred back to each hub for its slip. */
+static void refer_wheels(const AbsParams *p, AbsState *s, const AbsInputs *in, int to_cg)
+{
+    const double r = in->yaw_rate;
+    /* cos and sin of the road-wheel angle by their Taylor series (|d| <= 0.7 rad: errors
+     * below 2e-6): no libm trigonometry in the tick */
+    const double d = clampd(in->steer, -0.7, 0.7), d2 = d * d;
+    const double c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+    const double sn = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+    int i;
+    for (i = 0; i < ABS_NW; i++) {
+        const double ci = i < ABS_RL ? c : 1.0, si = i < ABS_RL ? sn : 0.0;
+        double x, y;
+        wheel_pos(p, i, &x, &y);
+        if (to_cg)
+            s->v_cg[i] = (in->omega[i] * p->r_wheel - (s->v_y + r * x) * si) / ci + r * y;
+        else
+            s->v_hub[i] = (s->v_hat - r * y) * ci + (s->v_y + r * x) * si;
+    }
+}
+
 /* First-order low-pass step, exact for a constant input over the tick. */
 static double lowpass(double y, double x, double tau, double Ts)
 {
@@ -45,7 +78,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     if (w < 0) return;
     a->t_run += p->Ts;
     if (in->p[w] < p->est_anchor_p) {
-        const double m = in->omega[w] * p->r_wheel / (1.0 - free_slip(p, decel)) - s->v_hat;
+        const double m = s->v_cg[w] / (1.0 - free_slip(p, decel)) - s->v_hat;
         /* Settled: within est_anchor_eps of where the window began for
          * est_anchor_settle (spin-up and the tyre's overshoot are over). */
         if (!a->have || fabs(m - a->m_ref) > p->est_anchor_eps) {
@@ -64,7 +97,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
              * caliper pressure on ice): no measurement. */
             int j, plausible = 1;
             for (j = 0; j < ABS_NW; j++)
-                if (j != w && in->omega[j] * p->r_wheel > in->omega[w] * p->r_wheel + p->est_anchor_eps) plausible = 0;
+                if (j != w && s->v_cg[j] > s->v_cg[w] + p->est_anchor_eps) plausible = 0;
             /* Released at slip s (relative to the estimate), a free wheel gains
              * about s v over the estimate's trajectory, less the estimate's
              * error; gaining much less means it never came free (residual
@@ -111,6 +144,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
     double v_wheel = 0.0; /* road speed of the wheel reference */
     int i;
 
+    refer_wheels(p, s, in, 1);
     /* Braked, the fastest wheel is the least braked one. Unbraked, the rear
      * wheels are driven (they spin under traction), and the mean of the two
      * undriven fronts is the axle-centre speed even in a corner. */
@@ -118,17 +152,18 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         /* The released reference wheel is measured on its own (anchor_measure):
          * chasing it here while it spins up would blur that measurement. */
         for (i = 0; i < ABS_NW; i++) {
-            const double vw = in->omega[i] * r;
+            const double vw = s->v_cg[i];
             if (vw > v_wheel && i != s->anc.wheel) v_wheel = vw;
         }
     } else {
-        v_wheel = 0.5 * (in->omega[ABS_FL] + in->omega[ABS_FR]) * r;
+        v_wheel = 0.5 * (s->v_cg[ABS_FL] + s->v_cg[ABS_FR]);
     }
 
     {
         /* Plausibility: no tyre decelerates the car beyond mu_max g, and a
          * braked car does not speed up. */
-        const double a = clampd(in->a_x - s->b_hat, -p->est_a_max, braking ? 0.0 : p->est_a_max);
+        const double a = clampd(in->a_x - s->b_hat + in->yaw_rate * s->v_y, -p->est_a_max,
+                                braking ? 0.0 : p->est_a_max); /* dv_x/dt = a_x + r v_y */
         const double wc = 2.0 * ABS_PI * p->est_fc;
         double e, k;
         s->v_wref = clampd(v_wheel, s->v_wref + (a - p->est_a_tol_down) * Ts, s->v_wref + (a + p->est_a_tol_up) * Ts);
@@ -146,7 +181,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
                 const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
                 s->t_free[i] = empty ? s->t_free[i] + Ts : 0.0;
                 if (s->t_free[i] >= p->est_anchor_tmax && i != s->anc.wheel) {
-                    const double vf = in->omega[i] * r / (1.0 - free_slip(p, -a));
+                    const double vf = s->v_cg[i] / (1.0 - free_slip(p, -a));
                     if (vf > v_free) v_free = vf;
                 }
             }
@@ -167,6 +202,14 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
          * cut-off equals est_fc even when est_fc Ts is not small. */
         s->v_hat += Ts * a + (1.0 - exp(-k * Ts)) * e;
         if (s->v_hat < 0.0) s->v_hat = 0.0;
+        /* Lateral speed from the kinematics v_y' = a_y - r v_x, with a leak
+         * against sensor drift; it couples into dv_x/dt above. */
+        if (p->est_vy_tau > 0.0) {
+            s->v_y = (s->v_y + Ts * (in->a_y - in->yaw_rate * s->v_hat)) * exp(-Ts / p->est_vy_tau);
+            s->v_y = clampd(s->v_y, -s->v_hat, s->v_hat);
+        } else {
+            s->v_y = 0.0;
+        }
         /* Bias learning (PI observer) only while wheel speeds are trustworthy. */
         if (!braking && p->est_bias_tau > 0.0) {
             s->b_hat -= Ts * (wc / p->est_bias_tau) * e;
@@ -175,16 +218,17 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
     }
     anchor_measure(p, s, in, -clampd(in->a_x - s->b_hat, -p->est_a_max, 0.0));
 
+    refer_wheels(p, s, in, 0);
     {
-        const double vd = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
         for (i = 0; i < ABS_NW; i++) {
             AbsWheelState *w = &s->w[i];
+            const double vd = s->v_hub[i] > p->est_v_eps ? s->v_hub[i] : p->est_v_eps;
             const double a_raw = r * (in->omega[i] - w->omega_prev) / Ts;
             double e, de_raw;
             w->a_w = lowpass(w->a_w, a_raw, p->est_wacc_tau, Ts);
             w->omega_prev = in->omega[i];
-            w->slip = clampd((s->v_hat - in->omega[i] * r) / vd, -1.0, 1.0);
-            e = p->slip_target - w->slip;
+            w->slip = clampd((s->v_hub[i] - in->omega[i] * r) / vd, -1.0, 1.0);
+            e = w->s_tgt - w->slip;
             de_raw = (e - w->e_prev) / Ts;
             w->de = lowpass(w->de, de_raw, p->est_srate_tau, Ts);
             w->e_prev = e;

@@ -46,6 +46,37 @@
        "Front pressure-reference difference always allowed (no yaw moment limitation below it)")   \
     XR("gma_rate", gma_rate, 5e5, 0.0, 1e10, "Pa/s", "bar/s",                                      \
        "Rate at which the allowed front pressure-reference difference may grow (yaw moment build-up)") \
+    /* --- car geometry (wheel speeds referred to the CG) --- */                                 \
+    XR("wheelbase", wheelbase, 1.57, 0.5, 5.0, "m", NULL, "Wheelbase")                              \
+    XR("l_front", l_front, 0.832, 0.05, 4.9, "m", NULL, "CG to front axle (wheelbase x rear weight fraction)") \
+    XR("track_f", track_f, 1.22, 0.3, 3.0, "m", NULL, "Front track")                                 \
+    XR("track_r", track_r, 1.19, 0.3, 3.0, "m", NULL, "Rear track")                                  \
+    /* --- stability while braking in a turn --- */                                                \
+    XB("stab", stab, 1, 0,                                                                          \
+       "Stability in a turn: rear slip target lowered with lateral acceleration, outer-front slip target raised when the car rotates faster than its path (oversteer), GMA off in a turn") \
+    XR("stab_ay_rear", stab_ay_rear, 0.5, 0.0, 1.0, "1", NULL,                                      \
+       "Rear slip target reduction at |a_y| >= stab_ay_ref: s*_rear = s* (1 - stab_ay_rear min(1, |a_y| / stab_ay_ref))") \
+    XR("stab_ay_ref", stab_ay_ref, 10.0, 0.1, 100.0, "m/s2", NULL, "Lateral acceleration of the full rear slip target reduction") \
+    XR("stab_beta0", stab_beta0, 0.035, 0.0, 1.0, "rad", "deg", "Sideslip angle the stability logic tolerates before it acts") \
+    XR("stab_k_beta", stab_k_beta, 3.0, 0.0, 100.0, "1", NULL, "Front slip-target increase per radian of sideslip beyond stab_beta0 (oversteer side)") \
+    XR("stab_r0", stab_r0, 0.05, 0.0, 10.0, "rad/s", "deg/s", "Yaw rate beyond the path's rotation a_y / v tolerated before the stability logic acts") \
+    XR("stab_k_r", stab_k_r, 0.5, 0.0, 100.0, "s", NULL, "Front slip-target increase per rad/s (unit s = 1/(rad/s)) of yaw rate beyond a_y / v + stab_r0") \
+    XR("stab_slip_max", stab_slip_max, 0.3, 0.0, 1.0, "1", NULL,                                    \
+       "Outer-front slip-target increase at which that wheel gets the driver's pressure (no lateral force there, full yaw moment back)") \
+    XR("stab_ay_turn", stab_ay_gma, 4.0, 0.0, 100.0, "m/s2", NULL,                                     \
+       "Lateral acceleration above which the car counts as turning: GMA and rear select-low are off (the wheels of an axle differ by load, not by friction); each rear wheel runs at its own lowered target") \
+    XR("stab_tau", stab_tau, 0.1, 0.0, 10.0, "s", NULL, "Decay time of the front slip-target increase once the car is stable again") \
+    /* --- plausibility monitor and fallback --- */                                                \
+    XB("flt", flt, 1, 0,                                                                            \
+       "Plausibility monitor: every ABS wheel reads slipping while its slip controller asks for (nearly) no pressure: the estimate is wrong; fall back to plain braking (abs_fault)") \
+    XR("flt_time", flt_time, 0.4, 0.01, 10.0, "s", NULL, "Time the implausible condition must hold before the fallback") \
+    XR("flt_p", flt_p, 3e5, 0.0, 1e7, "Pa", "bar", "Pressure reference and caliper pressure below which a wheel counts as released") \
+    XR("flt_slip", flt_slip, 1.0, 0.0, 10.0, "1", NULL, "A released wheel counts as slipping above flt_slip x its slip target") \
+    XR("flt_rate", flt_rate, 0.1, -10.0, 10.0, "1/s", NULL,                                         \
+       "... and as not recovering while its slip falls slower than this (a wheel that really slips spins up once released)") \
+    /* --- low speed --- */                                                                        \
+    XR("lowv_dv", lowv_dv, 0.0, 0.0, 10.0, "m/s", NULL,                                              \
+       "Slip speed added to every slip target: s* + lowv_dv / v (at low speed a slip estimate is a small difference of two speeds; a wheel at that slip still brakes)") \
     XR("slip_target", slip_target, 0.12, 0.02, 0.5, "1", NULL,                                     \
        "Target longitudinal slip (just below the tyre's peak-friction slip, about 0.15 for the scaled R25B)") \
     XR("Ts", Ts, 0.001, 1e-5, 0.1, "s", NULL, "Controller sample period; communication steps must be whole multiples") \
@@ -98,6 +129,8 @@
        "Settling window of the released reference wheel (its mean speed over it is the measurement)")                                           \
     XR("est_anchor_tmax", est_anchor_tmax, 0.3, 0.001, 5.0, "s", NULL,                             \
        "Longest release of the reference wheel (no measurement if it has not spun up by then)")     \
+    XR("est_vy_tau", est_vy_tau, 1.0, 0.0, 100.0, "s", NULL,                                       \
+       "Leak time constant of the lateral speed integrator v_y' = a_y - r v_x (0 = no lateral speed estimate)") \
     XR("est_p_brake", est_p_brake, 2e5, 0.0, 1e7, "Pa", "bar",                                     \
        "Driver pressure above which the estimator treats the wheels as braked")                     \
     XR("est_v_eps", est_v_eps, 0.5, 0.01, 10.0, "m/s", NULL, "Lower bound of the speed in the slip denominator") \

@@ -24,7 +24,7 @@ void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas)
     if (p->algorithm == ABS_ALG_THRESHOLD) {
         /* Entry means the wheel is already running into lock or about to. */
         w->p_int = p_meas;
-        w->phase = w->slip > p->slip_target + p->thr_slip_offset ? THR_DUMP : THR_HOLD_DEC;
+        w->phase = w->slip > w->s_tgt + p->thr_slip_offset ? THR_DUMP : THR_HOLD_DEC;
     } else {
         w->p_int = p_meas * (1.0 - p->act_p_drop);
         w->phase = -1;
@@ -33,7 +33,7 @@ void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas)
 
 static double fuzzy_pid(const AbsParams *p, AbsWheelState *w, double sc, double p_master)
 {
-    const double e = p->slip_target - w->slip;
+    const double e = w->s_tgt - w->slip;
     const double E = clampd(p->fz_ke * e, -1.0, 1.0);
     const double dE = clampd(p->fz_kde * w->de, -1.0, 1.0);
     const double y = abs_tsk(p, E, dE);
@@ -44,14 +44,14 @@ static double fuzzy_pid(const AbsParams *p, AbsWheelState *w, double sc, double 
 
 static double pid(const AbsParams *p, AbsWheelState *w, double sc, double p_master)
 {
-    const double e = p->slip_target - w->slip;
+    const double e = w->s_tgt - w->slip;
     w->p_int = clampd(w->p_int + sc * p->pid_ki * e * p->Ts, 0.0, p_master);
     return w->p_int + sc * (p->pid_kp * e + p->pid_kd * w->de);
 }
 
 static double threshold(const AbsParams *p, AbsWheelState *w, double p_master)
 {
-    const double s_dump = p->slip_target + p->thr_slip_offset;
+    const double s_dump = w->s_tgt + p->thr_slip_offset;
     const double a = w->a_w;
     switch (w->phase) {
     case THR_DUMP:
@@ -90,7 +90,7 @@ static double threshold(const AbsParams *p, AbsWheelState *w, double p_master)
  * Pa of caliper pressure, so no tyre force model is needed. */
 static double smc(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas)
 {
-    const double err = w->slip - p->slip_target;
+    const double err = w->slip - w->s_tgt;
     const double kb = wheel < 2 ? p->smc_kb_front : p->smc_kb_rear;
     const double sdot = -w->de; /* e = s* - s */
     double sigma, sdot_des, lim;

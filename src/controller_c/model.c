@@ -56,6 +56,12 @@ static const FmuVar vars[] = {
     IN_REAL("a_x", a_x, 10.0, "m/s2", "g", "Longitudinal accelerometer, dv_x/dt (negative while braking)")
     PER_WHEEL(W_P, 0)
     IN_REAL("p_master", p_master, 5e6, "Pa", "bar", "Driver master-cylinder pressure sensor")
+    IN_REAL("yaw_rate", yaw_rate, 1.0, "rad/s", "deg/s",
+            "Yaw rate gyro, positive turning left (IMU); leave at 0 without one: wheel speeds are then not referred to the CG")
+    IN_REAL("a_y", a_y, 10.0, "m/s2", "g",
+            "Lateral accelerometer at the CG, positive left (IMU); leave at 0 without one (no lateral-speed estimate, no rear slip reduction)")
+    IN_REAL("steer", steer, 0.1, "rad", "deg",
+            "Front road-wheel steering angle, positive left (steering sensor); leave at 0 without one")
     PER_WHEEL(W_U, 0)
     OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h", "Estimated vehicle speed")
     PER_WHEEL(W_SLIP, 0)
@@ -68,6 +74,11 @@ static const FmuVar vars[] = {
             "Rear wheel released to re-anchor the speed estimate: 2 rl, 3 rr; -1 none")
     OUT_REAL("gma_dp", gma_dp, 0.0, FMU_NO_MAX, 1e6, "Pa", "bar",
              "Front pressure-reference difference the yaw-moment build-up limitation allows now")
+    OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h", "Estimated lateral speed at the CG (positive left)")
+    OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
+             "Outer-front slip-target increase the stability logic asks for now (oversteer); that wheel gets the driver's pressure at stab_slip_max")
+    OUT_BOOL("abs_fault", fault,
+             "Plausibility monitor tripped: the speed estimate is implausible, ABS falls back to plain braking (driver's pressure) until the brake is released")
     ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
 };
 
