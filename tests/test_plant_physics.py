@@ -131,14 +131,15 @@ def read_tir(path: Path) -> dict[str, float]:
     return vals
 
 
-def mf_fx0(c: dict[str, float], kappa: np.ndarray, fz: float, lmux: float) -> np.ndarray:
-    """Pure longitudinal MF 6.1 force (zero camber, nominal pressure, offsets zeroed)."""
+def mf_fx0(c: dict[str, float], kappa: np.ndarray, fz: float, lmux: float, ks: float = 1.0) -> np.ndarray:
+    """Pure longitudinal MF 6.1 force (zero camber, nominal pressure, offsets zeroed); ks
+    multiplies the slip stiffness (the plant's road factor mu^mu_stiffness_exp)."""
     fz0 = c["FNOMIN"] * c.get("LFZO", 1.0)
     dfz = (fz - fz0) / fz0
     cx = c["PCX1"] * c.get("LCX", 1.0)
     mux = (c["PDX1"] + c.get("PDX2", 0.0) * dfz) * lmux
     dx = mux * fz
-    kx = fz * (c["PKX1"] + c.get("PKX2", 0.0) * dfz) * np.exp(c.get("PKX3", 0.0) * dfz) * c.get("LKX", 1.0)
+    kx = fz * (c["PKX1"] + c.get("PKX2", 0.0) * dfz) * np.exp(c.get("PKX3", 0.0) * dfz) * c.get("LKX", 1.0) * ks
     bx = kx / (cx * dx)
     ex = (c.get("PEX1", 0) + c.get("PEX2", 0) * dfz + c.get("PEX3", 0) * dfz**2) * (
         1 - c.get("PEX4", 0) * np.sign(kappa)) * c.get("LEX", 1.0)
@@ -147,31 +148,61 @@ def mf_fx0(c: dict[str, float], kappa: np.ndarray, fz: float, lmux: float) -> np
     return dx * np.sin(cx * np.arctan(bk - ex * (bk - np.arctan(bk))))
 
 
-def mf_peak(c: dict[str, float], fz: float, lmux: float) -> tuple[float, float]:
+def mf_peak(c: dict[str, float], fz: float, lmux: float, ks: float = 1.0) -> tuple[float, float]:
     k = np.linspace(-1.0, 0.0, 200001)
-    mu = -mf_fx0(c, k, fz, lmux) / fz
+    mu = -mf_fx0(c, k, fz, lmux, ks) / fz
     i = int(np.argmax(mu))
     lo, hi = k[max(i - 1, 0)], k[min(i + 1, len(k) - 1)]
     k = np.linspace(lo, hi, 20001)
-    mu = -mf_fx0(c, k, fz, lmux) / fz
+    mu = -mf_fx0(c, k, fz, lmux, ks) / fz
     i = int(np.argmax(mu))
     return float(mu[i]), float(-k[i])
 
 
 def test_mf_peak_outputs_match_numpy(fmu: PlantFmu) -> None:
     c = read_tir(R25B_TIR)
-    lmux = fmu.start("mu_scale_tire")
+    lmux, q = fmu.start("mu_scale_tire"), fmu.start("mu_stiffness_exp")
     mu_road = [1.0, 0.8, 1.0, 0.5]
     out = FZ + [f"mu_peak_{w}" for w in WHEELS] + [f"slip_peak_{w}" for w in WHEELS]
     r = run(fmu, 0.01, 5e-3, out, {f"mu_{w}": mu for w, mu in zip(WHEELS, mu_road, strict=True)}, v0=0.0)
     for w, mu_r in zip(WHEELS, mu_road, strict=True):
         fz = r[f"Fz_{w}"][-1]
-        mu_ref, slip_ref = mf_peak(c, fz, lmux * mu_r)
+        mu_ref, slip_ref = mf_peak(c, fz, lmux * mu_r, mu_r**q)
         assert abs(r[f"mu_peak_{w}"][-1] - mu_ref) < 1e-5 * mu_ref
         assert abs(r[f"slip_peak_{w}"][-1] - slip_ref) < 2e-4
     # the scaled R25B peaks near 1.6 (issue 2) at these loads; the road scale multiplies it
     assert 1.5 < r["mu_peak_fl"][-1] < 1.9
     assert abs(r["mu_peak_rr"][-1] / r["mu_peak_rl"][-1] - 0.5) < 0.02
+
+
+def _burckhardt_peak(c: tuple[float, float, float]) -> tuple[float, float]:
+    """(peak mu, peak slip) by hand: s* = ln(c1 c2 / c3) / c2."""
+    c1, c2, c3 = c
+    s = float(np.log(c1 * c2 / c3) / c2)
+    return c1 * (1 - float(np.exp(-c2 * s))) - c3 * s, s
+
+
+BURCK_DRY, BURCK_WET, BURCK_SNOW = (1.2801, 23.99, 0.52), (0.857, 33.822, 0.347), (0.1946, 94.129, 0.0646)
+
+
+@pytest.mark.parametrize("q", [None, 0.0, 0.3])
+def test_mf_peak_slip_on_low_friction(fmu: PlantFmu, q: float | None) -> None:
+    """slip_peak on the snow (front right) and wet (rear right) scales of Burckhardt's peaks,
+    against dry (left, same static load): the slip stiffness times mu^q gives mu^(1 - q)."""
+    mu_dry = _burckhardt_peak(BURCK_DRY)[0]
+    snow, wet = _burckhardt_peak(BURCK_SNOW)[0] / mu_dry, _burckhardt_peak(BURCK_WET)[0] / mu_dry
+    params = {} if q is None else {"mu_stiffness_exp": q}
+    qq = fmu.start("mu_stiffness_exp") if q is None else q
+    out = FZ + [f"slip_peak_{w}" for w in WHEELS]
+    r = run(fmu, 0.01, 5e-3, out, {"mu_fl": 1.0, "mu_fr": snow, "mu_rl": 1.0, "mu_rr": wet}, v0=0.0, **params)
+    assert r["Fz_fr"][-1] == pytest.approx(r["Fz_fl"][-1], rel=1e-6)
+    ratio_snow = r["slip_peak_fr"][-1] / r["slip_peak_fl"][-1]
+    assert ratio_snow == pytest.approx(snow ** (1 - qq), rel=1e-5)
+    assert r["slip_peak_rr"][-1] / r["slip_peak_rl"][-1] == pytest.approx(wet ** (1 - qq), rel=1e-5)
+    if q is None:  # the default: snow / dry within 30 % of Burckhardt's 0.060 / 0.170
+        assert abs(ratio_snow / (_burckhardt_peak(BURCK_SNOW)[1] / _burckhardt_peak(BURCK_DRY)[1]) - 1) < 0.3
+    if q == 0.0:  # friction scaling alone: the peak slip collapses with the friction
+        assert ratio_snow == pytest.approx(snow, rel=0.02)
 
 
 def test_burckhardt_peak_outputs(fmu: PlantFmu) -> None:

@@ -72,6 +72,7 @@ class TireModel(ct.Structure):
         ("c2", ct.c_double),
         ("c3", ct.c_double),
         ("surface", ct.c_int),
+        ("mu_stiffness_exp", ct.c_double),
     ]
 
 
@@ -104,6 +105,8 @@ def lib(build: Path) -> ct.CDLL:
     L.tire_forces.restype = None
     L.tire_forces_side.argtypes = [ct.POINTER(TireModel), ct.c_int, d, d, d, d, pd, pd]
     L.tire_forces_side.restype = None
+    L.tire_mu_stiffness_factor.argtypes = [ct.POINTER(TireModel), d]
+    L.tire_mu_stiffness_factor.restype = d
     L.tire_peak_long.argtypes = [ct.POINTER(TireModel), d, d, pd, pd]
     L.tire_peak_long.restype = None
     L.tire_atan.argtypes = [d]
@@ -120,13 +123,17 @@ def load(lib: ct.CDLL, path: Path) -> tuple[int, MfCoeffs, str]:
     return rc, mf, err.value.decode()
 
 
-def mf_model(lib: ct.CDLL, path: Path = R25B, lmu: float | None = None) -> TireModel:
+def mf_model(lib: ct.CDLL, path: Path = R25B, lmu: float | None = None, q: float = 0.0,
+             offsets: bool = True) -> TireModel:
     rc, mf, err = load(lib, path)
     assert rc == 0, err
     if lmu is not None:
         lib.tire_mf_scale_friction(ct.byref(mf), lmu, lmu)
+    if not offsets:
+        lib.tire_mf_remove_offsets(ct.byref(mf))
     t = TireModel()
     lib.tire_set_mf(ct.byref(t), ct.byref(mf))
+    t.mu_stiffness_exp = q
     return t
 
 
@@ -163,9 +170,10 @@ def read_tir(path: Path) -> dict[str, float]:
 class RefMF:
     """MF 6.1 at zero camber, nominal pressure, no turn slip (book equation numbers in comments)."""
 
-    def __init__(self, path: Path, lmu: float = 1.0) -> None:
+    def __init__(self, path: Path, lmu: float = 1.0, q: float = 0.0) -> None:
         self.p = read_tir(path)
         self.p["LMUX"] = self.p["LMUY"] = lmu
+        self.q = q  # the road scale mus multiplies the slip stiffnesses Kxk, Kya by mus**q
 
     def g(self, k: str) -> float:
         return self.p.get(k, 1.0 if k.startswith("L") else 0.0)
@@ -182,7 +190,7 @@ class RefMF:
         dx = (g("PDX1") + g("PDX2") * dfz) * lmux * fz  # 4.E12-13
         ex = (g("PEX1") + g("PEX2") * dfz + g("PEX3") * dfz**2) * (1 - g("PEX4") * np.sign(kx)) * g("LEX")
         ex = np.minimum(ex, 1.0)  # 4.E14
-        kxk = fz * (g("PKX1") + g("PKX2") * dfz) * np.exp(g("PKX3") * dfz) * g("LKX")  # 4.E15
+        kxk = fz * (g("PKX1") + g("PKX2") * dfz) * np.exp(g("PKX3") * dfz) * g("LKX") * mus**self.q  # 4.E15
         bx = kxk / (cx * dx)  # 4.E16
         svx = fz * (g("PVX1") + g("PVX2") * dfz) * g("LVX") * lmux  # 4.E18
         return dx * np.sin(cx * np.arctan(bx * kx - ex * (bx * kx - np.arctan(bx * kx)))) + svx  # 4.E9
@@ -197,7 +205,7 @@ class RefMF:
         dy = muy * fz
         sgn = np.where(ay < 0, -1.0, 1.0)
         ey = np.minimum((g("PEY1") + g("PEY2") * dfz) * (1 - g("PEY3") * sgn) * g("LEY"), 1.0)  # 4.E24
-        kya = g("PKY1") * fz0 * np.sin(g("PKY4") * np.arctan(fz / (g("PKY2") * fz0))) * g("LKY")  # 4.E25
+        kya = g("PKY1") * fz0 * np.sin(g("PKY4") * np.arctan(fz / (g("PKY2") * fz0))) * g("LKY") * mus**self.q  # 4.E25
         by = kya / (cy * dy)
         svy = fz * (g("PVY1") + g("PVY2") * dfz) * g("LVY") * lmuy  # 4.E29
         return dy * np.sin(cy * np.arctan(by * ay - ey * (by * ay - np.arctan(by * ay)))) + svy, muy
@@ -257,7 +265,7 @@ def test_struct_layout_matches_header(build: Path) -> None:
     lines = ["#include <stdio.h>", "#include <stddef.h>", '#include "tire.h"', "int main(void) {"]
     lines += [f'printf("%zu\\n", offsetof(MfCoeffs, {n}));' for n in MF_FIELDS]
     lines += ['printf("%zu\\n", sizeof(MfCoeffs));']
-    for n in ("model", "mf", "c1", "c2", "c3", "surface"):
+    for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp"):
         lines.append(f'printf("%zu\\n", offsetof(TireModel, {n}));')
     lines += ['printf("%zu\\n", sizeof(TireModel));', "return 0; }"]
     prog.write_text("\n".join(lines))
@@ -265,7 +273,7 @@ def test_struct_layout_matches_header(build: Path) -> None:
     subprocess.run(["gcc", *STRICT, f"-I{SRC}", str(prog), "-o", str(exe)], check=True)
     got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
     want = [getattr(MfCoeffs, n).offset for n in MF_FIELDS] + [ct.sizeof(MfCoeffs)]
-    want += [getattr(TireModel, n).offset for n in ("model", "mf", "c1", "c2", "c3", "surface")]
+    want += [getattr(TireModel, n).offset for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp")]
     want += [ct.sizeof(TireModel)]
     assert got == want
 
@@ -646,3 +654,97 @@ def test_peak_warm_start_gives_the_cold_result(lib: ct.CDLL) -> None:
             lib.tire_peak_long(ct.byref(t), fz, 1.0, ct.byref(mu), ct.byref(s))
             assert mu.value == mu0, (fz, hint)
             assert s.value == pytest.approx(s0, rel=1e-13, abs=1e-15), (fz, hint)
+
+
+# ----------------------------------------------------------------------------- low-friction slip stiffness
+
+SURF_DRY, SURF_WET, SURF_SNOW = 1, 2, 6
+
+
+def burck_peak(c: tuple[float, float, float]) -> tuple[float, float]:
+    """(peak mu, peak slip) of a Burckhardt curve by hand: s* = ln(c1 c2 / c3) / c2."""
+    c1, c2, c3 = c
+    s = math.log(c1 * c2 / c3) / c2
+    return c1 * (1.0 - math.exp(-c2 * s)) - c3 * s, s
+
+
+def burckhardt_q() -> float:
+    """q of peak slip ~ mu_peak^(1 - q): least squares in logs over dry asphalt, wet asphalt, snow."""
+    pk = [burck_peak(BURCKHARDT[i]) for i in (SURF_DRY, SURF_WET, SURF_SNOW)]
+    slope = np.polyfit([math.log(m) for m, _ in pk], [math.log(s) for _, s in pk], 1)[0]
+    return 1.0 - float(slope)
+
+
+def road_scale(surface: int) -> float:
+    """MF road friction scale of a Burckhardt surface: its peak over dry asphalt's (as co_sim.road)."""
+    return burck_peak(BURCKHARDT[surface])[0] / burck_peak(BURCKHARDT[SURF_DRY])[0]
+
+
+def test_burckhardt_fit_of_the_stiffness_exponent() -> None:
+    """Fit by hand: peak slips 0.170 / 0.131 / 0.060 at peak mu 1.170 / 0.801 / 0.190."""
+    assert burckhardt_q() == pytest.approx(0.436, abs=1e-3)
+    assert road_scale(SURF_SNOW) == pytest.approx(0.1624, abs=1e-4)
+    model_c = (SRC / "model.c").read_text()
+    default = re.search(r'PAR\("mu_stiffness_exp", OFF\(mu_stiffness_exp\), ([0-9.]+),', model_c)
+    assert default and float(default.group(1)) == pytest.approx(burckhardt_q(), abs=5e-3)
+
+
+def test_stiffness_factor(lib: ct.CDLL) -> None:
+    t = mf_model(lib, R25B, q=0.44)
+    assert lib.tire_mu_stiffness_factor(ct.byref(t), 1.0) == 1.0
+    assert lib.tire_mu_stiffness_factor(ct.byref(t), 0.25) == pytest.approx(0.25**0.44, rel=1e-15)
+    assert lib.tire_mu_stiffness_factor(ct.byref(t), -1.0) == 0.0
+    t.mu_stiffness_exp = 0.0
+    assert lib.tire_mu_stiffness_factor(ct.byref(t), 0.25) == 1.0
+    b = TireModel()
+    assert lib.tire_set_burckhardt(ct.byref(b), SURF_SNOW) == 0
+    b.mu_stiffness_exp = 0.44
+    assert lib.tire_mu_stiffness_factor(ct.byref(b), 0.25) == 1.0  # Burckhardt: no MF stiffness
+
+
+@pytest.mark.parametrize("path", [R25B, LC0], ids=["R25B", "LC0"])
+def test_low_mu_forces_match_reference(lib: ct.CDLL, path: Path) -> None:
+    """Kxk and Kya times mus^q against the numpy reference, pure slip in both directions."""
+    q = 0.44
+    t, ref = mf_model(lib, path, 0.65, q), RefMF(path, 0.65, q)
+    kappa = np.concatenate([np.linspace(-1.0, 0.5, 61), [-0.05, -1e-3, 1e-4]])
+    alpha = np.concatenate([np.linspace(-0.35, 0.35, 57), [-1e-3, 2e-3]])
+    for fz in (400.0, 1080.0, 1500.0):
+        for mus in (0.1624, 0.685, 1.3):
+            want = ref.fx0(kappa, np.full_like(kappa, fz), mus)
+            got = np.array([forces(lib, t, k, 0.0, fz, mus)[0] for k in kappa])
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * fz)
+            want, _ = ref.fy0(alpha, np.full_like(alpha, fz), mus)
+            got = np.array([forces(lib, t, 0.0, a, fz, mus)[1] for a in alpha])
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * fz)
+            mu, s = peak(lib, t, fz, mus)
+            mu_ref, s_ref = ref.peak(fz, mus)
+            assert mu == pytest.approx(mu_ref, rel=1e-7) and s == pytest.approx(s_ref, abs=1e-5), (fz, mus)
+
+
+def test_stiffness_exponent_leaves_the_reference_road_bit_identical(lib: ct.CDLL) -> None:
+    t0, tq = mf_model(lib, R25B, 0.65, 0.0), mf_model(lib, R25B, 0.65, 0.44)
+    for fz in (300.0, 1080.0, 1500.0):
+        assert peak(lib, tq, fz, 1.0) == peak(lib, t0, fz, 1.0)
+        for k, a in ((-0.1, 0.0), (-0.3, 0.05), (0.02, -0.1), (0.0, 0.2)):
+            assert forces(lib, tq, k, a, fz, 1.0) == forces(lib, t0, k, a, fz, 1.0)
+
+
+@pytest.mark.parametrize("fz", [1080.0, 1500.0])
+def test_peak_slip_scales_as_mu_to_one_minus_q(lib: ct.CDLL, fz: float) -> None:
+    """Offsets zeroed (as in the plant): slip* = u* / B with u* independent of friction and
+    B = Kxk / (C D) ~ mus^q / mus, so slip*(mus) / slip*(1) = mus^(1 - q) exactly (up to the
+    1e-9 regularisation of B); q = 0 is the proportional collapse of plain LMUX scaling."""
+    q = burckhardt_q()
+    t = mf_model(lib, R25B, 0.65, q, offsets=False)
+    t0 = mf_model(lib, R25B, 0.65, 0.0, offsets=False)
+    s_dry = peak(lib, t, fz)[1]
+    for surface in (SURF_WET, SURF_SNOW):
+        scale = road_scale(surface)
+        assert peak(lib, t, fz, scale)[1] / s_dry == pytest.approx(scale ** (1.0 - q), rel=1e-7)
+        assert peak(lib, t0, fz, scale)[1] / peak(lib, t0, fz)[1] == pytest.approx(scale, rel=1e-7)
+    # snow / dry within 30 % of Burckhardt's (0.060 / 0.170), where plain scaling gives 0.16
+    burck = burck_peak(BURCKHARDT[SURF_SNOW])[1] / burck_peak(BURCKHARDT[SURF_DRY])[1]
+    ratio = peak(lib, t, fz, road_scale(SURF_SNOW))[1] / s_dry
+    assert abs(ratio / burck - 1.0) < 0.3
+    assert abs(peak(lib, t0, fz, road_scale(SURF_SNOW))[1] / peak(lib, t0, fz)[1] / burck - 1.0) > 0.5

@@ -24,6 +24,7 @@ typedef struct {
     /* parameters handled here */
     double v0;
     double mu_scale_tire;
+    double mu_stiffness_exp;
     int tire_model;
     int mf_offsets;
     int surface;
@@ -130,6 +131,7 @@ static const FmuVar VARS[] = {
      "MF 6.1 .tir file; a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
     IPAR("mf_offsets", OFF(mf_offsets), 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
     PAR("mu_scale_tire", OFF(mu_scale_tire), 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road)"),
+    PAR("mu_stiffness_exp", OFF(mu_stiffness_exp), 0.44, 0.0, 1.0, "1", NULL, "MF tyre: exponent q of the slip stiffness on a road of friction scale mu, K = K_ref mu^q, so the peak slip scales as mu^(1-q); 0.44 fits Burckhardt's dry/wet asphalt and snow, 0 = friction scaling alone, 1 = Pacejka's similarity"),
     IPAR("max_steps", OFF(max_steps), 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
     IPAR("analytic_jac", OFF(analytic_jac), 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences), 0: CVODE difference quotients"),
     IPAR("fast_kernels", OFF(fast_kernels), 1, 0, 1, "1: optimised kernels (block elimination of the Newton matrix with analytic_jac, else a dense LU as SUNDIALS'; vector operations), 0: SUNDIALS' own"),
@@ -190,6 +192,7 @@ static void update_outputs(PlantData *d)
     double xdot[PLANT_NX];
     VehOut o;
     int i;
+    veh_update_mu_k(&s->tire, &s->vin, 0); /* the inputs may have changed since the step */
     /* the vehicle part of plant_rhs only: the outputs need no hydraulic derivatives */
     hyd_brake_torque(&s->hp, x + PLANT_IX_HYD, d->T_brake);
     veh_rhs(&s->vp, &s->vd, &s->tire, &s->vin, s->locked, d->T_brake, x, xdot, &o);
@@ -303,7 +306,9 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
         if (!d->mf_offsets) tire_mf_remove_offsets(&mf);
         tire_set_mf(&s->tire, &mf);
         s->tire.surface = d->surface;
-        fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: MF 6.1 from %s, LMUX = LMUY = %g", path, d->mu_scale_tire);
+        s->tire.mu_stiffness_exp = d->mu_stiffness_exp;
+        fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: MF 6.1 from %s, LMUX = LMUY = %g, slip stiffness x mu^%g", path,
+                d->mu_scale_tire, d->mu_stiffness_exp);
     } else {
         if (tire_set_burckhardt(&s->tire, d->surface) != 0) {
             fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "surface: %d is not a Burckhardt surface (allowed 1..7)",
@@ -359,6 +364,7 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
         return FMU_ERROR;
     }
     if ((st = load_tire(inst, d)) != FMU_OK) return st;
+    veh_update_mu_k(&s->tire, &s->vin, 1);
     veh_derive(&s->vp, &s->vd);
     s->vin.T_drive[0] = s->vin.T_drive[1] = 0.0;
     s->t = fmu_time(inst);

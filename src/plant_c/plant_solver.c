@@ -1109,6 +1109,7 @@ int ps_advance(PlantSolver *ps, PlantSys *s, double t_end, PlantStats *st, char 
     ps->backup = *s;
     if (inputs_jumped(s)) s->need_reinit = 1;
     remember_inputs(s);
+    veh_update_mu_k(&s->tire, &s->vin, 0); /* per-wheel slip stiffness factors of the new mu */
     while (s->t < t_end) {
         double seg_end = t_end, tret = s->t;
         int flag;

@@ -142,10 +142,11 @@ static double cap1(double e) { return e < 1.0 ? e : 1.0; }
 /* Normalised pure longitudinal characteristic at one load: Fx0/Fz = f(kappa). */
 typedef struct { double C, mu, B, SH, SVn, E_drive, E_brake; } LongShape;
 
-static void long_shape(const MfCoeffs *m, double dfz, double lmux, LongShape *L)
+/* ks: the road's slip stiffness factor mus^q (tire_mu_stiffness_factor); 1 multiplies exactly. */
+static void long_shape(const MfCoeffs *m, double dfz, double lmux, double ks, LongShape *L)
 {
     const double e0 = (m->PEX1 + m->PEX2 * dfz + m->PEX3 * dfz * dfz) * m->LEX;
-    const double Kn = (m->PKX1 + m->PKX2 * dfz) * exp(m->PKX3 * dfz) * m->LKX; /* Kxk/Fz 4.E15 */
+    const double Kn = (m->PKX1 + m->PKX2 * dfz) * exp(m->PKX3 * dfz) * m->LKX * ks; /* Kxk/Fz 4.E15 */
     L->C = m->PCX1 * m->LCX;                                                  /* 4.E11 */
     L->mu = (m->PDX1 + m->PDX2 * dfz) * lmux;                                 /* 4.E13 */
     L->B = Kn / (L->C * L->mu + TIRE_EPS_B);                                  /* 4.E16 */
@@ -247,7 +248,7 @@ static double mf_weight(double B, double C, double E, double x)
 
 /* ta = tan(alpha): the plant's lateral slip state is tan(alpha) itself, so it is passed
  * as such (alpha* of 4.E3) instead of through atan and back through tan. */
-static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, double mus,
+static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, double mus, double ks,
                       double *Fx, double *Fy)
 {
     const double Fz0 = m->FNOMIN * m->LFZO;                                   /* 4.E1 */
@@ -257,13 +258,13 @@ static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, dou
     double Fx0, Cy, muy, Dy, Kya, SHy, SVy, ay, Ey, By, u, Fy0;
     double Bxa, Exa, Gxa, Byk, Eyk, SHyk, Gyk, SVyk = 0.0;
 
-    long_shape(m, dfz, lmux, &L);
+    long_shape(m, dfz, lmux, ks, &L);
     Fx0 = Fz * long_fx0n(&L, kappa);
 
     Cy = m->PCY1 * m->LCY;                                                    /* 4.E21 */
     muy = (m->PDY1 + m->PDY2 * dfz) * lmuy;                                   /* 4.E23 */
     Dy = muy * Fz;                                                            /* 4.E22 */
-    Kya = m->PKY1 * Fz0 * sin_c_atan(m->PKY4, (1.0 + dfz) / m->PKY2) * m->LKY; /* 4.E25 */
+    Kya = m->PKY1 * Fz0 * sin_c_atan(m->PKY4, (1.0 + dfz) / m->PKY2) * m->LKY * ks; /* 4.E25 */
     SHy = (m->PHY1 + m->PHY2 * dfz) * m->LHY;                                 /* 4.E27 */
     SVy = Fz * (m->PVY1 + m->PVY2 * dfz) * m->LVY * lmuy;                     /* 4.E29 */
     ay = ta + SHy;                                                            /* 4.E20 */
@@ -295,15 +296,15 @@ static double mf_psi(double E, double u) { return (1.0 - E) * u + E * tire_atan(
 
 /* slip_hint in (0, 1]: the peak slip of a nearby load (the previous output), a warm start
  * that typically saves half of the Newton iterations; otherwise a cold start. */
-static void mf_peak(const MfCoeffs *m, double Fz, double mus, double slip_hint, double *mu_peak,
-                    double *slip_peak)
+static void mf_peak(const MfCoeffs *m, double Fz, double mus, double ks, double slip_hint,
+                    double *mu_peak, double *slip_peak)
 {
     const double Fz0 = m->FNOMIN * m->LFZO;
     const double dfz = dfz_used(Fz > 0.0 ? (Fz - Fz0) / Fz0 : -1.0);
     LongShape L;
     double k_best = 0.0, f_best, f;
 
-    long_shape(m, dfz, m->LMUX * (mus > 0.0 ? mus : 0.0), &L);
+    long_shape(m, dfz, m->LMUX * (mus > 0.0 ? mus : 0.0), ks, &L);
 
     /* For C > 1 the braking peak of |sin(C atan(psi))| is at psi = -tan(pi / (2 C)), reached
      * at most once since psi is monotone. Solve psi(u) = -t for u = B kx in [u_lo, 0]. There
@@ -355,8 +356,25 @@ static void mf_peak(const MfCoeffs *m, double Fz, double mus, double slip_hint, 
 
 /* ------------------------------------------------------------------ dispatch */
 
-void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
-                     double *Fx, double *Fy)
+/* Slip stiffness on a road of friction scale mus: K(mus) = K(1) mus^q (see tire.h). With
+ * LMUX/LMUY alone (q = 0) B = K / (C D) keeps K, so the peak slip falls in proportion to mus
+ * (0.013-0.016 on the plant's default tyre at a snow-like scale 0.162, where Burckhardt's snow
+ * curve peaks near 0.06). The law mus^q, peak slip ~ mus^(1 - q), is the brush model's (peak
+ * slip ~ mu Fz / C_stiffness, so a stiffness falling as mu^q gives mu^(1 - q)); q is fitted to
+ * Burckhardt's curves (Kiencke and Nielsen: dry asphalt, wet asphalt, snow; least squares of
+ * log peak slip over log peak mu, slope 0.564, q = 0.436); Pacejka's similarity method would
+ * be q = 1. The pow() is skipped for q = 0 and mus = 1 (the dry reference stays bit-identical),
+ * and callers that evaluate a wheel often (vehicle.c) keep the factor per wheel. */
+double tire_mu_stiffness_factor(const TireModel *t, double mu_scale)
+{
+    const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
+    const double q = t->mu_stiffness_exp;
+    if (t->model != TIRE_MF || q == 0.0 || mus == 1.0) return 1.0;
+    return pow(mus, q);
+}
+
+static void forces_tan_k(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
+                         double k_scale, double *Fx, double *Fy)
 {
     const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
     *Fx = 0.0;
@@ -364,13 +382,19 @@ void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double 
     if (!(Fz > 0.0)) return;
     if (t->model == TIRE_MF) {
         if (t->mf.FNOMIN * t->mf.LFZO > 0.0) /* else no coefficients loaded */
-            mf_forces(&t->mf, kappa, tan_alpha, Fz, mus, Fx, Fy);
+            mf_forces(&t->mf, kappa, tan_alpha, Fz, mus, k_scale, Fx, Fy);
     }
     else if (t->model == TIRE_BURCKHARDT) {
         const double sa = fabs(tan_alpha) < 1e150 ? tan_alpha / sqrt(1.0 + tan_alpha * tan_alpha)
                                                   : (tan_alpha > 0.0 ? 1.0 : -1.0);
         burckhardt_forces(t, kappa, sa, Fz, mus, Fx, Fy);
     }
+}
+
+void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
+                     double *Fx, double *Fy)
+{
+    forces_tan_k(t, kappa, tan_alpha, Fz, mu_scale, tire_mu_stiffness_factor(t, mu_scale), Fx, Fy);
 }
 
 void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
@@ -386,15 +410,22 @@ void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, doub
     tire_forces_tan(t, kappa, tan(alpha), Fz, mu_scale, Fx, Fy);
 }
 
+void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
+                            double mu_scale, double k_scale, double *Fx, double *Fy)
+{
+    if (t->model == TIRE_MF && (double)side * t->mf.TYRESIDE < 0.0) {
+        forces_tan_k(t, kappa, -tan_alpha, Fz, mu_scale, k_scale, Fx, Fy);
+        *Fy = -*Fy;
+    } else {
+        forces_tan_k(t, kappa, tan_alpha, Fz, mu_scale, k_scale, Fx, Fy);
+    }
+}
+
 void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
                           double mu_scale, double *Fx, double *Fy)
 {
-    if (t->model == TIRE_MF && (double)side * t->mf.TYRESIDE < 0.0) {
-        tire_forces_tan(t, kappa, -tan_alpha, Fz, mu_scale, Fx, Fy);
-        *Fy = -*Fy;
-    } else {
-        tire_forces_tan(t, kappa, tan_alpha, Fz, mu_scale, Fx, Fy);
-    }
+    tire_forces_side_tan_k(t, side, kappa, tan_alpha, Fz, mu_scale, tire_mu_stiffness_factor(t, mu_scale),
+                           Fx, Fy);
 }
 
 void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
@@ -412,7 +443,7 @@ void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_p
     *slip_peak = 0.0;
     if (t->model == TIRE_MF) {
         if (t->mf.FNOMIN * t->mf.LFZO > 0.0)
-            mf_peak(&t->mf, Fz, mus, hint, mu_peak, slip_peak);
+            mf_peak(&t->mf, Fz, mus, tire_mu_stiffness_factor(t, mus), hint, mu_peak, slip_peak);
     }
     else if (t->model == TIRE_BURCKHARDT)
         burckhardt_peak(t, mus, mu_peak, slip_peak);

@@ -57,7 +57,14 @@ typedef struct {
     double RBY1, RBY2, RBY3, RCY1, REY1, REY2, RHY1, RHY2, RVY1, RVY2, RVY4, RVY5, RVY6;
 } MfCoeffs;
 
-typedef struct { int model; MfCoeffs mf; double c1, c2, c3; int surface; } TireModel; /* flat, memcpy-able */
+/* mu_stiffness_exp (q): MF only, see tire_mu_stiffness_factor; 0 = plain LMUX/LMUY scaling. */
+typedef struct {
+    int model;
+    MfCoeffs mf;
+    double c1, c2, c3;
+    int surface;
+    double mu_stiffness_exp;
+} TireModel; /* flat, memcpy-able */
 
 /* All coefficients 0, scaling factors 1, TYRESIDE LEFT, FITTYP 61 (what a .tir leaves unset). */
 void tire_mf_defaults(MfCoeffs *mf);
@@ -76,7 +83,8 @@ void tire_mf_scale_friction(MfCoeffs *mf, double lmux, double lmuy);
 /* Zeroes the fitted offsets SHx, SVx, SHy, SVy (LHX = LVX = LHY = LVY = 0): a symmetric tyre. */
 void tire_mf_remove_offsets(MfCoeffs *mf);
 
-/* t->model = TIRE_MF with a copy of mf (c1..c3 and surface are left as they are). */
+/* t->model = TIRE_MF with a copy of mf (c1..c3, surface and mu_stiffness_exp are left as they
+ * are). */
 void tire_set_mf(TireModel *t, const MfCoeffs *mf);
 
 /* t->model = TIRE_BURCKHARDT with that surface's c1, c2, c3. 0, or -1 for an unknown surface
@@ -88,9 +96,24 @@ int tire_burckhardt_coeffs(int surface, double *c1, double *c2, double *c3);
 /* "dry asphalt" ... "ice", or NULL for an unknown surface. */
 const char *tire_surface_name(int surface);
 
+/* Road friction and slip stiffness of the MF tyre. A road friction scale mus (mu_scale below)
+ * multiplies LMUX and LMUY (the peak friction) and, with q = t->mu_stiffness_exp, the slip
+ * stiffnesses Kxk (4.E15) and Kya (4.E25) by mus^q; since B = K / (C D), the slip at the peak
+ * then scales as mus^(1 - q). q = 0 is plain friction scaling (the peak slip falls in
+ * proportion to friction), q = 1 Pacejka's similarity method (the curve keeps its slip axis).
+ * Measured tyres lie in between: Burckhardt's curves (Kiencke and Nielsen) of dry asphalt, wet
+ * asphalt and snow give peak slip ~ mu_peak^0.56, i.e. q = 0.436 (the plant's default
+ * mu_stiffness_exp is 0.44), and the brush model (peak slip ~ mu Fz / C_stiffness) turns a
+ * stiffness falling with mu^q into a peak slip ~ mu^(1 - q). Returns mus^q for an MF tyre
+ * (mu_scale < 0 counts as 0), exactly 1 for q = 0, mus = 1 or a Burckhardt tyre (no pow());
+ * the _k function below takes it precomputed, so that a caller can keep it per wheel while
+ * mus stays the same. */
+double tire_mu_stiffness_factor(const TireModel *t, double mu_scale);
+
 /* Forces in the tyre frame. kappa: longitudinal slip in the SAE/MF sign (negative while braking,
  * -1 = locked), alpha: slip angle [rad] (MF sign), Fz >= 0 [N], mu_scale: road friction scale
- * (1 = reference surface; multiplies LMUX/LMUY for MF and c1, c3 for Burckhardt; < 0 counts as 0).
+ * (1 = reference surface; multiplies LMUX/LMUY and, by mus^q, the slip stiffnesses for MF (see
+ * tire_mu_stiffness_factor), c1 and c3 for Burckhardt; < 0 counts as 0).
  * Fz <= 0 (or NaN) gives 0 forces, and so does an MF model without coefficients (FNOMIN 0) or an
  * unknown t->model.
  * Burckhardt: resultant slip s = sqrt(kappa^2 + sin^2 alpha), |F| = mu(s) Fz along the slip
@@ -111,6 +134,9 @@ void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double 
                      double *Fx, double *Fy);
 void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
                           double mu_scale, double *Fx, double *Fy);
+/* As tire_forces_side_tan with k_scale = tire_mu_stiffness_factor(t, mu_scale) given. */
+void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
+                            double mu_scale, double k_scale, double *Fx, double *Fy);
 
 /* atan as the Magic Formula evaluates it (Cephes' rational approximation, within 1 ulp of
  * glibc's atan; inf and nan as atan). */
@@ -123,7 +149,8 @@ double tire_atan(double x);
  * result when the load moved a little, 0 for a cold start); the ends kappa = 0 and -1 when
  * there is no interior peak. Fz <= 0 gives the limit
  * Fz -> 0+ (dfz = -1). Burckhardt: s* = ln(c1 c2 / c3) / c2 clamped to (0, 1]; ice (c3 = 0,
- * mu rising monotonically) gives the supremum at s = 1. mu_peak is scaled by mu_scale. */
+ * mu rising monotonically) gives the supremum at s = 1. mu_peak is scaled by mu_scale; the MF
+ * slip stiffness by tire_mu_stiffness_factor(t, mu_scale), as in tire_forces. */
 void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,
                     double *slip_peak);
 

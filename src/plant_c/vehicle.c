@@ -185,8 +185,21 @@ static void wheel_tyre(const VehParams *p, const VehDerived *d, const TireModel 
     if (avx < p->v_damp) fade = 0.5 * (1.0 + cos(PI * avx / p->v_damp));
     ka = x[VX_KA0 + i] + fade * w->vs / p->v_sd;
     ta = x[VX_AL0 + i] + fade * w->vwy / p->v_sd; /* tan alpha */
-    tire_forces_side_tan(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, ta, w->Fz, in->mu[i], &w->Fx,
-                     &w->Fy);
+    tire_forces_side_tan_k(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, ta, w->Fz, in->mu[i],
+                           (in->mu_k_ok[i] && in->mu_k_of[i] == in->mu[i]) ? in->mu_k[i]
+                                                                           : tire_mu_stiffness_factor(tire, in->mu[i]),
+                           &w->Fx, &w->Fy);
+}
+
+void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force)
+{
+    int i;
+    for (i = 0; i < 4; i++)
+        if (force || !in->mu_k_ok[i] || !(in->mu_k_of[i] == in->mu[i])) {
+            in->mu_k[i] = tire_mu_stiffness_factor(tire, in->mu[i]);
+            in->mu_k_of[i] = in->mu[i];
+            in->mu_k_ok[i] = 1;
+        }
 }
 
 double veh_unlock_margin(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
