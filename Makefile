@@ -102,11 +102,11 @@ default: fmus ssp
 	else $(PY) tests/plant_run.py; fi
 
 test: fmus ssp
-	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools
+	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
 
 lint: $(VENV)
-	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools
+	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 
 bench: fmus ssp
 	$(PY) -m co_sim.bench
