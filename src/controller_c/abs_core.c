@@ -309,6 +309,7 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
     if (!braking) {
         a->wheel = -1;
         a->t_since = 0.0;
+        a->fails = 0;
         /* the bias observer converges with est_bias_tau while cruising */
         a->sig_b = p->est_bias_tau > 0.0 ? p->est_bias_unc * exp(-s->t_learn / p->est_bias_tau) : p->est_bias_unc;
         if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
@@ -370,14 +371,16 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
     }
 }
 
-/* Plausibility monitor: a wheel whose controller asks for (nearly) no
- * pressure and whose caliper is empty is unbraked; if every wheel in ABS is
- * like that and still reads slipping for flt_time, the speed estimate is too
+/* Plausibility monitor: a wheel whose controller asks for far less than the
+ * driver's pressure and whose caliper holds little is hardly braked; if every
+ * wheel in ABS is like that and still reads slipping without recovering for
+ * flt_time, the speed estimate is too
  * high (a biased accelerometer with no wheel to re-anchor on, a sliding car),
  * and the brakes would stay released. Fall back to plain braking until the
  * driver releases the pedal. */
 static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int released)
 {
+    const double p_low = p->flt_p * in->p_master;
     int i, n = 0, bad = 0;
     if (released) {
         s->fault = 0;
@@ -391,8 +394,12 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
         n++;
         /* a released wheel that really slips spins up (its slip falls); one that only
          * reads slipping against a drifting estimate does not */
-        bad += w->p_ref < p->flt_p && in->p[i] < p->flt_p && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
+        bad += w->p_ref < p_low && in->p[i] < p_low && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
     }
+    /* With re-anchoring on, a healthy estimate is confirmed by the released rear wheel; only when
+     * a release has failed to bring a wheel free is the estimate unverifiable (a plant or rig that
+     * cannot release a rear wheel) */
+    if (p->est_anchor && s->anc.fails == 0) bad = 0;
     s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : 0.0;
     if (s->t_flt >= p->flt_time) s->fault = 1;
 }

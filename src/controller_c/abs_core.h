@@ -104,6 +104,7 @@ typedef struct {
     double sig_b;      /* accelerometer bias uncertainty [m/s2] */
     double p_hold;     /* rear select-low reference when the release began [Pa] */
     double gap0;       /* how far the wheel read below the estimate when released, 0 if unbraked then [m/s] */
+    int fails;         /* releases without a measurement since the last one with (the wheel never came free) */
 } AbsAnchor;
 
 typedef struct {

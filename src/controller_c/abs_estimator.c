@@ -106,6 +106,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             if (!plausible) {
                 a->wheel = -1;
                 a->t_try = 0.0;
+                a->fails++;
                 return;
             }
             {
@@ -128,12 +129,14 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             a->wheel = -1;
             a->t_since = 0.0;
             a->t_try = 0.0;
+            a->fails = 0;
             return;
         }
     }
     if (a->t_run >= p->est_anchor_tmax) { /* never spun up (or caliper never emptied): no measurement */
         a->wheel = -1;
         a->t_try = 0.0;
+        a->fails++;
     }
 }
 

@@ -68,10 +68,10 @@
     XR("stab_tau", stab_tau, 0.1, 0.0, 10.0, "s", NULL, "Decay time of the front slip-target increase once the car is stable again") \
     /* --- plausibility monitor and fallback --- */                                                \
     XB("flt", flt, 1, 0,                                                                            \
-       "Plausibility monitor: every ABS wheel reads slipping while its slip controller asks for (nearly) no pressure: the estimate is wrong; fall back to plain braking (abs_fault)") \
+       "Plausibility monitor: every ABS wheel reads slipping, does not recover, and gets far less than the driver's pressure: the estimate is wrong; fall back to plain braking (abs_fault)") \
     XR("flt_time", flt_time, 0.4, 0.01, 10.0, "s", NULL, "Time the implausible condition must hold before the fallback") \
-    XR("flt_p", flt_p, 3e5, 0.0, 1e7, "Pa", "bar", "Pressure reference and caliper pressure below which a wheel counts as released") \
-    XR("flt_slip", flt_slip, 1.0, 0.0, 10.0, "1", NULL, "A released wheel counts as slipping above flt_slip x its slip target") \
+    XR("flt_p", flt_p, 0.1, 0.0, 1.0, "1", NULL, "Pressure reference and caliper pressure below which a wheel counts as released, as a fraction of the driver's pressure") \
+    XR("flt_slip", flt_slip, 0.5, 0.0, 10.0, "1", NULL, "A released wheel counts as slipping above flt_slip x its slip target") \
     XR("flt_rate", flt_rate, 0.1, -10.0, 10.0, "1/s", NULL,                                         \
        "... and as not recovering while its slip falls slower than this (a wheel that really slips spins up once released)") \
     /* --- low speed --- */                                                                        \
