@@ -1,4 +1,4 @@
-"""Key performance indicators of a straight-line braking run.
+"""Key performance indicators of a braking run (straight, in a turn or trail braking).
 
 All KPIs are computed from the recorded signals only (sample times `time`,
 plant outputs and inputs, controller outputs). Indices below refer to samples.
@@ -24,13 +24,30 @@ KPIs:
 * `adhesion_utilisation` = integral over the window of sum_i |Fx_i| divided by
   the integral over the window of sum_i mu_peak_i Fz_i (i = the four wheels;
   1.0 means every tyre used all the friction it had, all the time).
+* `combined_utilisation` = the same with the combined tyre force: integral over
+  the window of sum_i sqrt(Fx_i^2 + Fy_i^2) divided by the integral over the
+  window of sum_i mu_peak_i Fz_i (`plant.Fx_*`, `plant.Fy_*`; in a turn it
+  counts the friction spent on cornering too).
 * `slip_rms_error` = RMS over the window samples and the ABS-controlled wheels
   of (`slip_i` - `slip_peak_i`). The ABS-controlled wheels are those whose
   `abs.abs_active_i` is true at any window sample; when there is none (ABS off
   or never active), all four wheels.
 * `wheel_lock_time_s` = total time during which any wheel has slip > 0.95 while
   v > 2 m/s: the sum of t[k+1] - t[k] over samples k meeting both conditions.
-* `yaw_deviation_deg` = max over k_on..k_stop of |psi[k] - psi[k_on]| in degrees.
+* `yaw_deviation_deg` = max over k_on..k_stop of |psi[k] - psi_ref[k]| in degrees:
+  the deviation of the yaw angle from the yaw the steering asks for, a
+  neutral-steer kinematic reference psi_ref[k] = psi[k_on] + integral from
+  t[k_on] to t[k] of v_x delta / L dt (trapezoidal over the samples), with delta
+  the plant's steering input `plant.steer` (front road-wheel angle; 0 when the
+  signal is not recorded) and L the wheelbase (`compute_kpis(wheelbase=...)`,
+  the plant's parameter `wheelbase`, 1.57 m by default). With delta = 0 it is
+  max |psi[k] - psi[k_on]|, the yaw angle. A car whose ABS keeps it steerable
+  follows psi_ref; one with locked front wheels ploughs straight on and deviates.
+* `yaw_angle_deg` = max over k_on..k_stop of |psi[k] - psi[k_on]| in degrees
+  (the raw yaw angle, for information: in a turn it grows with steerability).
+* `sideslip_max_deg` = max over k_on..k_stop of |beta[k]| in degrees, the body
+  sideslip angle beta = atan2(v_y, v_x), over the samples with v > 1 m/s only
+  (near standstill beta is meaningless); NaN when there is no such sample.
 * `lateral_deviation_m` = max over k_on..k_stop of the distance from the line
   through (x, y)[k_on] along heading psi[k_on]:
   |-(x - x_on) sin(psi_on) + (y - y_on) cos(psi_on)|.
@@ -80,9 +97,12 @@ KPI_NAMES = (
     "stopping_time_s",
     "mean_decel_mps2",
     "adhesion_utilisation",
+    "combined_utilisation",
     "slip_rms_error",
     "wheel_lock_time_s",
     "yaw_deviation_deg",
+    "yaw_angle_deg",
+    "sideslip_max_deg",
     "lateral_deviation_m",
     "valve_switches",
 )
@@ -98,11 +118,13 @@ LAP_KPI_NAMES = (
 )
 LOCK_SLIP = 0.95
 LOCK_MIN_SPEED = 2.0
+SIDESLIP_MIN_SPEED = 1.0
+WHEELBASE = 1.57  # the plant's default parameter `wheelbase` [m]
 
-# Signals the KPIs need (the master records at least these).
+# Signals the KPIs need (the master records at least these); `plant.steer` is used when present.
 REQUIRED_SIGNALS = tuple(
     ["time", "plant.v_x", "plant.v_y", "plant.s", "plant.x", "plant.y", "plant.psi", "plant.p_master"]
-    + [f"plant.{q}_{w}" for q in ("Fx", "Fz", "mu_peak", "slip", "slip_peak") for w in WHEELS]
+    + [f"plant.{q}_{w}" for q in ("Fx", "Fy", "Fz", "mu_peak", "slip", "slip_peak") for w in WHEELS]
     + [f"abs.{q}_{w}" for q in ("abs_active", "u_valve") for w in WHEELS]
 )
 
@@ -122,8 +144,12 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def compute_kpis(sig: Mapping[str, np.ndarray], v_stop: float = 0.1) -> dict[str, float | bool | None]:
-    """KPIs of one run from its recorded signals (see the module docstring)."""
+def compute_kpis(sig: Mapping[str, np.ndarray], v_stop: float = 0.1,
+                 wheelbase: float = WHEELBASE) -> dict[str, float | bool | None]:
+    """KPIs of one run from its recorded signals (see the module docstring); `wheelbase` [m] is L of the
+    yaw reference of `yaw_deviation_deg`."""
+    if not (wheelbase > 0.0):
+        raise KpiError(f"wheelbase must be > 0, got {wheelbase!r}")
     missing = [n for n in REQUIRED_SIGNALS if n not in _names(sig)]
     if missing:
         raise KpiError(f"cannot compute KPIs, signals missing: {', '.join(missing)}")
@@ -154,6 +180,9 @@ def compute_kpis(sig: Mapping[str, np.ndarray], v_stop: float = 0.1) -> dict[str
                 for i in WHEELS)
     den = _trapz(avail[w], tw)
     adhesion = _trapz(fx[w], tw) / den if den > 0.0 else math.nan
+    fxy = sum(np.hypot(np.asarray(sig[f"plant.Fx_{i}"], dtype=float), np.asarray(sig[f"plant.Fy_{i}"], dtype=float))
+              for i in WHEELS)
+    combined = _trapz(fxy[w], tw) / den if den > 0.0 else math.nan
 
     controlled = [i for i in WHEELS if np.any(np.asarray(sig[f"abs.abs_active_{i}"])[w] > 0.5)] or list(WHEELS)
     err = np.concatenate([np.asarray(sig[f"plant.slip_{i}"], dtype=float)[w]
@@ -169,7 +198,13 @@ def compute_kpis(sig: Mapping[str, np.ndarray], v_stop: float = 0.1) -> dict[str
     x = np.asarray(sig["plant.x"], dtype=float)
     y = np.asarray(sig["plant.y"], dtype=float)
     r = slice(k_on, k_stop + 1)
-    yaw_dev = float(np.degrees(np.max(np.abs(psi[r] - psi[k_on]))))
+    yaw_angle = float(np.degrees(np.max(np.abs(psi[r] - psi[k_on]))))
+    psi_ref = psi[k_on] + _yaw_reference(sig, t, r, wheelbase)
+    yaw_dev = float(np.degrees(np.max(np.abs(psi[r] - psi_ref))))
+    vx = np.asarray(sig["plant.v_x"], dtype=float)[r]
+    vy = np.asarray(sig["plant.v_y"], dtype=float)[r]
+    moving = v[r] > SIDESLIP_MIN_SPEED
+    sideslip = float(np.degrees(np.max(np.abs(np.arctan2(vy[moving], vx[moving]))))) if moving.any() else math.nan
     lat = -(x[r] - x[k_on]) * math.sin(psi[k_on]) + (y[r] - y[k_on]) * math.cos(psi[k_on])
     lat_dev = float(np.max(np.abs(lat)))
 
@@ -185,15 +220,27 @@ def compute_kpis(sig: Mapping[str, np.ndarray], v_stop: float = 0.1) -> dict[str
         "stopping_time_s": float(t[k_stop] - t[k_on]),
         "mean_decel_mps2": float((v[k_a] - v[k_b]) / dt_w) if dt_w > 0 else math.nan,
         "adhesion_utilisation": float(adhesion),
+        "combined_utilisation": float(combined),
         "slip_rms_error": slip_rms,
         "wheel_lock_time_s": lock_time,
         "yaw_deviation_deg": yaw_dev,
+        "yaw_angle_deg": yaw_angle,
+        "sideslip_max_deg": sideslip,
         "lateral_deviation_m": lat_dev,
         "valve_switches": switches,
         "v0_mps": v0,
         "brake_onset_s": float(t[k_on]),
         "stopped": bool(stopped),
     }
+
+
+def _yaw_reference(sig: Mapping[str, np.ndarray], t: np.ndarray, r: slice, wheelbase: float) -> np.ndarray:
+    """Integral from t[r.start] of v_x delta / L (trapezoidal), at the samples of r (all 0 without plant.steer)."""
+    if "plant.steer" not in _names(sig):
+        return np.zeros(len(t[r]))
+    rate = np.asarray(sig["plant.v_x"], dtype=float)[r] * np.asarray(sig["plant.steer"], dtype=float)[r] / wheelbase
+    inc = 0.5 * (rate[1:] + rate[:-1]) * np.diff(t[r])
+    return np.concatenate([[0.0], np.cumsum(inc)])
 
 
 def _names(sig: Mapping[str, np.ndarray]) -> set[str]:

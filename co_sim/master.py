@@ -649,7 +649,8 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
         if scn.lap is not None:
             kpis = compute_lap_kpis(data, read_track(scn.lap.track_file), laps=scn.lap.laps)
         else:
-            kpis = compute_kpis(data, v_stop=scn.v_stop)
+            kpis = compute_kpis(data, v_stop=scn.v_stop,
+                                wheelbase=float(scn.parameters["plant"].get("wheelbase", 1.57)))
     return RunResult(data, kpis, meta)
 
 

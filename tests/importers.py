@@ -37,8 +37,9 @@ W = ("fl", "fr", "rl", "rr")
 PHYSICAL = (["plant.v_x", "plant.s", "plant.a_x", "plant.p_master", "abs.v_ref"]
             + [f"plant.{q}_{w}" for q in ("omega", "slip", "p", "Fx", "Fz", "mu_peak", "slip_peak") for w in W]
             + [f"abs.{q}_{w}" for q in ("slip_est", "p_ref", "abs_active") for w in W])
-KPIS = ("stopping_distance_m", "stopping_time_s", "mean_decel_mps2", "adhesion_utilisation", "slip_rms_error",
-        "wheel_lock_time_s", "yaw_deviation_deg", "lateral_deviation_m", "valve_switches")
+KPIS = ("stopping_distance_m", "stopping_time_s", "mean_decel_mps2", "adhesion_utilisation", "combined_utilisation",
+        "slip_rms_error", "wheel_lock_time_s", "yaw_deviation_deg", "yaw_angle_deg", "sideslip_max_deg",
+        "lateral_deviation_m", "valve_switches")
 CONTINUOUS_KPIS = tuple(k for k in KPIS if k != "valve_switches")
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
@@ -358,9 +359,10 @@ def kpi_differences(a: dict[str, object], b: dict[str, object], names: tuple[str
     """Relative difference |a - b| / max(|b|, floor) per KPI.
 
     The floors make 1 % of them an absolute tolerance for KPIs that are near zero in a straight stop:
-    0.01 deg of yaw, 1 mm of lateral deviation, 1 ms (one sample) of wheel lock, 1e-4 of slip RMS error."""
-    floor = {"yaw_deviation_deg": 1.0, "lateral_deviation_m": 0.1, "wheel_lock_time_s": 0.1,
-             "slip_rms_error": 0.01}
+    0.01 deg of yaw and of sideslip, 1 mm of lateral deviation, 1 ms (one sample) of wheel lock, 1e-4 of slip RMS
+    error."""
+    floor = {"yaw_deviation_deg": 1.0, "yaw_angle_deg": 1.0, "sideslip_max_deg": 1.0, "lateral_deviation_m": 0.1,
+             "wheel_lock_time_s": 0.1, "slip_rms_error": 0.01}
     out = {}
     for n in names:
         x, y = float(a[n]), float(b[n])

@@ -28,6 +28,7 @@ def constant_decel_run(v0=25.0, a=10.0, t_on=0.2, t_end=None):
         sig[f"plant.Fz_{w}"] = np.full_like(t, 700.0)
         sig[f"plant.mu_peak_{w}"] = np.full_like(t, 1.5)
         sig[f"plant.Fx_{w}"] = -0.8 * 1.5 * 700.0 * (t >= t_on)
+        sig[f"plant.Fy_{w}"] = np.zeros_like(t)
         sig[f"plant.slip_peak_{w}"] = np.full_like(t, 0.12)
         sig[f"plant.slip_{w}"] = np.where(t >= t_on, 0.17, 0.0)
         sig[f"abs.abs_active_{w}"] = (t >= t_on).astype(float)
@@ -123,6 +124,127 @@ def test_lateral_deviation_is_measured_from_the_initial_heading():
     k = compute_kpis(sig)
     assert k["lateral_deviation_m"] == pytest.approx(0.0, abs=1e-9)
     assert k["yaw_deviation_deg"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_combined_utilisation_of_constant_forces():
+    sig, _ = constant_decel_run()
+    t = sig["time"]
+    # Fx = 0.6 mu Fz, Fy = 0.8 mu Fz on every wheel from brake onset on: |F| = mu Fz -> 1.0; adhesion stays 0.6
+    for w in WHEELS:
+        sig[f"plant.Fx_{w}"] = -0.6 * 1.5 * 700.0 * (t >= 0.2)
+        sig[f"plant.Fy_{w}"] = 0.8 * 1.5 * 700.0 * (t >= 0.2)
+    k = compute_kpis(sig)
+    assert k["adhesion_utilisation"] == pytest.approx(0.6, rel=1e-9)
+    assert k["combined_utilisation"] == pytest.approx(1.0, rel=1e-9)
+    # front wheels Fy only (0.5 mu Fz), rear wheels Fx only (0.3 mu Fz): (2 * 0.5 + 2 * 0.3) / 4 = 0.4
+    for w in ("fl", "fr"):
+        sig[f"plant.Fx_{w}"] = np.zeros_like(t)
+        sig[f"plant.Fy_{w}"] = np.full_like(t, -0.5 * 1.5 * 700.0)
+    for w in ("rl", "rr"):
+        sig[f"plant.Fx_{w}"] = np.full_like(t, -0.3 * 1.5 * 700.0)
+        sig[f"plant.Fy_{w}"] = np.zeros_like(t)
+    k = compute_kpis(sig)
+    assert k["combined_utilisation"] == pytest.approx(0.4, rel=1e-9)
+    assert k["adhesion_utilisation"] == pytest.approx(0.15, rel=1e-9)
+
+
+def test_combined_equals_adhesion_without_lateral_force():
+    sig, _ = constant_decel_run()
+    k = compute_kpis(sig)
+    assert k["combined_utilisation"] == k["adhesion_utilisation"]
+
+
+def test_sideslip_of_a_constant_sideslip_run():
+    sig, _ = constant_decel_run(v0=25.0, a=10.0, t_on=0.2)
+    v = sig["plant.v_x"].copy()
+    beta = math.radians(-7.0)
+    sig["plant.v_x"], sig["plant.v_y"] = v * math.cos(beta), v * math.sin(beta)
+    k = compute_kpis(sig)
+    assert k["sideslip_max_deg"] == pytest.approx(7.0, rel=1e-9)
+    # the speed is unchanged, so are the other KPIs
+    assert k["stopping_time_s"] == compute_kpis(constant_decel_run(v0=25.0, a=10.0, t_on=0.2)[0])["stopping_time_s"]
+
+
+def test_sideslip_ignores_slow_samples_and_samples_outside_the_stop():
+    sig, _ = constant_decel_run(v0=25.0, a=10.0, t_on=0.2)
+    t, v = sig["time"], sig["plant.v_x"].copy()
+    beta = np.where(v > 1.0, math.radians(3.0), math.radians(80.0))  # a spin near standstill: ignored
+    beta[t < 0.2 - 1e-9] = math.radians(20.0)                        # before brake onset: ignored
+    sig["plant.v_x"], sig["plant.v_y"] = v * np.cos(beta), v * np.sin(beta)
+    assert compute_kpis(sig)["sideslip_max_deg"] == pytest.approx(3.0, rel=1e-9)
+    # straight: 0; never above 1 m/s after brake onset: NaN
+    assert compute_kpis(constant_decel_run()[0])["sideslip_max_deg"] == 0.0
+    slow, _ = constant_decel_run(v0=0.9, a=1.0, t_on=0.2)
+    assert math.isnan(compute_kpis(slow)["sideslip_max_deg"])
+
+
+def circle_run(R=40.0, L=1.57, v0=25.0, a=8.0, t_on=0.2, psi0=0.3):
+    """A constant-decel stop on a circle of radius R, neutral steer (v_y = 0, yaw rate v / R), delta = L / R."""
+    sig, _ = constant_decel_run(v0=v0, a=a, t_on=t_on)
+    s = sig["plant.s"]
+    sig["plant.psi"] = psi0 + s / R
+    sig["plant.x"] = R * np.sin(s / R)
+    sig["plant.y"] = R * (1.0 - np.cos(s / R))
+    sig["plant.steer"] = np.full_like(s, L / R)
+    return sig
+
+
+def test_yaw_deviation_is_zero_on_the_circle_the_steering_asks_for():
+    R, L = 40.0, 1.57
+    sig = circle_run(R, L)
+    k = compute_kpis(sig, wheelbase=L)
+    assert k["yaw_deviation_deg"] == pytest.approx(0.0, abs=1e-9)
+    # the raw yaw angle is the arc travelled over R
+    assert k["yaw_angle_deg"] == pytest.approx(math.degrees(k["stopping_distance_m"] / R), rel=1e-9)
+    assert k["yaw_angle_deg"] > 40.0
+    assert k["sideslip_max_deg"] == 0.0
+
+
+def test_yaw_deviation_of_a_car_that_ploughs_straight_on():
+    """Steering held at L/R but the car keeps its heading (locked fronts): the deviation is the yaw asked for."""
+    R, L, v0, a = 40.0, 1.57, 25.0, 8.0
+    sig = circle_run(R, L, v0=v0, a=a)
+    sig["plant.psi"] = np.full_like(sig["time"], 0.3)
+    k = compute_kpis(sig, wheelbase=L)
+    t_first = 0.2 + (v0 - 0.1) / a
+    d = v0 * (t_first - 0.2) - 0.5 * a * (t_first - 0.2) ** 2   # v_x integrated from onset to the stop
+    assert k["yaw_deviation_deg"] == pytest.approx(math.degrees(d / R), abs=math.degrees(v0 * 2 * DT / R))
+    assert k["yaw_angle_deg"] == 0.0
+    # a wheelbase twice as long asks for half the yaw
+    assert compute_kpis(sig, wheelbase=2 * L)["yaw_deviation_deg"] == pytest.approx(k["yaw_deviation_deg"] / 2,
+                                                                                     rel=1e-12)
+
+
+def test_yaw_reference_follows_a_steering_ramp():
+    """v_x constant 20 m/s, delta ramps 0 -> 0.04 rad over 0.5 s from onset, heading constant:
+    psi_ref - psi_on = v / L (0.04 / 0.5 * tau^2 / 2) during the ramp, + v / L 0.04 (tau - 0.25) after."""
+    t = np.arange(0.0, 1.0 + DT / 2, DT)
+    v, L, t_on = 20.0, 1.6, 0.1
+    tau = np.clip(t - t_on, 0.0, None)
+    n = len(t)
+    sig = {k: x[:n] for k, x in constant_decel_run()[0].items()}  # tyre and ABS signals (3 s long) cut to 1 s
+    sig.update({"time": t, "plant.v_x": np.full(n, v), "plant.v_y": np.zeros(n), "plant.psi": np.zeros(n),
+                "plant.s": v * t, "plant.x": v * t, "plant.y": np.zeros(n),
+                "plant.p_master": np.where(t >= t_on - 1e-9, 80e5, 0.0),
+                "plant.steer": 0.04 * np.clip(tau / 0.5, 0.0, 1.0)})
+    k = compute_kpis(sig, wheelbase=L)
+    tau_end = t[-1] - t_on
+    # trapezoid of a piecewise-linear delta with its kink on a sample: exact
+    assert k["yaw_deviation_deg"] == pytest.approx(math.degrees(v / L * 0.04 * (tau_end - 0.25)), rel=1e-9)
+    assert k["stopped"] is False
+
+
+def test_yaw_deviation_without_steering_is_the_yaw_angle():
+    sig, _ = constant_decel_run(v0=25.0, a=10.0, t_on=0.2)
+    t = sig["time"]
+    sig["plant.psi"] = 0.1 + 0.05 * np.sin(2 * np.pi * (t - 0.2) / 2.0) * (t >= 0.2)
+    k = compute_kpis(sig)
+    assert "plant.steer" not in sig
+    assert k["yaw_deviation_deg"] == k["yaw_angle_deg"]
+    sig["plant.steer"] = np.zeros_like(t)
+    assert compute_kpis(sig)["yaw_deviation_deg"] == k["yaw_angle_deg"]
+    with pytest.raises(KpiError, match="wheelbase"):
+        compute_kpis(sig, wheelbase=0.0)
 
 
 def test_valve_switches_count_state_changes():
