@@ -21,14 +21,17 @@ Example (all keys optional; defaults in brackets)::
 
     [driver]                             # the Driver FMU (component `driver`)
     mode = 1                             # 1 straight-line brake test, 2 lap [1]
-    # mode 1: hold the speed (or coast), ramp the master-cylinder pressure, steering held
+    # mode 1: hold the speed (or coast), ramp the master-cylinder pressure, steering held (or ramped)
     pressure_bar = 100.0                 # -> driver.p_brake [100]
     t_brake = 0.1                        # ramp start [s] -> driver.t_brake [0.1]
     ramp_s = 0.1                         # ramp duration [s] -> driver.t_ramp [0.1]
     steer_deg = 0.0                      # front road-wheel angle [deg] -> driver.steer_hold [0]
+    steer_t0 = 0.0                       # steering 0 before this time [s] -> driver.steer_t0 [0]
+    steer_ramp = 0.0                     # then linear from 0 to steer_deg over this time [s]
+                                         # -> driver.steer_ramp [0]; e.g. trail braking: steer_t0 = t_brake
     hold_speed = false                   # true: drive torque holds v0 until t_brake; false: coast
                                          # (driver.T_drive_max = 0) [false]
-    # mode 2 (a lap) instead of the four keys above:
+    # mode 2 (a lap) instead of the seven keys above:
     #   track_file = "tracks/fsg.csv"    # -> driver.track_file, relative to this file
     #                                    # (CSV s_m,x_m,y_m,w_left_m,w_right_m) [the FMU's resources/fsg.csv]
     # in either mode any other key is a parameter of the Driver FMU by its name, checked against its
@@ -118,6 +121,8 @@ SCHEMA: dict[str, Any] = {
         "t_brake": Key(NUM, 0.0, 60.0, doc="s"),
         "ramp_s": Key(NUM, 0.0, 10.0, doc="s"),
         "steer_deg": Key(NUM, -45.0, 45.0, doc="deg"),
+        "steer_t0": Key(NUM, 0.0, 60.0, doc="s"),
+        "steer_ramp": Key(NUM, 0.0, 10.0, doc="s"),
         "hold_speed": Key("bool"),
         "mode": Key("int", 1, 2),
         "track_file": Key("str"),
@@ -165,10 +170,12 @@ SECTION_PARAMS = {
     "driver.t_brake": "driver.t_brake",
     "driver.t_ramp": "driver.ramp_s",
     "driver.steer_hold": "driver.steer_deg",
+    "driver.steer_t0": "driver.steer_t0",
+    "driver.steer_ramp": "driver.steer_ramp",
 }
 # [driver] keys of the straight-line brake test (mode 1) and the driver parameters they set
 BRAKE_TEST_KEYS = {"pressure_bar": "p_brake", "t_brake": "t_brake", "ramp_s": "t_ramp", "steer_deg": "steer_hold",
-                   "hold_speed": "T_drive_max"}
+                   "steer_t0": "steer_t0", "steer_ramp": "steer_ramp", "hold_speed": "T_drive_max"}
 
 
 @dataclass(frozen=True)
@@ -177,7 +184,17 @@ class Driver:
     pressure: float = 100e5     # Pa
     t_brake: float = 0.1        # s
     ramp: float = 0.1           # s
-    steer: float = 0.0          # rad
+    steer: float = 0.0          # rad, held from steer_t0 + steer_ramp on
+    steer_t0: float = 0.0       # s, steering 0 before it
+    steer_ramp: float = 0.0     # s, linear ramp 0 -> steer
+
+    def steer_at(self, t: float) -> float:
+        """The Driver FMU's (mode 1) steering at time t."""
+        if t < self.steer_t0:
+            return 0.0
+        if self.steer_ramp > 0.0 and t < self.steer_t0 + self.steer_ramp:
+            return self.steer * ((t - self.steer_t0) / self.steer_ramp)
+        return self.steer
 
     def p_master(self, t: float) -> float:
         if t < self.t_brake:
@@ -529,10 +546,12 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
     if "driver" in params:
         pd = params["driver"]
         driver = Driver(pressure=float(pd["p_brake"]), t_brake=float(pd["t_brake"]), ramp=float(pd["t_ramp"]),
-                        steer=float(pd["steer_hold"]))
+                        steer=float(pd["steer_hold"]), steer_t0=float(pd.get("steer_t0", 0.0)),
+                        steer_ramp=float(pd.get("steer_ramp", 0.0)))
     else:
         driver = Driver(pressure=float(dr.get("pressure_bar", 100.0)) * 1e5, t_brake=float(dr.get("t_brake", 0.1)),
-                        ramp=float(dr.get("ramp_s", 0.1)), steer=math.radians(float(dr.get("steer_deg", 0.0))))
+                        ramp=float(dr.get("ramp_s", 0.1)), steer=math.radians(float(dr.get("steer_deg", 0.0))),
+                        steer_t0=float(dr.get("steer_t0", 0.0)), steer_ramp=float(dr.get("steer_ramp", 0.0)))
     if "p_master" in system.components["plant"].variables:
         sv = system.components["plant"].variables["p_master"]
         if sv.max is not None and driver.pressure > float(sv.max):
@@ -591,8 +610,11 @@ def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, d
         if laps is not None:
             c.fail("stop.laps", "only for a lap (driver.mode = 2)")
         # the documented defaults, whatever the SSP binds (the default SSP binds the same values)
-        defaults = {"pressure_bar": 100.0, "t_brake": 0.1, "ramp_s": 0.1, "steer_deg": 0.0, "hold_speed": False}
+        defaults = {"pressure_bar": 100.0, "t_brake": 0.1, "ramp_s": 0.1, "steer_deg": 0.0, "steer_t0": 0.0,
+                    "steer_ramp": 0.0, "hold_speed": False}
         for k, var in BRAKE_TEST_KEYS.items():
+            if k not in dr and var not in comp.variables:
+                continue  # a Driver FMU from before the key (steer_t0, steer_ramp): its behaviour is the default
             v = dr.get(k, defaults[k])
             if k == "pressure_bar":
                 set_param(f"driver.{k}", "driver", var, float(v) * 1e5)

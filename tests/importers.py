@@ -123,7 +123,7 @@ def stimulus_from_scenario(scn, ssp: SspSystem, steps: int) -> Stimulus:
             if n == "p_master":
                 inputs[(comp, n)] = drv.p_master
             elif n == "steer":
-                inputs[(comp, n)] = lambda t, s=drv.steer: s
+                inputs[(comp, n)] = drv.steer_at
             elif n.startswith("mu_"):
                 inputs[(comp, n)] = lambda t, m=mu: m
     initial: dict[tuple[str, str], Value] = {}

@@ -237,6 +237,42 @@ def test_brake_test_mode_holds_v0_then_ramps_the_pressure():
     assert (r[~before, 4] == 0).all()
 
 
+def test_brake_test_mode_ramps_the_steering():
+    """steer_t0 = 0.3 s, steer_ramp = 0.4 s, steer_hold = 0.05 rad: 0 before 0.3 s, 0.05 (t - 0.3) / 0.4
+    up to 0.7 s, then 0.05 (the outputs of the step starting at t are those at t)."""
+    drv = LoggedSlave(FMU)
+    try:
+        drv.set(mode=1, v0=20.0, t_brake=0.3, steer_hold=0.05, steer_t0=0.3, steer_ramp=0.4)
+        drv.initialize(v_x=20.0)
+        inp = [drv.vr[n] for n in ("x", "y", "psi", "v_x", "s")]
+        h, steer = 1e-3, {}
+        for k in range(1000):
+            t = k * h
+            drv.slave.setReal(inp, [20.0 * t, 0.0, 0.0, 20.0, 20.0 * t])
+            drv.slave.doStep(t, h)
+            steer[k] = drv.slave.getReal([drv.vr["steer"]])[0]
+    finally:
+        drv.free()
+    for k, expected in ((0, 0.0), (299, 0.0), (300, 0.0), (400, 0.0125), (500, 0.025), (600, 0.0375),
+                        (699, 0.05 * 0.399 / 0.4), (700, 0.05), (999, 0.05)):
+        assert steer[k] == pytest.approx(expected, abs=1e-15), (k, steer[k])
+    # linear inside the ramp
+    inside = np.array([steer[k] for k in range(300, 700)])
+    assert np.allclose(np.diff(inside), 0.05 * 1e-3 / 0.4, rtol=0, atol=1e-12)
+
+
+def test_brake_test_steering_defaults_hold_from_the_start():
+    drv = LoggedSlave(FMU)
+    try:
+        drv.set(mode=1, v0=20.0, steer_hold=0.03)
+        drv.initialize(v_x=20.0)
+        assert drv.slave.getReal([drv.vr["steer"]])[0] == 0.03
+        drv.slave.doStep(0.0, 1e-3)
+        assert drv.slave.getReal([drv.vr["steer"]])[0] == 0.03
+    finally:
+        drv.free()
+
+
 def test_outputs_in_initialization_mode_match_those_after_it():
     # importers such as libcosim read outputs before fmi2ExitInitializationMode
     drv = LoggedSlave(FMU)

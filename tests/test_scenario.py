@@ -224,3 +224,34 @@ def test_driver_ramp_array_equals_pointwise():
     t = np.linspace(0.0, 1.0, 1001)
     for d in (Driver(100e5, 0.1, 0.1), Driver(50e5, 0.0, 0.0), Driver(80e5, 0.2, 0.05)):
         np.testing.assert_array_equal(d.p_master_array(t), [d.p_master(float(x)) for x in t])
+
+
+def test_steering_ramp_keys_reach_the_driver(tmp_path, system):
+    p = write(tmp_path, "[driver]\nsteer_deg = 2.0\nt_brake = 0.1\nsteer_t0 = 0.1\nsteer_ramp = 0.4\n")
+    scn = load_scenario(p, system=system)
+    pd = scn.parameters["driver"]
+    assert (pd["steer_t0"], pd["steer_ramp"]) == (0.1, 0.4)
+    assert pd["steer_hold"] == pytest.approx(math.radians(2.0))
+    d = scn.driver
+    assert (d.steer_t0, d.steer_ramp) == (0.1, 0.4)
+    assert d.steer_at(0.05) == 0.0 and d.steer_at(0.1) == 0.0
+    assert d.steer_at(0.2) == pytest.approx(math.radians(2.0) * 0.25)
+    assert d.steer_at(0.5) == d.steer_at(3.0) == d.steer
+    # the defaults: held from t = 0, whatever the SSP binds
+    scn = load_scenario(write(tmp_path, "[driver]\nsteer_deg = 1.0\n"), system=system)
+    assert (scn.parameters["driver"]["steer_t0"], scn.parameters["driver"]["steer_ramp"]) == (0.0, 0.0)
+    assert scn.driver.steer_at(0.0) == scn.driver.steer == pytest.approx(math.radians(1.0))
+
+
+def test_steering_ramp_keys_are_validated(tmp_path, system):
+    msg, _ = err(tmp_path, "[driver]\nsteer_ramp = 11.0\n", system)
+    assert "'driver.steer_ramp'" in msg and "out of range" in msg and "<= 10" in msg
+    msg, _ = err(tmp_path, "[driver]\nsteer_t0 = -0.1\n", system)
+    assert "'driver.steer_t0'" in msg and "out of range" in msg
+    msg, _ = err(tmp_path, '[driver]\nsteer_t0 = "soon"\n', system)
+    assert "'driver.steer_t0'" in msg and "expected a number" in msg
+    msg, _ = err(tmp_path, "[driver]\nmode = 2\nsteer_ramp = 0.4\n", system)
+    assert "'driver.steer_ramp'" in msg and "only for the straight-line brake test" in msg
+    msg, _ = err(tmp_path, '[parameters]\n"driver.steer_t0" = 0.2\n', system)
+    assert "set by the scenario key 'driver.steer_t0'" in msg
+

@@ -21,7 +21,7 @@ typedef struct {
     /* parameters */
     char track_file[FMU_STRLEN];
     int track_type, mode, lateral_mode, n_laps;
-    double v0, t_brake, p_brake, t_ramp, steer_hold;
+    double v0, t_brake, p_brake, t_ramp, steer_hold, steer_t0, steer_ramp;
     double preview_min, preview_time, stanley_gain, steer_max, steer_rate_max, wheelbase, l_rear;
     double mu, mass, ClA, CdA, rho_air, Crr, weight_front, T_drive_max, P_max, r_wheel;
     double brake_gain_front, brake_gain_rear, p_master_max, p_rate_max, aggressiveness, brake_ff_gain, v_max;
@@ -64,7 +64,11 @@ static const FmuVar vars[] = {
     PAR("t_brake", t_brake, 0.5, 0, 1e6, "s", NULL, "mode 1: start of the brake ramp"),
     PAR("p_brake", p_brake, 100 * BAR, 0, 250 * BAR, "Pa", "bar", "mode 1: master pressure at the end of the ramp"),
     PAR("t_ramp", t_ramp, 0.1, 0, 10, "s", NULL, "mode 1: duration of the pressure ramp"),
-    PAR("steer_hold", steer_hold, 0, -0.6, 0.6, "rad", "deg", "mode 1: steering angle held"),
+    PAR("steer_hold", steer_hold, 0, -0.6, 0.6, "rad", "deg",
+        "mode 1: steering angle held (reached at steer_t0 + steer_ramp)"),
+    PAR("steer_t0", steer_t0, 0, 0, 1e6, "s", NULL, "mode 1: start of the steering ramp (steering 0 before it)"),
+    PAR("steer_ramp", steer_ramp, 0, 0, 10, "s", NULL,
+        "mode 1: duration of the linear steering ramp from 0 to steer_hold (0: a step at steer_t0)"),
     PAR("preview_min", preview_min, 2.0, 0.5, 50, "m", NULL, "path follower look-ahead at standstill"),
     PAR("preview_time", preview_time, 0.15, 0, 5, "s", NULL, "look-ahead growth with speed (look-ahead = "
         "preview_min + preview_time v_x)"),
@@ -292,7 +296,13 @@ static void brake_test_commands(DriverData *d, double t, double dt) {
     double c = cos(d->psi0), sn = sin(d->psi0);
     d->s_track = d->s;
     d->lateral_error = -(d->x - d->x0) * sn + (d->y - d->y0) * c;
-    d->steer = d->steer_hold;
+    if (t < d->steer_t0) {
+        d->steer = 0.0;
+    } else if (d->steer_ramp > 0.0 && t < d->steer_t0 + d->steer_ramp) {
+        d->steer = d->steer_hold * ((t - d->steer_t0) / d->steer_ramp);
+    } else {
+        d->steer = d->steer_hold;
+    }
     if (t < d->t_brake) {
         LongParams lp = long_params(d);
         LongCmd cmd;
