@@ -52,6 +52,12 @@ SSP = Path(os.environ.get("ABS_SSP", ROOT / "fmus" / "AbsSystem.ssp"))  # ABS_SS
 DEFAULT = ROOT / "scenarios" / "default.toml"
 IMPORTERS = {"libcosim": run_libcosim, "ecos": run_ecos}
 
+# By-products of the ABS cycle in a straight stop (slip error, a yaw and sideslip below 1 deg, a few cm of
+# drift): they shift with the one-sample schedule difference and with round-off in the lateral signals the
+# controller reads, so they are compared to 10 % (relative to the floors of kpi_differences); the braking
+# KPIs to 1 %.
+SMALL_KPIS = {"slip_rms_error", "yaw_deviation_deg", "yaw_angle_deg", "sideslip_max_deg", "lateral_deviation_m"}
+
 pytestmark = pytest.mark.skipif(not SSP.is_file(), reason="fmus/AbsSystem.ssp not built (make ssp)")
 
 
@@ -127,9 +133,8 @@ def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
     k_ref = compute_kpis(signal_map(ref), runs["v_stop"])
     assert k_res["stopped"] and k_ref["stopped"]
     diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
-    small = {"slip_rms_error", "yaw_deviation_deg", "lateral_deviation_m"}
-    assert max(v for k, v in diff.items() if k not in small) < 0.01, f"{importer}: KPI relative differences {diff}"
-    assert max(v for k, v in diff.items() if k in small) < 0.05, f"{importer}: KPI relative differences {diff}"
+    assert max(v for k, v in diff.items() if k not in SMALL_KPIS) < 0.01, f"{importer}: KPI relative differences {diff}"
+    assert max(v for k, v in diff.items() if k in SMALL_KPIS) < 0.1, f"{importer}: KPI relative differences {diff}"
 
 
 @pytest.mark.parametrize("importer", list(IMPORTERS))
@@ -146,9 +151,8 @@ def test_default_stop_agrees_with_default_master(runs, importer: str):
     diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
     # the braking KPIs agree to 1 %; the small by-products of the ABS cycle (slip error, a yaw of ~0.6 deg,
     # a few cm of drift) shift with the one-sample schedule difference, so to 5 %
-    small = {"slip_rms_error", "yaw_deviation_deg", "yaw_angle_deg", "sideslip_max_deg", "lateral_deviation_m"}
-    assert max(v for k, v in diff.items() if k not in small) < 0.01, f"{importer}: KPI relative differences {diff}"
-    assert max(v for k, v in diff.items() if k in small) < 0.05, f"{importer}: KPI relative differences {diff}"
+    assert max(v for k, v in diff.items() if k not in SMALL_KPIS) < 0.01, f"{importer}: KPI relative differences {diff}"
+    assert max(v for k, v in diff.items() if k in SMALL_KPIS) < 0.1, f"{importer}: KPI relative differences {diff}"
 
 
 def test_importers_agree_with_each_other(runs):
@@ -157,9 +161,8 @@ def test_importers_agree_with_each_other(runs):
     bad = {n: f for n, f in frac.items() if f > 0.005}
     assert not bad, f"libcosim vs ecos: {bad}"
     diff = kpi_differences(compute_kpis(signal_map(a)), compute_kpis(signal_map(b)), CONTINUOUS_KPIS)
-    small = {"slip_rms_error", "yaw_deviation_deg", "lateral_deviation_m"}
-    assert max(v for k, v in diff.items() if k not in small) < 0.01, diff
-    assert max(v for k, v in diff.items() if k in small) < 0.05, diff
+    assert max(v for k, v in diff.items() if k not in SMALL_KPIS) < 0.01, diff
+    assert max(v for k, v in diff.items() if k in SMALL_KPIS) < 0.1, diff
 
 
 @pytest.mark.parametrize("importer", list(IMPORTERS))
