@@ -22,7 +22,7 @@ LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench fuzz memcheck cross-check clean
+.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean
 
 all: fmus ssp default
 
@@ -119,6 +119,11 @@ cross-check: fmus
 	  p = [x for d in glob.glob("$(BUILD)/cross-check/fmus/2.0/cs/linux64/*/*/*") for x in v(d)]; print("\n".join(p) or "cross-check layout: no problems"); sys.exit(bool(p))'
 
 # Long checks, not part of `make test`.
+# Issue 10's targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
+# targets)" of BENCHMARKS.md (written also when a target is missed; then make reports the failure).
+targets: fmus ssp
+	$(PY) -m co_sim targets --workers 2 --out out/targets --benchmarks BENCHMARKS.md
+
 fuzz: fmus
 	$(PY) tests/fuzz_run.py --sequences 10000
 

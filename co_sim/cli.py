@@ -1,4 +1,4 @@
-"""Command line: python -m co_sim {default,run,compare,sweep,plot,tune,build-ssp}."""
+"""Command line: python -m co_sim {default,run,compare,sweep,targets,plot,tune,build-ssp}."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from .kpi import format_table
+from .results import atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -114,6 +115,30 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     return 0 if not bad else 1
 
 
+def cmd_targets(a: argparse.Namespace) -> int:
+    import time
+
+    from . import targets as tg
+
+    t0 = time.perf_counter()
+    files = a.scenarios or (tg.default_scenarios(a.matrix) if a.matrix else None)
+    results = tg.evaluate_targets(files, algorithms=a.algorithms.split(","), workers=a.workers)
+    body = tg.section(results, time.perf_counter() - t0)
+    print(tg.markdown_table(results), end="")
+    if a.md:
+        atomic_write_text(a.md, body)
+        print(f"wrote {a.md}")
+    if a.benchmarks:
+        tg.update_markdown(a.benchmarks, body)
+        print(f"updated the section '{tg.SECTION_HEADING}' in {a.benchmarks}")
+    if a.out:
+        out = Path(a.out)
+        tg.write_json(out / "targets.json", results)
+        atomic_write_text(out / "targets.md", body)
+        print(f"wrote {out / 'targets.json'}, {out / 'targets.md'}")
+    return 0 if all(r.ok for r in results) else 1
+
+
 def cmd_plot(a: argparse.Namespace) -> int:
     from .plots import plot_overlay, plot_run
     from .results import read_csv
@@ -184,6 +209,17 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, help="address of an existing dask scheduler")
     p.add_argument("--save-csv", action="store_true", help="keep each case's result.csv under OUT/cases/")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("targets", help="issue 10 targets: every stability scenario without ABS and with each "
+                                       "algorithm; exit 1 when a target is missed")
+    p.add_argument("scenarios", nargs="*", help="scenario files [the stability matrix and the Burckhardt jumps]")
+    p.add_argument("--matrix", default=None, help="take the scenarios of this sweep file instead")
+    p.add_argument("--algorithms", default="fuzzy,pid,threshold,sliding_mode", help="comma-separated")
+    p.add_argument("--workers", type=int, default=2, help="processes (1: in this process)")
+    p.add_argument("--out", default=None, help="write targets.json and targets.md into this folder")
+    p.add_argument("--md", default=None, help="write the section (heading, table, summary) to this file")
+    p.add_argument("--benchmarks", default=None,
+                   help="replace the targets section of this Markdown file (e.g. BENCHMARKS.md), keep the rest")
+    p.set_defaults(func=cmd_targets)
     p = sub.add_parser("plot", help="plots of the runs in DIR")
     p.add_argument("dir")
     p.set_defaults(func=cmd_plot)
