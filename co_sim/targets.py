@@ -264,7 +264,7 @@ def evaluate_targets(scenarios: Iterable[str | os.PathLike] | None = None, algor
 
 # ------------------------------------------------------------ reporting
 def pct(a: float, b: float) -> str:
-    return f"{100.0 * (a / b - 1.0):+.1f} %" if b > 0 else "-"
+    return f"{100.0 * (a / b - 1.0):+.2f} %" if b > 0 else "-"
 
 
 def _f(k: Kpis, name: str, fmt: str) -> str:
