@@ -151,9 +151,10 @@ def test_gma_off_leaves_the_front_wheels_independent() -> None:
     assert out.u_valve[1] == 1.0 and out.p_ref[1] == 100 * BAR
 
 
-def first_release_time(sig_b: float, dv: float = 0.02, v0: float = 25.0) -> float:
+def first_release_time(sig_b: float, dv: float | None = None, v0: float = 25.0) -> float:
     """Hand calculation of the schedule: the first release is due when the drift the bias
     uncertainty allows, sig_b t, reaches est_anchor_dv v(t) = dv (v0 - DECEL t)."""
+    dv = Core().get("est_anchor_dv") if dv is None else dv
     return dv * v0 / (sig_b + dv * DECEL)
 
 

@@ -15,7 +15,7 @@ from test_controller_lib import CFLAGS, CORE_SOURCES, ROOT, SRC, Core
 R = 0.229
 BAR = 1e5
 # exp/floor/fabs: filters and rounding; strcmp/snprintf: parameter lookup and messages only.
-ALLOWED_UNDEFINED = {"exp", "floor", "fabs", "strcmp", "snprintf", "memcpy", "memset"}
+ALLOWED_UNDEFINED = {"exp", "log", "floor", "fabs", "strcmp", "snprintf", "memcpy", "memset"}
 
 
 def compile_object(src: Path, out: Path) -> None:

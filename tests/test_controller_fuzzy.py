@@ -22,6 +22,7 @@ class WheelState(ctypes.Structure):
         ("e_prev", ctypes.c_double),
         ("de", ctypes.c_double),
         ("s_tgt", ctypes.c_double),
+        ("s_pk", ctypes.c_double),
         ("active", ctypes.c_int),
         ("phase", ctypes.c_int),
         ("t_full", ctypes.c_double),

@@ -44,6 +44,8 @@ class Outputs(ctypes.Structure):
         ("gma_dp", ctypes.c_double),
         ("v_y", ctypes.c_double),
         ("stab_ds", ctypes.c_double),
+        ("s_tgt", D4),
+        ("mu_hat", ctypes.c_double),
         ("fault", ctypes.c_int),
     ]
 

@@ -149,7 +149,7 @@ static void seed(const AbsParams *p, AbsState *s, const AbsInputs *in)
         if (vw > v) v = vw;
         s->w[i].omega_prev = om;
         s->w[i].slip = 0.0;
-        s->w[i].s_tgt = p->slip_target;
+        s->w[i].s_tgt = s->w[i].s_pk = p->slip_target;
         s->w[i].e_prev = p->slip_target;
     }
     s->v_hat = s->v_wref = v;
@@ -167,10 +167,12 @@ static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs
     out->v_y = s->v_y;
     out->stab_ds = s->stab_ds;
     out->fault = s->fault;
+    out->mu_hat = s->mu_hat;
     for (i = 0; i < ABS_NW; i++) {
         const AbsWheelState *w = &s->w[i];
         out->u_valve[i] = u ? u[i] : 1.0;
         out->slip[i] = w->slip;
+        out->s_tgt[i] = w->s_tgt;
         out->p_ref[i] = w->active ? w->p_ref : (in ? in->p_master : 0.0);
         out->active[i] = w->active;
         out->a_wheel[i] = w->a_w;
@@ -184,12 +186,13 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     memset(s, 0, sizeof *s);
     for (i = 0; i < ABS_NW; i++) {
         s->w[i].phase = -1;
-        s->w[i].s_tgt = p->slip_target;
+        s->w[i].s_tgt = s->w[i].s_pk = p->slip_target;
     }
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
     s->anc.sig_b = p->est_bias_unc;
     s->gma_dp = p->gma_dp0;
+    s->mu_hat = -1.0;
     /* Importers that initialise all FMUs at once show the controller zero wheel
      * speeds here; seeding then would start the estimate at 0 and rate-limit it
      * up. Without a wheel signal, abs_step seeds on the first real sample. */
@@ -299,6 +302,13 @@ static void gma_limit(const AbsParams *p, AbsState *s)
     s->gma_dp = hi->p_ref - lo->p_ref > p->gma_dp0 ? hi->p_ref - lo->p_ref : p->gma_dp0;
 }
 
+int abs_anchor_released(const AbsParams *p, const AbsState *s, int i)
+{
+    const int w = s->anc.wheel;
+    if (w < 0) return 0;
+    return i == w || (p->est_anchor_axle && w >= ABS_RL && i == (w ^ 1) && s->w[i].active);
+}
+
 /* Schedule a release of one rear wheel: the estimate has had no free-rolling
  * wheel since t_since, and the bias it may have integrated meanwhile
  * (sig_b t_since) has reached est_anchor_dv of the speed. */
@@ -332,6 +342,7 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
             /* a wheel already unbraked cannot gain speed: no rise expected */
             a->gap0 = in->p[w] < p->est_anchor_p ? 0.0 : s->v_hat - s->v_cg[w];
             a->have = 0;
+            a->emptied = 0;
             a->t_run = a->t_flat = a->best = a->m_ref = 0.0;
             return;
         }
@@ -366,7 +377,7 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
     s->stab_outer = r > 0.0 ? ABS_FR : ABS_FL;
     s_rear = p->stab ? 1.0 - p->stab_ay_rear * clampd(fabs(in->a_y) / p->stab_ay_ref, 0.0, 1.0) : 1.0;
     for (i = 0; i < ABS_NW; i++) {
-        const double base = p->slip_target * (i < ABS_RL ? 1.0 : s_rear);
+        const double base = (p->tgt_mu_sched ? s->w[i].s_pk : p->slip_target) * (i < ABS_RL ? 1.0 : s_rear);
         s->w[i].s_tgt = base + (i == s->stab_outer ? s->stab_ds : 0.0) + p->lowv_dv / v;
     }
 }
@@ -390,15 +401,15 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
     if (!p->flt || !p->abs_enabled || s->fault) return;
     for (i = 0; i < ABS_NW; i++) {
         const AbsWheelState *w = &s->w[i];
-        if (!w->active || i == s->anc.wheel) continue;
+        if (!w->active || abs_anchor_released(p, s, i)) continue;
         n++;
         /* a released wheel that really slips spins up (its slip falls); one that only
          * reads slipping against a drifting estimate does not */
         bad += w->p_ref < p_low && in->p[i] < p_low && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
     }
     /* With re-anchoring on, a healthy estimate is confirmed by the released rear wheel; only when
-     * a release has failed to bring a wheel free is the estimate unverifiable (a plant or rig that
-     * cannot release a rear wheel) */
+     * a release has failed to empty its caliper is the estimate unverifiable (a plant or rig that
+     * cannot release a rear wheel; on ice a released wheel that never comes free is no such case) */
     if (p->est_anchor && s->anc.fails == 0) bad = 0;
     s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : 0.0;
     if (s->t_flt >= p->flt_time) s->fault = 1;
@@ -419,6 +430,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     if (!s->seeded) seed(p, s, in);
     stability(p, s, in, braking);
     abs_estimator_step(p, s, in);
+    abs_target_step(p, s, in, braking);
     v_hb = v_handback(p, s);
 
     for (i = 0; i < ABS_NW; i++) {
@@ -458,7 +470,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
-        if (i == s->anc.wheel) {
+        if (abs_anchor_released(p, s, i)) {
             /* Released for re-anchoring: its controller holds its memory and
              * picks up where it was afterwards. */
             w->p_ref = 0.0;
@@ -474,7 +486,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             w->phase = -1;
         }
     }
-    if (p->select_low_rear && s->anc.wheel >= ABS_RL) {
+    if (p->select_low_rear && s->anc.wheel >= ABS_RL && !p->est_anchor_axle) {
         /* While one rear wheel is released its partner keeps the select-low
          * pressure of before: a high-mu rear wheel at its own pressure next to
          * the released one would yaw the car. */
@@ -483,7 +495,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             o->p_ref = s->anc.p_hold;
             if (o->p_int > o->p_ref) o->p_int = o->p_ref;
         }
-    } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && !turning) {
+    } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && !turning && s->anc.wheel < 0) {
         /* in a turn the inner rear wheel is nearly unloaded: select-low would leave the
          * loaded outer wheel unbraked; each rear wheel then runs at its own, lowered target */
         const double lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
@@ -499,7 +511,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
-        if (i == s->anc.wheel) {
+        if (abs_anchor_released(p, s, i)) {
             u[i] = -1.0; /* empty the caliper as fast as the valve can */
             w->inner.fresh = 1;
         } else if (w->active) {

@@ -22,11 +22,12 @@ enum { ABS_ALG_FUZZY = 1, ABS_ALG_PID = 2, ABS_ALG_THRESHOLD = 3, ABS_ALG_SMC = 
 enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, THR_BUILD_SLOW = 4 };
 
 typedef struct {
-    int abs_enabled, algorithm, select_low_rear, gma, est_anchor, stab, flt;
+    int abs_enabled, algorithm, select_low_rear, gma, est_anchor, est_anchor_axle, stab, flt, tgt_mu_sched;
     double gma_dp0, gma_rate;
     double wheelbase, l_front, track_f, track_r, est_vy_tau;
     double stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_gma;
     double flt_time, flt_p, flt_slip, flt_rate, lowv_dv;
+    double tgt_mu_ref, tgt_mu_exp, tgt_mu_tau, tgt_min, mass, CdA, ClA, rho_air;
     double slip_target, Ts, r_wheel, v_min, v_min_margin;
     double est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;
     double est_a_max, est_anchor_dv, est_bias_unc, est_bias_floor, est_anchor_gain, est_anchor_period_min;
@@ -66,6 +67,8 @@ typedef struct {
     double gma_dp;          /* front pressure-reference difference GMA allows now [Pa] */
     double v_y;             /* estimated lateral speed at the CG [m/s] */
     double stab_ds;         /* front slip-target increase the stability logic asks for now [1] */
+    double s_tgt[ABS_NW];   /* each wheel's slip target now (friction schedule, stability, low speed) [1] */
+    double mu_hat;          /* friction in use the target schedule estimates, -1 before ABS acts [1] */
     int fault;              /* plausibility monitor tripped: driver pressure passed through (0/1) */
 } AbsOutputs;
 
@@ -79,6 +82,7 @@ typedef struct {
     double omega_prev, a_w;  /* wheel acceleration estimate */
     double slip, e_prev, de; /* slip, slip error, its filtered rate */
     double s_tgt;            /* this wheel's slip target now (slip_target after the stability logic) */
+    double s_pk;             /* slip target for the friction in use (abs_target_step) [1] */
     int active, phase;
     double t_full;           /* time the reference has asked for full driver pressure */
     double p_int;            /* integrator / pressure memory of the slip controller [Pa] */
@@ -104,7 +108,8 @@ typedef struct {
     double sig_b;      /* accelerometer bias uncertainty [m/s2] */
     double p_hold;     /* rear select-low reference when the release began [Pa] */
     double gap0;       /* how far the wheel read below the estimate when released, 0 if unbraked then [m/s] */
-    int fails;         /* releases without a measurement since the last one with (the wheel never came free) */
+    int emptied;       /* the released wheel's caliper has emptied in this release */
+    int fails;         /* releases whose caliper never emptied, since the last measurement: the plant does not release */
 } AbsAnchor;
 
 typedef struct {
@@ -123,6 +128,8 @@ typedef struct {
     double stab_ds;    /* outer-front slip-target increase of the stability logic [1] */
     int stab_outer;    /* the outer front wheel (opposite the rotation) */
     double t_flt;      /* time the plausibility monitor's condition has held [s] */
+    double mu_hat;     /* friction in use estimated from the deceleration while in ABS, -1 before [1] */
+    double a_cg;       /* the estimator's dv_x/dt [m/s2] */
     int fault;         /* monitor tripped: plain braking until the driver releases */
 } AbsState;
 
@@ -139,8 +146,13 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
 /* One controller tick of length p->Ts. */
 void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *out);
 
+/* Wheel i is released for re-anchoring now (the measured rear wheel, with
+ * est_anchor_axle also its partner). */
+int abs_anchor_released(const AbsParams *p, const AbsState *s, int i);
+
 /* Building blocks (used by abs_step, exposed for tests and reuse). */
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in);
+void abs_target_step(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking);
 void abs_memberships(const double c[ABS_NT], double x, double mu[ABS_NT]);
 double abs_tsk(const AbsParams *p, double E, double dE);
 double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master);

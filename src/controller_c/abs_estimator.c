@@ -77,6 +77,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     const int w = a->wheel;
     if (w < 0) return;
     a->t_run += p->Ts;
+    if (in->p[w] < p->est_anchor_p) a->emptied = 1;
     if (in->p[w] < p->est_anchor_p) {
         const double m = s->v_cg[w] / (1.0 - free_slip(p, decel)) - s->v_hat;
         /* Settled: within est_anchor_eps of where the window began for
@@ -106,7 +107,6 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             if (!plausible) {
                 a->wheel = -1;
                 a->t_try = 0.0;
-                a->fails++;
                 return;
             }
             {
@@ -136,7 +136,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     if (a->t_run >= p->est_anchor_tmax) { /* never spun up (or caliper never emptied): no measurement */
         a->wheel = -1;
         a->t_try = 0.0;
-        a->fails++;
+        if (!a->emptied) a->fails++; /* dumped for est_anchor_tmax and still braked: no release possible */
     }
 }
 
@@ -203,6 +203,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         }
         /* Correction discretised exactly (pole exp(-k Ts)) so the measured
          * cut-off equals est_fc even when est_fc Ts is not small. */
+        s->a_cg = a;
         s->v_hat += Ts * a + (1.0 - exp(-k * Ts)) * e;
         if (s->v_hat < 0.0) s->v_hat = 0.0;
         /* Lateral speed from the kinematics v_y' = a_y - r v_x, with a leak
@@ -237,4 +238,33 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
             w->e_prev = e;
         }
     }
+}
+
+/* Slip target on low friction. Burckhardt's measured mu-slip curves peak at a
+ * slip that falls with the road's friction, as peak slip ~ mu^0.56 (dry
+ * asphalt 0.17 at mu 1.17, wet 0.13 at 0.80, snow 0.06 at 0.19: the fit
+ * behind the plant's mu_stiffness_exp); a fixed target tuned on dry runs far
+ * beyond the peak on snow. While a wheel is in ABS the car brakes at the
+ * friction limit, so the friction in use follows from the car's deceleration
+ * less the aerodynamic drag, over gravity plus downforce:
+ *   mu_hat = (-dv_x/dt - k_d v^2) / (g + k_l v^2),  k_d = rho CdA / (2 m), k_l = rho ClA / (2 m),
+ * and each wheel's target is slip_target min(1, mu_hat / tgt_mu_ref)^tgt_mu_exp. */
+void abs_target_step(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
+{
+    int i, any = 0;
+    double f;
+    (void)in;
+    for (i = 0; i < ABS_NW; i++) any |= s->w[i].active;
+    if (!braking || !p->tgt_mu_sched) {
+        s->mu_hat = -1.0;
+    } else if (any && s->v_hat > p->est_v_eps) {
+        const double v2 = s->v_hat * s->v_hat, k = 0.5 * p->rho_air / p->mass;
+        const double mu = (-s->a_cg - k * p->CdA * v2) / (9.81 + k * p->ClA * v2);
+        const double a = p->tgt_mu_tau > 0.0 ? 1.0 - exp(-p->Ts / p->tgt_mu_tau) : 1.0;
+        s->mu_hat = s->mu_hat < 0.0 ? p->tgt_mu_ref : s->mu_hat + a * (clampd(mu, 0.0, 3.0) - s->mu_hat);
+    }
+    f = 1.0;
+    if (s->mu_hat >= 0.0 && s->mu_hat < p->tgt_mu_ref)
+        f = exp(p->tgt_mu_exp * log(s->mu_hat > 0.01 * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : 0.01));
+    for (i = 0; i < ABS_NW; i++) s->w[i].s_pk = clampd(p->slip_target * f, p->tgt_min, p->slip_target);
 }

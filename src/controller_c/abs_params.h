@@ -66,10 +66,21 @@
     XR("stab_ay_turn", stab_ay_gma, 4.0, 0.0, 100.0, "m/s2", NULL,                                     \
        "Lateral acceleration above which the car counts as turning: GMA and rear select-low are off (the wheels of an axle differ by load, not by friction); each rear wheel runs at its own lowered target") \
     XR("stab_tau", stab_tau, 0.1, 0.0, 10.0, "s", NULL, "Decay time of the front slip-target increase once the car is stable again") \
+    /* --- slip target on low friction --- */                                                    \
+    XB("tgt_mu_sched", tgt_mu_sched, 0, 0,                                                          \
+       "Slip target scheduled on the friction in use (estimated from the deceleration while in ABS): slip_target min(1, mu/tgt_mu_ref)^tgt_mu_exp; false: the fixed slip_target") \
+    XR("tgt_mu_ref", tgt_mu_ref, 1.2, 0.05, 5.0, "1", NULL, "Friction at and above which slip_target applies unchanged") \
+    XR("tgt_mu_exp", tgt_mu_exp, 0.56, 0.0, 2.0, "1", NULL, "Exponent of the peak slip's friction dependence (0.56: Burckhardt's dry, wet and snow curves)") \
+    XR("tgt_mu_tau", tgt_mu_tau, 0.1, 0.0, 10.0, "s", NULL, "Low-pass time constant of the friction estimate") \
+    XR("tgt_min", tgt_min, 0.03, 0.005, 0.5, "1", NULL, "Lowest scheduled slip target") \
+    XR("mass", mass, 280.0, 50.0, 2000.0, "kg", NULL, "Car mass with driver (friction estimate: drag and downforce per unit mass)") \
+    XR("CdA", CdA, 1.3, 0.0, 10.0, "m2", NULL, "Drag area (friction estimate)") \
+    XR("ClA", ClA, 3.2, -5.0, 20.0, "m2", NULL, "Downforce area (friction estimate)") \
+    XR("rho_air", rho_air, 1.2, 0.0, 2.0, "kg/m3", NULL, "Air density (friction estimate)") \
     /* --- plausibility monitor and fallback --- */                                                \
     XB("flt", flt, 1, 0,                                                                            \
        "Plausibility monitor: every ABS wheel reads slipping, does not recover, and gets far less than the driver's pressure: the estimate is wrong; fall back to plain braking (abs_fault)") \
-    XR("flt_time", flt_time, 0.4, 0.01, 10.0, "s", NULL, "Time the implausible condition must hold before the fallback") \
+    XR("flt_time", flt_time, 0.2, 0.01, 10.0, "s", NULL, "Time the implausible condition must hold before the fallback") \
     XR("flt_p", flt_p, 0.1, 0.0, 1.0, "1", NULL, "Pressure reference and caliper pressure below which a wheel counts as released, as a fraction of the driver's pressure") \
     XR("flt_slip", flt_slip, 0.5, 0.0, 10.0, "1", NULL, "A released wheel counts as slipping above flt_slip x its slip target") \
     XR("flt_rate", flt_rate, 0.1, -10.0, 10.0, "1/s", NULL,                                         \
@@ -103,7 +114,9 @@
        "Plausibility bound of the corrected accelerometer (mu_max g plus margin); while braking it is also held <= 0") \
     XB("est_anchor", est_anchor, 1, 0,                                                              \
        "Reference-wheel re-anchoring: while wheels are in ABS, briefly release one rear wheel and take its free-rolling speed") \
-    XR("est_anchor_dv", est_anchor_dv, 0.02, 0.001, 0.5, "1", NULL,                                \
+    XB("est_anchor_axle", est_anchor_axle, 1, 0,                                                    \
+       "Re-anchoring releases both rear wheels together (no yaw moment; the first rear wheel named is measured); false: one wheel, its partner holds the select-low pressure") \
+    XR("est_anchor_dv", est_anchor_dv, 0.03, 0.001, 0.5, "1", NULL,                                \
        "Relative speed error the bias uncertainty may build up before the next re-anchoring")       \
     XR("est_bias_unc", est_bias_unc, 0.5, 0.01, 10.0, "m/s2", NULL,                                \
        "Accelerometer bias uncertainty at the start of a stop without prior bias learning; decays as exp(-t_learn/est_bias_tau) with cruising time") \

@@ -42,6 +42,9 @@ typedef struct {
     OUT_REAL("u_valve_" #w, u_valve[i], -1.0, 1.0, 0.0, "1", NULL, \
              "Modulator valve command " #w ": +1 apply, 0 hold, -1 dump, PWM duty between")
 #define W_SLIP(w, i, _) OUT_REAL("slip_est_" #w, slip[i], -1.0, 1.0, 0.0, "1", NULL, "Estimated longitudinal slip " #w)
+#define W_STGT(w, i, _) \
+    OUT_REAL("slip_target_" #w, s_tgt[i], FMU_NO_MIN, FMU_NO_MAX, 0.1, "1", NULL, \
+             "Slip target of wheel " #w " now (friction schedule, stability logic, low-speed margin)")
 #define W_PREF(w, i, _) \
     OUT_REAL("p_ref_" #w, p_ref[i], FMU_NO_MIN, FMU_NO_MAX, 5e6, "Pa", "bar", "Caliper pressure reference " #w " (p_master when ABS is inactive)")
 #define W_ACT(w, i, _) OUT_BOOL("abs_active_" #w, active[i], "ABS regulating wheel " #w)
@@ -66,6 +69,7 @@ static const FmuVar vars[] = {
     OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h", "Estimated vehicle speed")
     PER_WHEEL(W_SLIP, 0)
     PER_WHEEL(W_PREF, 0)
+    PER_WHEEL(W_STGT, 0)
     PER_WHEEL(W_ACT, 0)
     PER_WHEEL(W_AW, 0)
     OUT_REAL("ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Learned accelerometer bias")
@@ -77,6 +81,8 @@ static const FmuVar vars[] = {
     OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h", "Estimated lateral speed at the CG (positive left)")
     OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
              "Outer-front slip-target increase the stability logic asks for now (oversteer); that wheel gets the driver's pressure at stab_slip_max")
+    OUT_REAL("mu_est", mu_hat, FMU_NO_MIN, FMU_NO_MAX, 1.0, "1", NULL,
+             "Friction in use the slip-target schedule estimates from the deceleration while in ABS (-1 before)")
     OUT_BOOL("abs_fault", fault,
              "Plausibility monitor tripped: the speed estimate is implausible, ABS falls back to plain braking (driver's pressure) until the brake is released")
     ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
