@@ -58,7 +58,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi2 import defaultCallbacks as _fmpy_callbacks
 
-from .kpi import compute_kpis, compute_lap_kpis, read_track
+from .kpi import WHEELBASE, compute_kpis, compute_lap_kpis, read_track
 from .scenario import Scenario
 from .system import Component, System
 
@@ -650,7 +650,7 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
             kpis = compute_lap_kpis(data, read_track(scn.lap.track_file), laps=scn.lap.laps)
         else:
             kpis = compute_kpis(data, v_stop=scn.v_stop,
-                                wheelbase=float(scn.parameters["plant"].get("wheelbase", 1.57)))
+                                wheelbase=float(scn.parameters["plant"].get("wheelbase", WHEELBASE)))
     return RunResult(data, kpis, meta)
 
 

@@ -22,7 +22,6 @@ class WheelState(ctypes.Structure):
         ("e_prev", ctypes.c_double),
         ("de", ctypes.c_double),
         ("s_tgt", ctypes.c_double),
-        ("s_pk", ctypes.c_double),
         ("active", ctypes.c_int),
         ("phase", ctypes.c_int),
         ("t_full", ctypes.c_double),

@@ -149,7 +149,7 @@ static void seed(const AbsParams *p, AbsState *s, const AbsInputs *in)
         if (vw > v) v = vw;
         s->w[i].omega_prev = om;
         s->w[i].slip = 0.0;
-        s->w[i].s_tgt = s->w[i].s_pk = p->slip_target;
+        s->w[i].s_tgt = p->slip_target;
         s->w[i].e_prev = p->slip_target;
     }
     s->v_hat = s->v_wref = v;
@@ -186,7 +186,7 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     memset(s, 0, sizeof *s);
     for (i = 0; i < ABS_NW; i++) {
         s->w[i].phase = -1;
-        s->w[i].s_tgt = s->w[i].s_pk = p->slip_target;
+        s->w[i].s_tgt = p->slip_target;
     }
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
@@ -349,18 +349,20 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
     }
 }
 
-/* Stability while braking in a turn. A car rotating faster than its path
- * (yaw rate above a_y / v, the sideslip growing) is oversteering: braking has
- * moved load off the rear, whose tyres saturate. The front tyres then get a
- * higher slip target (less lateral force at the front, more braking force),
- * up to the driver's pressure at stab_slip_max, and the rear a lower one at
- * high lateral acceleration (more lateral force at the rear). Fast attack,
- * decay with stab_tau. */
+/* Each wheel's slip target: slip_target, scaled on low friction
+ * (tgt_mu_sched, abs_friction_step), and the stability logic on top.
+ * Stability while braking in a turn: a car rotating faster than its path (yaw
+ * rate above a_y / v, the sideslip growing) is oversteering: braking has
+ * moved load off the rear, whose tyres saturate. The outer front wheel then
+ * gets a higher slip target (less lateral force there, more braking force on
+ * the side that turns the car back), up to the driver's pressure at
+ * stab_slip_max, and the rear a lower one at high lateral acceleration (more
+ * lateral force at the rear). Fast attack, decay with stab_tau. */
 static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
 {
     const double v = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
     const double r = in->yaw_rate, sgn = r > 0.0 ? 1.0 : (r < 0.0 ? -1.0 : 0.0);
-    double ds = 0.0, e_r, e_b, s_rear;
+    double ds = 0.0, e_r, e_b, s_rear, s_base = p->slip_target;
     int i;
     if (p->stab && braking && sgn != 0.0) {
         e_r = sgn * (r - in->a_y / v) - p->stab_r0; /* rotating faster than the path */
@@ -376,10 +378,12 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
     /* the outer front is the one opposite the rotation: braking it harder turns the car back */
     s->stab_outer = r > 0.0 ? ABS_FR : ABS_FL;
     s_rear = p->stab ? 1.0 - p->stab_ay_rear * clampd(fabs(in->a_y) / p->stab_ay_ref, 0.0, 1.0) : 1.0;
-    for (i = 0; i < ABS_NW; i++) {
-        const double base = (p->tgt_mu_sched ? s->w[i].s_pk : p->slip_target) * (i < ABS_RL ? 1.0 : s_rear);
-        s->w[i].s_tgt = base + (i == s->stab_outer ? s->stab_ds : 0.0) + p->lowv_dv / v;
+    if (p->tgt_mu_sched && s->mu_hat >= 0.0 && s->mu_hat < p->tgt_mu_ref) {
+        const double r_mu = s->mu_hat > 0.01 * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : 0.01;
+        s_base = clampd(p->slip_target * exp(p->tgt_mu_exp * log(r_mu)), p->tgt_min, p->slip_target);
     }
+    for (i = 0; i < ABS_NW; i++)
+        s->w[i].s_tgt = s_base * (i < ABS_RL ? 1.0 : s_rear) + (i == s->stab_outer ? s->stab_ds : 0.0);
 }
 
 /* Plausibility monitor: a wheel whose controller asks for far less than the
@@ -399,6 +403,13 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
         return;
     }
     if (!p->flt || !p->abs_enabled || s->fault) return;
+    /* With re-anchoring on, a healthy estimate is confirmed by the released rear wheel; only when
+     * a release has failed to empty its caliper is the estimate unverifiable (a plant or rig that
+     * cannot release a rear wheel; on ice a released wheel that never comes free is no such case) */
+    if (p->est_anchor && s->anc.fails == 0) {
+        s->t_flt = 0.0;
+        return;
+    }
     for (i = 0; i < ABS_NW; i++) {
         const AbsWheelState *w = &s->w[i];
         if (!w->active || abs_anchor_released(p, s, i)) continue;
@@ -407,10 +418,6 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
          * reads slipping against a drifting estimate does not */
         bad += w->p_ref < p_low && in->p[i] < p_low && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
     }
-    /* With re-anchoring on, a healthy estimate is confirmed by the released rear wheel; only when
-     * a release has failed to empty its caliper is the estimate unverifiable (a plant or rig that
-     * cannot release a rear wheel; on ice a released wheel that never comes free is no such case) */
-    if (p->est_anchor && s->anc.fails == 0) bad = 0;
     s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : 0.0;
     if (s->t_flt >= p->flt_time) s->fault = 1;
 }
@@ -423,14 +430,14 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     int released, braking, turning, any_active = 0, i;
 
     sanitize(s, raw, &in_ok);
-    turning = p->stab && fabs(in->a_y) > p->stab_ay_gma;
+    turning = p->stab && fabs(in->a_y) > p->stab_ay_turn;
     released = in->p_master < p->act_p_off;
     braking = in->p_master > p->est_p_brake;
 
     if (!s->seeded) seed(p, s, in);
     stability(p, s, in, braking);
     abs_estimator_step(p, s, in);
-    abs_target_step(p, s, in, braking);
+    abs_friction_step(p, s, braking);
     v_hb = v_handback(p, s);
 
     for (i = 0; i < ABS_NW; i++) {

@@ -25,8 +25,8 @@ typedef struct {
     int abs_enabled, algorithm, select_low_rear, gma, est_anchor, est_anchor_axle, stab, flt, tgt_mu_sched;
     double gma_dp0, gma_rate;
     double wheelbase, l_front, track_f, track_r, est_vy_tau;
-    double stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_gma;
-    double flt_time, flt_p, flt_slip, flt_rate, lowv_dv;
+    double stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_turn;
+    double flt_time, flt_p, flt_slip, flt_rate;
     double tgt_mu_ref, tgt_mu_exp, tgt_mu_tau, tgt_min, mass, CdA, ClA, rho_air;
     double slip_target, Ts, r_wheel, v_min, v_min_margin;
     double est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;
@@ -82,7 +82,6 @@ typedef struct {
     double omega_prev, a_w;  /* wheel acceleration estimate */
     double slip, e_prev, de; /* slip, slip error, its filtered rate */
     double s_tgt;            /* this wheel's slip target now (slip_target after the stability logic) */
-    double s_pk;             /* slip target for the friction in use (abs_target_step) [1] */
     int active, phase;
     double t_full;           /* time the reference has asked for full driver pressure */
     double p_int;            /* integrator / pressure memory of the slip controller [Pa] */
@@ -152,7 +151,7 @@ int abs_anchor_released(const AbsParams *p, const AbsState *s, int i);
 
 /* Building blocks (used by abs_step, exposed for tests and reuse). */
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in);
-void abs_target_step(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking);
+void abs_friction_step(const AbsParams *p, AbsState *s, int braking);
 void abs_memberships(const double c[ABS_NT], double x, double mu[ABS_NT]);
 double abs_tsk(const AbsParams *p, double E, double dE);
 double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master);

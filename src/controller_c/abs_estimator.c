@@ -77,9 +77,9 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     const int w = a->wheel;
     if (w < 0) return;
     a->t_run += p->Ts;
-    if (in->p[w] < p->est_anchor_p) a->emptied = 1;
     if (in->p[w] < p->est_anchor_p) {
         const double m = s->v_cg[w] / (1.0 - free_slip(p, decel)) - s->v_hat;
+        a->emptied = 1;
         /* Settled: within est_anchor_eps of where the window began for
          * est_anchor_settle (spin-up and the tyre's overshoot are over). */
         if (!a->have || fabs(m - a->m_ref) > p->est_anchor_eps) {
@@ -240,20 +240,18 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
     }
 }
 
-/* Slip target on low friction. Burckhardt's measured mu-slip curves peak at a
- * slip that falls with the road's friction, as peak slip ~ mu^0.56 (dry
- * asphalt 0.17 at mu 1.17, wet 0.13 at 0.80, snow 0.06 at 0.19: the fit
- * behind the plant's mu_stiffness_exp); a fixed target tuned on dry runs far
- * beyond the peak on snow. While a wheel is in ABS the car brakes at the
- * friction limit, so the friction in use follows from the car's deceleration
- * less the aerodynamic drag, over gravity plus downforce:
- *   mu_hat = (-dv_x/dt - k_d v^2) / (g + k_l v^2),  k_d = rho CdA / (2 m), k_l = rho ClA / (2 m),
- * and each wheel's target is slip_target min(1, mu_hat / tgt_mu_ref)^tgt_mu_exp. */
-void abs_target_step(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
+/* Friction in use, for the slip target on low friction (tgt_mu_sched; the
+ * schedule itself is in abs_core.c). Burckhardt's measured mu-slip curves peak
+ * at a slip that falls with the road's friction, as peak slip ~ mu^0.56 (dry
+ * asphalt 0.17 at mu 1.17, wet 0.13 at 0.80, snow 0.06 at 0.19: the fit behind
+ * the plant's mu_stiffness_exp); a fixed target tuned on dry runs far beyond
+ * the peak on snow. While a wheel is in ABS the car brakes at the friction
+ * limit, so the friction in use follows from the car's deceleration less the
+ * aerodynamic drag, over gravity plus downforce:
+ *   mu_hat = (-dv_x/dt - k_d v^2) / (g + k_l v^2),  k_d = rho CdA / (2 m), k_l = rho ClA / (2 m). */
+void abs_friction_step(const AbsParams *p, AbsState *s, int braking)
 {
     int i, any = 0;
-    double f;
-    (void)in;
     for (i = 0; i < ABS_NW; i++) any |= s->w[i].active;
     if (!braking || !p->tgt_mu_sched) {
         s->mu_hat = -1.0;
@@ -263,8 +261,4 @@ void abs_target_step(const AbsParams *p, AbsState *s, const AbsInputs *in, int b
         const double a = p->tgt_mu_tau > 0.0 ? 1.0 - exp(-p->Ts / p->tgt_mu_tau) : 1.0;
         s->mu_hat = s->mu_hat < 0.0 ? p->tgt_mu_ref : s->mu_hat + a * (clampd(mu, 0.0, 3.0) - s->mu_hat);
     }
-    f = 1.0;
-    if (s->mu_hat >= 0.0 && s->mu_hat < p->tgt_mu_ref)
-        f = exp(p->tgt_mu_exp * log(s->mu_hat > 0.01 * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : 0.01));
-    for (i = 0; i < ABS_NW; i++) s->w[i].s_pk = clampd(p->slip_target * f, p->tgt_min, p->slip_target);
 }

@@ -63,7 +63,7 @@
     XR("stab_k_r", stab_k_r, 0.5, 0.0, 100.0, "s", NULL, "Front slip-target increase per rad/s (unit s = 1/(rad/s)) of yaw rate beyond a_y / v + stab_r0") \
     XR("stab_slip_max", stab_slip_max, 0.3, 0.0, 1.0, "1", NULL,                                    \
        "Outer-front slip-target increase at which that wheel gets the driver's pressure (no lateral force there, full yaw moment back)") \
-    XR("stab_ay_turn", stab_ay_gma, 4.0, 0.0, 100.0, "m/s2", NULL,                                     \
+    XR("stab_ay_turn", stab_ay_turn, 4.0, 0.0, 100.0, "m/s2", NULL,                                     \
        "Lateral acceleration above which the car counts as turning: GMA and rear select-low are off (the wheels of an axle differ by load, not by friction); each rear wheel runs at its own lowered target") \
     XR("stab_tau", stab_tau, 0.1, 0.0, 10.0, "s", NULL, "Decay time of the front slip-target increase once the car is stable again") \
     /* --- slip target on low friction --- */                                                    \
@@ -85,9 +85,6 @@
     XR("flt_slip", flt_slip, 0.5, 0.0, 10.0, "1", NULL, "A released wheel counts as slipping above flt_slip x its slip target") \
     XR("flt_rate", flt_rate, 0.1, -10.0, 10.0, "1/s", NULL,                                         \
        "... and as not recovering while its slip falls slower than this (a wheel that really slips spins up once released)") \
-    /* --- low speed --- */                                                                        \
-    XR("lowv_dv", lowv_dv, 0.0, 0.0, 10.0, "m/s", NULL,                                              \
-       "Slip speed added to every slip target: s* + lowv_dv / v (at low speed a slip estimate is a small difference of two speeds; a wheel at that slip still brakes)") \
     XR("slip_target", slip_target, 0.12, 0.02, 0.5, "1", NULL,                                     \
        "Target longitudinal slip (just below the tyre's peak-friction slip, about 0.15 for the scaled R25B)") \
     XR("Ts", Ts, 0.001, 1e-5, 0.1, "s", NULL, "Controller sample period; communication steps must be whole multiples") \

@@ -186,19 +186,16 @@ static void wheel_tyre(const VehParams *p, const VehDerived *d, const TireModel 
     ka = x[VX_KA0 + i] + fade * w->vs / p->v_sd;
     ta = x[VX_AL0 + i] + fade * w->vwy / p->v_sd; /* tan alpha */
     tire_forces_side_tan_k(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, ta, w->Fz, in->mu[i],
-                           (in->mu_k_ok[i] && in->mu_k_of[i] == in->mu[i]) ? in->mu_k[i]
-                                                                           : tire_mu_stiffness_factor(tire, in->mu[i]),
-                           &w->Fx, &w->Fy);
+                           in->mu_k[i], &w->Fx, &w->Fy);
 }
 
 void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force)
 {
     int i;
     for (i = 0; i < 4; i++)
-        if (force || !in->mu_k_ok[i] || !(in->mu_k_of[i] == in->mu[i])) {
+        if (force || !(in->mu_k_of[i] == in->mu[i])) {
             in->mu_k[i] = tire_mu_stiffness_factor(tire, in->mu[i]);
             in->mu_k_of[i] = in->mu[i];
-            in->mu_k_ok[i] = 1;
         }
 }
 

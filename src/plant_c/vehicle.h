@@ -102,10 +102,10 @@ typedef struct {
     double steer;       /* front road-wheel angle [rad] */
     double T_drive[4];  /* drive torque per wheel [N.m] (front 0) */
     double mu[4];       /* road friction scale per wheel [1] */
-    /* per-wheel cache of tire_mu_stiffness_factor(tire, mu[i]) (veh_update_mu_k): used while
-     * mu_k_ok[i] and mu_k_of[i] == mu[i], else the tyre call computes the factor itself */
+    /* tire_mu_stiffness_factor(tire, mu[i]) for the mu_k_of[i] == mu[i] it was computed at
+     * (veh_update_mu_k: at initialisation, at the start of every step and before the outputs,
+     * the only places where mu can have changed since the last RHS) */
     double mu_k_of[4], mu_k[4];
-    int mu_k_ok[4];
 } VehInputs;
 
 /* Everything the RHS computes that outputs and events need. */
@@ -131,12 +131,12 @@ void veh_derive(const VehParams *p, VehDerived *d);
 /* Initial state: straight run at v0 with wheels rolling freely (omega = v0/R), ride
  * in the quasi-static equilibrium under the aero loads at v0 (zero accelerations). */
 void veh_initial_state(const VehParams *p, const VehDerived *d, double v0, double x[VEH_NSTATES]);
-/* Right-hand side. locked[i] != 0: wheel i held at omega = 0. T_cap: brake capacity.
- * out may be NULL. */
 /* Refreshes in->mu_k for the wheels whose mu changed (all of them with force, which a new tyre
- * model or mu_stiffness_exp needs). Only a speed-up: a stale or missing entry is never used. */
+ * model or mu_stiffness_exp needs). */
 void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force);
 
+/* Right-hand side. locked[i] != 0: wheel i held at omega = 0. T_cap: brake capacity.
+ * out may be NULL. */
 void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
              const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
              double xdot[VEH_NSTATES], VehOut *out);
