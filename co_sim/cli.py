@@ -104,12 +104,21 @@ def cmd_compare(a: argparse.Namespace) -> int:
 
 
 def cmd_sweep(a: argparse.Namespace) -> int:
-    from .sweep import run_sweep
+    from .sweep import SweepInterrupted, run_sweep
 
-    recs = run_sweep(a.sweep, a.out, workers=a.workers, scheduler=a.scheduler, save_csv=a.save_csv)
+    if a.workers is not None and a.scheduler:
+        print("error: --workers and --scheduler exclude each other: the scheduler's workers run the cases "
+              "(start them with `dask worker ADDRESS --nworkers N --nthreads 1`)", file=sys.stderr)
+        return 2
+    try:
+        recs = run_sweep(a.sweep, a.out, workers=a.workers, scheduler=a.scheduler, save_csv=a.save_csv)
+    except SweepInterrupted as e:
+        print(e, file=sys.stderr)
+        return 130
     ok = sum(1 for r in recs.values() if r["status"] == "ok")
     bad = [r for r in recs.values() if r["status"] != "ok"]
-    print(f"{ok} case(s) ok, {len(bad)} failed; summary in {Path(a.out) / 'summary.csv'}")
+    print(f"{ok} case(s) ok, {len(bad)} failed; summary in {Path(a.out) / 'summary.csv'}, report in "
+          f"{Path(a.out) / 'report.html'}")
     for r in bad:
         print(f"  failed {r['case']}: {r.get('error', '')[:300]}")
     return 0 if not bad else 1
@@ -205,8 +214,9 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run a sweep on dask.distributed")
     p.add_argument("sweep")
     p.add_argument("--out", required=True)
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--scheduler", default=None, help="address of an existing dask scheduler")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes [2]")
+    p.add_argument("--scheduler", default=None, help="address of an existing dask scheduler (its workers run the "
+                                                     "cases; not with --workers)")
     p.add_argument("--save-csv", action="store_true", help="keep each case's result.csv under OUT/cases/")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("targets", help="issue 10 targets: every stability scenario without ABS and with each "

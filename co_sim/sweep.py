@@ -5,41 +5,54 @@ A sweep file lists scenario files and an optional grid over scenario keys::
     [sweep]
     name = "matrix"
     scenarios = ["dry.toml", "wet.toml"]          # relative to the sweep file
+    case_timeout_s = 60.0                         # wall-time limit per case [30 s + the scenario's t_max]
     [sweep.grid]                                  # cartesian product, dotted scenario keys
     "abs.enabled" = [true, false]
     "parameters.abs.slip_target" = [0.10, 0.14]
 
 Cases run on a local cluster (`--workers N` processes, one thread each) or on an
-existing scheduler (`--scheduler ADDRESS`; the co_sim package is uploaded to its
-workers, which need the Python dependencies and the scenario files, FMUs and SSP
-under the same paths, e.g. a shared file system). Each worker process extracts the FMUs
-once and keeps one instance per FMU, reset between cases. Every finished case is
-appended to `results.jsonl` at once (a failed case with its error; the sweep goes
-on); a rerun skips cases already finished successfully whose scenario file and
-overrides are unchanged (failed cases run again); `summary.csv` (one row of
-KPIs per case) is rewritten at the end.
+existing scheduler (`--scheduler ADDRESS`). The client validates every case
+before any runs and keys it by the content of everything that determines its
+result (co_sim.sweep_keys); the co_sim package and the files the cases need go
+to the workers through dask (co_sim.sweep_worker), so workers share no disk
+with the client. Every finished case is appended to `results.jsonl` at once (a
+failed or timed-out case with its error; the sweep goes on); a rerun skips the
+cases whose last record finished with the same key and says why it runs the
+others. `summary.csv` (one row of KPIs per case) and `report.html` are written
+at the end, also after Ctrl-C.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
-import hashlib
 import io
 import itertools
 import json
 import os
 import re
+import signal
+import sys
 import time
 import tomllib
+import uuid
+from collections import Counter
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .kpi import KPI_NAMES, LAP_KPI_NAMES, jsonable
-from .results import atomic_write_text, csv_bytes
-from .scenario import ScenarioError
+from .kpi import KPI_NAMES, LAP_KPI_NAMES
+from .results import atomic_write_text
+from .scenario import ALGORITHMS, ScenarioError
+from .sweep_keys import FileHashes, case_key, changed_inputs, co_sim_fingerprint, fmu_hashes, grid_hash
 
-SWEEP_KEYS = ("name", "scenarios", "grid")
+SWEEP_KEYS = ("name", "scenarios", "grid", "case_timeout_s")
+TIMEOUT_BASE_S = 30.0          # default limit: this plus the scenario's t_max (a case as slow as real time)
+
+
+class SweepInterrupted(Exception):
+    """Ctrl-C (or SIGTERM) during a sweep; finished cases are kept and summarised."""
 
 
 @dataclass
@@ -47,13 +60,24 @@ class Case:
     case_id: str
     scenario: str                      # absolute path
     overrides: dict[str, Any] = field(default_factory=dict)
-    system: str | None = None          # the client's SSP for scenarios that name none (remote workers)
 
-    def digest(self) -> str:
-        """Changes when the scenario file or the overrides change (a rerun then runs the case again)."""
-        h = hashlib.sha256(Path(self.scenario).read_bytes())
-        h.update(json.dumps(self.overrides, sort_keys=True, default=str).encode())
-        return h.hexdigest()[:16]
+
+@dataclass
+class SweepFile:
+    path: Path
+    name: str
+    cases: list[Case]
+    case_timeout_s: float | None = None
+
+
+@dataclass
+class Planned:
+    """A validated case: its job for a worker, its inputs and why it runs (None: skipped)."""
+    case: Case
+    job: Any
+    inputs: dict[str, str]
+    files: list[Any] = field(default_factory=list)     # FileRefs the job needs
+    reason: str | None = None
 
 
 def _case_id(scenario: Path, overrides: dict[str, Any]) -> str:
@@ -61,8 +85,8 @@ def _case_id(scenario: Path, overrides: dict[str, Any]) -> str:
     return re.sub(r"[^A-Za-z0-9._=-]+", "_", "__".join(parts))
 
 
-def load_sweep(path: str | os.PathLike) -> tuple[str, list[Case]]:
-    """Cases of a sweep file (scenario files x grid)."""
+def read_sweep(path: str | os.PathLike) -> SweepFile:
+    """Cases of a sweep file (scenario files x grid) and its settings."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"{p}: sweep file not found")
@@ -86,6 +110,11 @@ def load_sweep(path: str | os.PathLike) -> tuple[str, list[Case]]:
     grid = sw.get("grid", {})
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
         raise ScenarioError(f"{p}: key 'sweep.grid': expected a table of key = [values, ...]")
+    timeout = sw.get("case_timeout_s")
+    if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float))
+                                or not 0 < timeout <= 1e6):
+        raise ScenarioError(f"{p}: key 'sweep.case_timeout_s': {timeout!r} is out of range; allowed: "
+                            "0 < value <= 1e6 [s]")
     cases = []
     for i, fname in enumerate(files):
         sp = (p.parent / fname).resolve()
@@ -97,37 +126,98 @@ def load_sweep(path: str | os.PathLike) -> tuple[str, list[Case]]:
     ids = [c.case_id for c in cases]
     if len(set(ids)) != len(ids):
         raise ScenarioError(f"{p}: two cases get the same id (scenario files with the same name?)")
-    return str(sw.get("name", p.stem)), cases
+    return SweepFile(p, str(sw.get("name", p.stem)), cases, None if timeout is None else float(timeout))
 
 
-def run_case(case: Case, save_csv: bool = False) -> dict[str, Any]:
-    """Run one case (in a worker); never raises, a failure is returned as a record."""
-    from .master import run
+def load_sweep(path: str | os.PathLike) -> tuple[str, list[Case]]:
+    """Name and cases of a sweep file."""
+    sf = read_sweep(path)
+    return sf.name, sf.cases
+
+
+def default_timeout(t_max: float) -> float:
+    return TIMEOUT_BASE_S + float(t_max)
+
+
+# ---------------------------------------------------------------- planning (client)
+def plan_cases(sf: SweepFile, save_csv: bool = False) -> list[Planned]:
+    """Validate every case (a bad one stops the sweep before anything runs), key it by content and build its
+    job."""
     from .scenario import load_scenario
+    from .sweep_worker import FileRef, Job, portable
 
-    t0 = time.perf_counter()
-    rec: dict[str, Any] = {"case": case.case_id, "scenario": case.scenario, "overrides": case.overrides,
-                           "digest": case.digest(), "pid": os.getpid()}
-    try:
-        ov = dict(case.overrides)
-        if case.system and "system" not in ov:
-            with open(case.scenario, "rb") as f:
-                if "system" not in tomllib.load(f):
-                    ov["system"] = case.system
-        scn = load_scenario(case.scenario, overrides=ov)
-        res = run(scn, reuse_instances=True)
-        rec.update(status="ok", kpi=jsonable(res.kpis), steps=res.meta["steps"])
-        if save_csv:
-            rec["csv"] = csv_bytes(res.data).decode("ascii")
-    except Exception as e:  # recorded, the sweep goes on
-        rec.update(status="failed", error=f"{type(e).__name__}: {e}")
-    rec["wall_s"] = time.perf_counter() - t0
-    return rec
+    file_sha = FileHashes()
+    fingerprint = co_sim_fingerprint()
+    fmus: dict[str, dict[str, str]] = {}
+    out = []
+    for c in sf.cases:
+        try:
+            scn = load_scenario(c.scenario, overrides=c.overrides)
+        except ScenarioError as e:
+            raise ScenarioError(f"{sf.path}: case '{c.case_id}': {e}") from e
+        ssp = Path(scn.system.path).resolve()
+        ssp_sha = file_sha(ssp)
+        if ssp_sha not in fmus:
+            fmus[ssp_sha] = fmu_hashes(ssp, {n: comp.source for n, comp in scn.system.components.items()})
+        ssp_ref = FileRef(ssp_sha, ssp.name, str(ssp))
+        inputs = {"scenario": file_sha(c.scenario), "ssp": ssp_sha, "grid": grid_hash(c.overrides),
+                  "co_sim": fingerprint}
+        for inc in scn.raw.get("include", []):
+            ip = Path(inc) if Path(inc).is_absolute() else Path(c.scenario).parent / inc
+            inputs[f"include {ip.resolve()}"] = file_sha(ip)
+        inputs.update({f"fmu {n}": h for n, h in fmus[ssp_sha].items()})
+        pscn, shipped, named = portable(scn, file_sha)
+        inputs.update(named)
+        key = case_key(inputs)
+        abs_p = scn.parameters.get("abs", {})
+        alg = {v: k for k, v in ALGORITHMS.items()}.get(int(abs_p.get("algorithm", 0) or 0))
+        record = {"scenario": c.scenario, "overrides": c.overrides, "inputs": inputs,
+                  "abs": scn.abs_enabled, "algorithm": alg if "abs" in scn.parameters else None}
+        timeout = sf.case_timeout_s if sf.case_timeout_s is not None else default_timeout(scn.t_max)
+        job = Job(c.case_id, key, pscn, ssp_ref, timeout, fingerprint, record, save_csv)
+        out.append(Planned(c, job, inputs, [ssp_ref, *shipped]))
+    return out
 
 
+def _short(label: str) -> str:
+    kind, _, what = label.partition(" ")
+    return f"{kind} {Path(what).name}" if "/" in what else label
+
+
+def decide(planned: list[Planned], records: dict[str, dict[str, Any]], out: Path, save_csv: bool) -> str:
+    """Set each case's reason to run (None: skipped); returns the line that says what and why."""
+    skipped = 0
+    why: Counter[str] = Counter()
+    for p in planned:
+        prev = records.get(p.case.case_id)
+        if prev is None:
+            p.reason = "new"
+        elif prev.get("status") != "ok":
+            p.reason = "failed before"
+        elif prev.get("key") != p.job.key:
+            p.reason = "changed: " + ", ".join(_short(x) for x in changed_inputs(prev.get("inputs"), p.inputs))
+        elif save_csv and not (out / "cases" / p.case.case_id / "result.csv").is_file():
+            p.reason = "no result.csv yet"
+        else:
+            skipped += 1
+            continue
+        why[p.reason] += 1
+    n = len(planned)
+    line = f"{n} case(s): "
+    line += f"{skipped} finished earlier with identical inputs, skipped" if skipped else "none finished earlier"
+    if why:
+        line += f"; running {sum(why.values())}: " + "; ".join(f"{k} ({v})" for k, v in why.most_common())
+    return line
+
+
+# ---------------------------------------------------------------- records
 def finished_cases(out_dir: Path) -> dict[str, dict[str, Any]]:
     """Latest record per case from results.jsonl."""
-    done: dict[str, dict[str, Any]] = {}
+    return {r["case"]: r for r in history(out_dir)}
+
+
+def history(out_dir: Path) -> Iterator[dict[str, Any]]:
+    """Every record of results.jsonl in order (lines cut by a crash are skipped)."""
     path = out_dir / "results.jsonl"
     if path.is_file():
         with open(path, encoding="utf-8") as f:
@@ -137,9 +227,9 @@ def finished_cases(out_dir: Path) -> dict[str, dict[str, Any]]:
                     try:
                         r = json.loads(line)
                     except json.JSONDecodeError:
-                        continue  # a line cut by a crash
-                    done[r["case"]] = r
-    return done
+                        continue
+                    if isinstance(r, dict) and "case" in r:
+                        yield r
 
 
 def write_summary(out_dir: Path, cases: list[Case], records: dict[str, dict[str, Any]]) -> Path:
@@ -164,9 +254,9 @@ def write_summary(out_dir: Path, cases: list[Case], records: dict[str, dict[str,
     return path
 
 
+# ---------------------------------------------------------------- running (client)
 def _upload_package(client: Any) -> None:
-    """Ship co_sim to the cluster's workers (they need fmpy, numpy, scipy, lxml, dask installed, and the
-    scenario files, FMUs and SSP under the same paths, e.g. on a shared file system)."""
+    """Ship co_sim to the cluster's workers (they need its dependencies: fmpy, numpy, scipy, lxml, dask)."""
     import tempfile
     import zipfile
 
@@ -179,55 +269,164 @@ def _upload_package(client: Any) -> None:
         client.upload_file(str(z))
 
 
-def run_sweep(path: str | os.PathLike, out_dir: str | os.PathLike, workers: int = 2, scheduler: str | None = None,
-              save_csv: bool = False, progress: bool = True) -> dict[str, dict[str, Any]]:
-    """Run the sweep's unfinished cases; returns the latest record per case."""
-    from dask.distributed import Client, LocalCluster, as_completed
-    from tqdm import tqdm
+@contextlib.contextmanager
+def _signals_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a batch system ending the job) is handled like Ctrl-C while the sweep runs."""
+    if sys.platform == "win32" or signal.getsignal(signal.SIGTERM) is None:
+        yield
+        return
+    try:
+        old = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
-    from .system import default_system_path
 
-    _, cases = load_sweep(path)
-    for c in cases:
-        c.system = str(default_system_path().resolve())
+@contextlib.contextmanager
+def _no_interrupts() -> Iterator[None]:
+    """A second Ctrl-C while closing the cluster would leave it half shut down."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _record_of(fut: Any, p: Planned) -> dict[str, Any]:
+    try:
+        return fut.result()
+    except Exception as e:  # e.g. the worker process died (KilledWorker) or the task was lost
+        return {**p.job.record, "case": p.case.case_id, "key": p.job.key, "status": "failed",
+                "error": f"{type(e).__name__}: {e}"}
+
+
+def _replace_worker(client: Any, fut: Any, address: str | None, log: Callable[[str], None]) -> None:
+    """Stop the process that still runs a timed-out case; its nanny starts a fresh one. The scheduler must
+    forget the case's result first, or it would recompute the case on the fresh process."""
+    from .sweep_worker import exit_process
+
+    if not address:
+        return
+    key = fut.key
+    fut.release()
+    deadline = time.monotonic() + 10.0
+    try:
+        while time.monotonic() < deadline and client.run_on_scheduler(
+                lambda dask_scheduler: key in dask_scheduler.tasks):
+            time.sleep(0.05)
+        client.run(exit_process, 0.05, workers=[address])
+    except Exception as e:  # already gone
+        log(f"note: could not stop worker {address} after a timeout: {type(e).__name__}: {e}")
+
+
+def run_sweep(path: str | os.PathLike, out_dir: str | os.PathLike, workers: int | None = None,
+              scheduler: str | None = None, save_csv: bool = False, progress: bool = True,
+              log: Callable[[str], None] | None = print) -> dict[str, dict[str, Any]]:
+    """Run the sweep's cases that are new, failed or changed; returns the latest record per case.
+    Ctrl-C raises SweepInterrupted after summary.csv and report.html are written."""
+    if workers is not None and scheduler:
+        raise ScenarioError("--workers and --scheduler exclude each other: the scheduler's workers run the cases")
+    say = log or (lambda _msg: None)
+    sf = read_sweep(path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records = finished_cases(out)
-    todo = [c for c in cases if records.get(c.case_id, {}).get("status") != "ok"
-            or records[c.case_id].get("digest") != c.digest()]
-    if todo:
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-            _upload_package(client)
-        else:
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
-            client = Client(cluster)
-        try:
-            futs = {client.submit(run_case, c, save_csv, pure=False, key=f"case-{c.case_id}-{time.time_ns()}"): c
-                    for c in todo}
-            with open(out / "results.jsonl", "a", encoding="utf-8") as log:
-                bar = tqdm(total=len(futs), desc="sweep", unit="case", disable=not progress)
-                for fut in as_completed(futs):
-                    c = futs[fut]
-                    try:
-                        r = fut.result()
-                    except Exception as e:  # e.g. the worker process died
-                        r = {"case": c.case_id, "scenario": c.scenario, "overrides": c.overrides,
-                             "status": "failed", "error": f"{type(e).__name__}: {e}"}
-                    csv_text = r.pop("csv", None)
-                    if csv_text is not None:
-                        atomic_write_text(out / "cases" / c.case_id / "result.csv", csv_text)
-                    log.write(json.dumps(r, default=str) + "\n")
-                    log.flush()
-                    records[c.case_id] = r
-                    bar.set_postfix_str(f"{c.case_id}: {r['status']}", refresh=False)
-                    bar.update()
-                bar.close()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+    interrupted = False
+    t_start = time.time()
+    try:
+        with _signals_as_interrupt():
+            planned = plan_cases(sf, save_csv)
+            say(f"sweep '{sf.name}': " + decide(planned, records, out, save_csv))
+            todo = [p for p in planned if p.reason is not None]
+            if todo:
+                _run(todo, out, records, workers, scheduler, progress, say)
+    except KeyboardInterrupt:
+        interrupted = True
+    cases = sf.cases
     write_summary(out, cases, records)
+    from .sweep_report import write_report
+
+    write_report(out, sf, records, list(history(out)), time.time() - t_start)
+    if interrupted:
+        done = sum(1 for c in cases if c.case_id in records)
+        raise SweepInterrupted(f"interrupted: {done} of {len(cases)} case(s) have a result, summary in "
+                               f"{out / 'summary.csv'}; run the same command again to continue")
     return records
+
+
+def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
+         workers: int | None, scheduler: str | None, progress: bool, say: Callable[[str], None]) -> None:
+    from dask.distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    from .results import atomic_write_text as write_text
+    from .sweep_worker import ShipFiles, run_job, shipment
+
+    cluster = client = bar = None
+    futs: dict[Any, Planned] = {}
+    plugin = f"co_sim-files-{uuid.uuid4().hex[:12]}"
+    try:
+        if scheduler:
+            client = Client(scheduler, timeout="30s")
+            _upload_package(client)
+            info = client.scheduler_info().get("workers", {})
+            multi = sorted({w.get("nthreads", 1) for w in info.values()} - {1})
+            if multi:
+                say(f"note: workers with {multi[-1]} threads run one case at a time (the FMU instances are shared "
+                    "per process); start them with --nthreads 1 --nworkers N")
+            if not info:
+                say(f"waiting for workers to connect to {scheduler} ...")
+        else:
+            cluster = LocalCluster(n_workers=max(1, workers or 2), threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=40, preload=["co_sim.sweep_worker"])
+            client = Client(cluster)
+        for addr, res in (client.register_plugin(ShipFiles(shipment([r for p in todo for r in p.files])),
+                                                         name=plugin) or {}).items():
+            if res.get("status") != "OK":  # that worker's cases fail with a message naming the missing file
+                say(f"note: worker {addr} could not store the sweep's files: {res.get('exception', res)}")
+        # cases start in the order of the sweep file
+        futs = {client.submit(run_job, p.job, pure=False, priority=len(todo) - i,
+                              key=f"co_sim-{p.case.case_id}-{uuid.uuid4().hex[:8]}"): p for i, p in enumerate(todo)}
+        n_ok = n_bad = 0
+        bar = tqdm(total=len(futs), desc="sweep", unit="case", disable=None if progress else True)
+        with open(out / "results.jsonl", "a", encoding="utf-8") as logf:
+            for fut in as_completed(futs):
+                p = futs.pop(fut)
+                r = _record_of(fut, p)
+                if r.get("timed_out"):
+                    _replace_worker(client, fut, r.get("worker"), say)
+                fut.release()  # the record is here now; the cluster need not keep it
+                csv_text = r.pop("csv", None)
+                if csv_text is not None:
+                    write_text(out / "cases" / p.case.case_id / "result.csv", csv_text)
+                r["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                logf.write(json.dumps(r, default=str) + "\n")
+                logf.flush()
+                records[p.case.case_id] = r
+                n_ok, n_bad = n_ok + (r["status"] == "ok"), n_bad + (r["status"] != "ok")
+                bar.set_postfix_str(f"ok {n_ok}, failed {n_bad}, left {len(futs)}", refresh=False)
+                bar.update()
+    finally:
+        with _no_interrupts():
+            if bar is not None:
+                bar.close()
+            if client is not None:
+                with contextlib.suppress(Exception):
+                    client.cancel(list(futs))
+                if cluster is None:  # a shared scheduler keeps plugins; a local cluster ends here
+                    with contextlib.suppress(Exception):
+                        client.unregister_worker_plugin(plugin)
+                with contextlib.suppress(Exception):
+                    client.close()
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close()
+
