@@ -287,34 +287,9 @@ def bench_libcosim(reps: int, t_end: float = 1.4) -> dict:
 
 
 def bench_sweep(n_cases: int) -> dict:
-    from dask.distributed import Client, LocalCluster, wait
+    from .sweep_bench import bench_sweep as sweep_bench
 
-    from .sweep import Case, run_case
-
-    # cases long enough (2-15 s simulated) that the per-task cost of dask does not dominate
-    files = ["snow.toml", "jump_high_low.toml", "wet_asphalt.toml", "jump_low_high.toml", "checkerboard.toml",
-             "split_mu.toml", "wet_60kmh.toml", "dry_asphalt.toml"]
-    cases = []
-    for i in range(n_cases):
-        f = files[i % len(files)]
-        cases.append(Case(f"{f}-{i}", str(ROOT / "scenarios" / f), {"abs.enabled": (i // len(files)) % 2 == 0}))
-    out = {}
-    for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                          silence_logs=40) as cluster, Client(cluster) as client:
-            warm = [client.submit(run_case, cases[0], pure=False, workers=[w]) for w in client.scheduler_info()
-                    ["workers"]]
-            wait(warm)
-            t0 = time.perf_counter()
-            futs = [client.submit(run_case, c, pure=False) for c in cases]
-            results = client.gather(futs)
-            wall = time.perf_counter() - t0
-        bad = [r for r in results if r["status"] != "ok"]
-        if bad:
-            raise RuntimeError(f"sweep benchmark case failed: {bad[0]['error']}")
-        out[workers] = {"cases": len(cases), "wall_s": wall, "cases_per_s": len(cases) / wall}
-    out["speedup"] = out[2]["cases_per_s"] / out[1]["cases_per_s"]
-    return out
+    return sweep_bench(n_cases)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -370,10 +345,9 @@ def main(argv: list[str] | None = None) -> int:
          f"v_x at end {lc['on']['v_ours']:.3f} vs {lc['on']['v_lc']:.3f} m/s (see note: not the same work)"),
     ]
     if sw:
-        rows.append(("Sweep throughput, 1 worker", f"{sw[1]['cases']} cases in {sw[1]['wall_s']:.2f} s: "
-                     f"{sw[1]['cases_per_s']:.2f} cases/s"))
-        rows.append(("Sweep throughput, 2 workers", f"{sw[2]['cases']} cases in {sw[2]['wall_s']:.2f} s: "
-                     f"{sw[2]['cases_per_s']:.2f} cases/s (speed-up {sw['speedup']:.2f})"))
+        from .sweep_bench import rows as sweep_rows
+
+        rows += sweep_rows(sw)
     width = max(len(r[0]) for r in rows)
     print()
     for k, v in rows:

@@ -363,7 +363,10 @@ def run_sweep(path: str | os.PathLike, out_dir: str | os.PathLike, workers: int 
 
 
 def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
-         workers: int | None, scheduler: str | None, progress: bool, say: Callable[[str], None]) -> None:
+         workers: int | None, scheduler: str | None, progress: bool, say: Callable[[str], None],
+         own_client: Any = None) -> dict[str, float]:
+    """Run the cases (on own_client if given: kept open); returns {"ship_s": time to send the files to the
+    workers, "ship_bytes": their size}."""
     from dask.distributed import Client, LocalCluster, as_completed
     from tqdm import tqdm
 
@@ -374,7 +377,9 @@ def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
     futs: dict[Any, Planned] = {}
     plugin = f"co_sim-files-{uuid.uuid4().hex[:12]}"
     try:
-        if scheduler:
+        if own_client is not None:
+            client = own_client
+        elif scheduler:
             client = Client(scheduler, timeout="30s")
             _upload_package(client)
             info = client.scheduler_info().get("workers", {})
@@ -388,8 +393,11 @@ def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
             cluster = LocalCluster(n_workers=max(1, workers or 2), threads_per_worker=1, processes=True,
                                    dashboard_address=":0", silence_logs=40, preload=["co_sim.sweep_worker"])
             client = Client(cluster)
-        for addr, res in (client.register_plugin(ShipFiles(shipment([r for p in todo for r in p.files])),
-                                                         name=plugin) or {}).items():
+        t_ship = time.perf_counter()
+        files = shipment([r for p in todo for r in p.files])
+        shipped = client.register_plugin(ShipFiles(files), name=plugin) or {}
+        stats = {"ship_s": time.perf_counter() - t_ship, "ship_bytes": float(sum(len(d) for _, d in files.values()))}
+        for addr, res in shipped.items():
             if res.get("status") != "OK":  # that worker's cases fail with a message naming the missing file
                 say(f"note: worker {addr} could not store the sweep's files: {res.get('exception', res)}")
         # cases start in the order of the sweep file
@@ -414,6 +422,7 @@ def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
                 n_ok, n_bad = n_ok + (r["status"] == "ok"), n_bad + (r["status"] != "ok")
                 bar.set_postfix_str(f"ok {n_ok}, failed {n_bad}, left {len(futs)}", refresh=False)
                 bar.update()
+        return stats
     finally:
         with _no_interrupts():
             if bar is not None:
@@ -424,8 +433,9 @@ def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
                 if cluster is None:  # a shared scheduler keeps plugins; a local cluster ends here
                     with contextlib.suppress(Exception):
                         client.unregister_worker_plugin(plugin)
-                with contextlib.suppress(Exception):
-                    client.close()
+                if own_client is None:
+                    with contextlib.suppress(Exception):
+                        client.close()
             if cluster is not None:
                 with contextlib.suppress(Exception):
                     cluster.close()

@@ -152,12 +152,19 @@ def _local_dir() -> Path:
     return Path(get_worker().local_directory) / FILES_DIR
 
 
+_VERIFIED: dict[tuple[str, int, int], str] = {}   # (path, size, mtime) -> sha, checked once per process
+
+
 def _local_file(base: Path, r: FileRef) -> Path:
     p = base / r.sha / r.name
     if not p.is_file():
         raise FileNotFoundError(f"{r.client_path} (content {r.sha[:12]}) was not shipped to this worker")
-    if sha256_bytes(p.read_bytes()) != r.sha:
-        raise OSError(f"{p}: content does not match its hash (the worker's copy of {r.client_path} is damaged)")
+    st = p.stat()
+    k = (str(p), st.st_size, st.st_mtime_ns)
+    if _VERIFIED.get(k) != r.sha:
+        if sha256_bytes(p.read_bytes()) != r.sha:
+            raise OSError(f"{p}: content does not match its hash (the worker's copy of {r.client_path} is damaged)")
+        _VERIFIED[k] = r.sha
     return p
 
 
@@ -169,15 +176,22 @@ def _resolve(value: Any, base: Path, system: Any) -> Any:
     return value
 
 
-def _prepare(job: Job, base: Path) -> Any:
+def _prepare(job: Job, base: Path, out: dict[str, Any]) -> Any:
+    """The case's scenario on this worker; out["files_s"]: time spent finding and checking the shipped files
+    (what a shared disk would save; the FMU extraction is needed either way)."""
     from .system import load_system
 
-    system = load_system(_local_file(base, job.ssp))
+    t0 = time.perf_counter()
+    ssp = _local_file(base, job.ssp)
+    t1 = time.perf_counter()
+    system = load_system(ssp)
+    t2 = time.perf_counter()
     scn = job.scenario
     params = {c: {k: _resolve(v, base, system) for k, v in vals.items()} for c, vals in scn.parameters.items()}
     lap = scn.lap
     if lap is not None:
         lap = dataclasses.replace(lap, track_file=Path(_resolve(lap.track_file, base, system)))
+    out["files_s"] = (t1 - t0) + (time.perf_counter() - t2)
     return dataclasses.replace(scn, system=system, parameters=params, lap=lap)
 
 
@@ -188,7 +202,7 @@ def _work(job: Job, base: Path, out: dict[str, Any]) -> None:
 
     try:
         t0 = time.perf_counter()
-        scn = _prepare(job, base)
+        scn = _prepare(job, base, out)
         out["prep_s"] = time.perf_counter() - t0
         res = run(scn, reuse_instances=True)
         out.update(status="ok", kpi=jsonable(res.kpis), steps=res.meta["steps"],
