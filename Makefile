@@ -6,7 +6,7 @@ SHELL := /bin/bash
 PY      := .venv/bin/python
 VENV    := .venv/.installed
 BUILD   := build
-APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
+APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12 chromium chromium-driver
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
