@@ -82,8 +82,7 @@ def cluster(tmp_path_factory):
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     worker_dirs = []
     try:
-        _wait_for(sched_file.is_file, 60, "scheduler did not start")
-        for i in range(2):
+        for i in range(2):  # started with the scheduler: they wait for its file
             wd = base / f"worker{i}"
             wd.mkdir()
             (wd / "guard.py").write_text(GUARD)
@@ -92,6 +91,7 @@ def cluster(tmp_path_factory):
                                            str(sched_file), "--nthreads", "1", "--no-dashboard",
                                            "--local-directory", str(wd), "--preload", str(wd / "guard.py")],
                                           cwd=wd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        _wait_for(sched_file.is_file, 60, "scheduler did not start")
         address = json.loads(sched_file.read_text())["address"]
         from distributed import Client
 
@@ -101,9 +101,12 @@ def cluster(tmp_path_factory):
             with pytest.raises(PermissionError, match="test guard"):
                 c.run(lambda: open(client_dir / "inc.toml").read())  # noqa: SIM115
         yield {"address": address, "client": client_dir, "workers": worker_dirs, "base": base}
+        with Client(address, timeout="10s") as c:
+            c.shutdown()   # scheduler and workers, faster than a signal to each
     finally:
         for p in reversed(procs):
-            p.terminate()
+            if p.poll() is None:
+                p.terminate()
         for p in procs:
             try:
                 p.wait(timeout=20)
@@ -194,7 +197,7 @@ def sleepy(tmp_path_factory):
     (d / "fast.toml").write_text(base)
     (d / "fast2.toml").write_text(base)
     (d / "hang.toml").write_text(base + '[parameters]\n"sleeper.after" = 0.2\n"sleeper.delay" = 1e5\n')
-    (d / "slow.toml").write_text(base + '[parameters]\n"sleeper.delay" = 0.001\n')   # about 1.3 s
+    (d / "slow.toml").write_text(base + '[parameters]\n"sleeper.delay" = 5e-4\n')   # about 0.7 s
     return d
 
 
