@@ -6,18 +6,21 @@ sliding_mode); each ABS run is compared with the no-ABS run of the same scenario
     .venv/bin/python -m co_sim targets [SCENARIO ...] [--workers N] [--out DIR] [--md FILE]
 
 Scenarios: by default those of scenarios/stability/matrix.toml plus the Burckhardt friction jumps
-scenarios/jump_high_low.toml and jump_low_high.toml (the matrix's jumps use the mf tyre). Each has a
+scenarios/jump_high_low.toml and jump_low_high.toml (the matrix's jumps use the mf tyre) and the FSG laps
+scenarios/lap_fsg.toml and lap_fsg_wet.toml. Each has a
 category (`CATEGORIES` by file stem, else from the file name's prefix, see `classify`); the
 scenario schema has no free key for it.
 
 Checks per (scenario, algorithm), the ABS run against the no-ABS run:
 
-* every category:
+* every category but `lap`:
   - `distance`: stopping distance with ABS <= (1 + 0.5 %) x without ABS;
   - `yaw`: yaw_deviation_deg with ABS <= without ABS + 1 deg;
   - `lock`: wheel_lock_time_s == 0 with ABS (no wheel locked while v > 2 m/s);
   - `fault`: `abs.abs_fault` never true in the ABS run (all matrix runs are healthy ones);
   - `stopped`: the ABS run stopped before the scenario's t_max.
+* `lap` (a flying lap of the FSG track drive, dry and wet): `lap_time`: lap time with ABS <= without
+  ABS; `on_track`: the ABS lap is completed without leaving the track; `lock`, `fault` as above.
 * `uniform` (uniform dry, wet, snow; both tyre models): `adhesion` >= 0.95.
 * `jump` (a friction jump mid-stop): `adhesion` >= 0.92.
 * `split` (split friction, steering held straight): `adhesion` >= 0.90 and `split_yaw`:
@@ -48,12 +51,13 @@ from .results import atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MATRIX = ROOT / "scenarios" / "stability" / "matrix.toml"
-EXTRA_SCENARIOS = (ROOT / "scenarios" / "jump_high_low.toml", ROOT / "scenarios" / "jump_low_high.toml")
+EXTRA_SCENARIOS = tuple(ROOT / "scenarios" / f for f in ("jump_high_low.toml", "jump_low_high.toml", "lap_fsg.toml",
+                                                          "lap_fsg_wet.toml"))
 ALGORITHMS = ("fuzzy", "pid", "threshold", "sliding_mode")
 SECTION_HEADING = "## Off the straight line (issue 10 targets)"
 
-UNIFORM, JUMP, SPLIT, TURN, TRAIL, PRESSURE, SENSOR_BIAS, OTHER = (
-    "uniform", "jump", "split", "turn", "trail", "pressure", "sensor_bias", "other")
+UNIFORM, JUMP, SPLIT, TURN, TRAIL, PRESSURE, SENSOR_BIAS, LAP, OTHER = (
+    "uniform", "jump", "split", "turn", "trail", "pressure", "sensor_bias", "lap", "other")
 
 CATEGORIES: dict[str, str] = {
     "dry_mf": UNIFORM, "dry_burckhardt": UNIFORM, "wet_mf": UNIFORM, "wet_burckhardt": UNIFORM,
@@ -66,9 +70,10 @@ CATEGORIES: dict[str, str] = {
     "trail_2deg": TRAIL, "trail_4deg_60kmh": TRAIL,
     "pressure_40bar": PRESSURE, "pressure_60bar": PRESSURE,
     "accel_bias_minus0p5": SENSOR_BIAS, "accel_bias_plus0p5": SENSOR_BIAS,
+    "lap_fsg": LAP, "lap_fsg_wet": LAP,
 }
 _PREFIXES = (("turn", TURN), ("trail", TRAIL), ("split", SPLIT), ("jump", JUMP), ("pressure", PRESSURE),
-             ("accel_bias", SENSOR_BIAS), ("dry", UNIFORM), ("wet", UNIFORM), ("snow", UNIFORM))
+             ("accel_bias", SENSOR_BIAS), ("lap", LAP), ("dry", UNIFORM), ("wet", UNIFORM), ("snow", UNIFORM))
 
 DISTANCE_TOL = 0.005        # ABS at most 0.5 % longer than without
 YAW_TOL_DEG = 1.0           # ABS yaw deviation at most 1 deg above the no-ABS run's
@@ -177,8 +182,23 @@ def check_stopped(abs_k: Kpis) -> Check:
     return Check("stopped", abs_k.get("stopped") is True, "" if abs_k.get("stopped") else "did not stop")
 
 
+def check_lap_time(abs_k: Kpis, no_k: Kpis) -> Check:
+    a, b = _num(abs_k, "lap_time_s"), _num(no_k, "lap_time_s")
+    if (m := _missing("lap_time", a, b)) is not None:
+        return m
+    assert a is not None and b is not None
+    return Check("lap_time", a <= b, f"{a:.3f} s vs {b:.3f} s")
+
+
+def check_on_track(abs_k: Kpis) -> Check:
+    ok = abs_k.get("lap_completed") is True and abs_k.get("off_track") is False
+    return Check("on_track", ok, "" if ok else "lap not completed or off track")
+
+
 def evaluate(category: str, abs_k: Kpis, no_k: Kpis, fault: bool | None) -> list[Check]:
     """Every target that applies to a scenario of `category`, the ABS run's KPIs against the no-ABS run's."""
+    if category == LAP:
+        return [check_lap_time(abs_k, no_k), check_on_track(abs_k), check_lock(abs_k), check_fault(fault)]
     checks = [check_distance(abs_k, no_k), check_yaw(abs_k, no_k)]
     if category in ADHESION_MIN:
         checks.append(check_minimum("adhesion", "adhesion_utilisation", abs_k, ADHESION_MIN[category]))
@@ -286,14 +306,18 @@ def _targets_cell(r: CaseResult) -> str:
     return ", ".join(f"{c.name} ok" if c.ok else f"FAIL({c.name})" for c in r.checks)
 
 
-HEADER = ("scenario", "category", "algorithm", "distance ABS / no ABS [m]", "yaw dev. ABS / no ABS [deg]",
+HEADER = ("scenario", "category", "algorithm", "distance ABS / no ABS [m]", "lap time ABS / no ABS [s]",
+          "yaw dev. ABS / no ABS [deg]",
           "adhesion", "combined", "sideslip [deg]", "lock [s]", "fault", "targets")
 
 
 def row(r: CaseResult) -> list[str]:
     k = r.abs_kpis
     fault = "-" if r.fault is None else ("yes" if r.fault else "no")
-    return [r.scenario, r.category, r.algorithm, _distance_cell(r), _pair(r, "yaw_deviation_deg", ".2f"),
+    lap = _pair(r, "lap_time_s", ".3f") if r.category == LAP else "-"
+    dist = "-" if r.category == LAP else _distance_cell(r)
+    yaw = "-" if r.category == LAP else _pair(r, "yaw_deviation_deg", ".2f")
+    return [r.scenario, r.category, r.algorithm, dist, lap, yaw,
             _f(k, "adhesion_utilisation", ".3f"), _f(k, "combined_utilisation", ".3f"),
             _f(k, "sideslip_max_deg", ".2f"), _f(k, "wheel_lock_time_s", ".3f"), fault, _targets_cell(r)]
 

@@ -88,6 +88,9 @@ def test_wet_lap_locks_without_abs_and_not_with_it(wet):
         assert float(np.sum(np.diff(sig["time"])[locked[:-1]])) == pytest.approx(k["wheel_lock_time_s"], abs=1e-9)
     assert k_a["lap_completed"] and not k_a["off_track"]
     assert k_n["abs_active_time_s"] == 0.0 and k_a["abs_active_time_s"] > 0.0
+    # issue 10: the lap with ABS is no slower than without (the driver brakes to the apex speed, so the
+    # better brake does not end up slower at the apex)
+    assert k_a["lap_time_s"] <= k_n["lap_time_s"]
 
 
 def test_lap_is_identical_when_run_twice(wet):

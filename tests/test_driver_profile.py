@@ -47,7 +47,7 @@ def run_profile(exe: Path, track: Path, p: dict, v_start: float = 10.0, track_ty
     n, closed, _ = out[0].split()
     rows = np.array([[float(x) for x in ln.split()] for ln in out[1:]])
     assert len(rows) == int(n)
-    return closed == "1", rows  # columns: s x y kappa k_eff v
+    return closed == "1", rows  # columns: s x y kappa k_eff v apex
 
 
 def menger(x: np.ndarray, y: np.ndarray, closed: bool) -> np.ndarray:
@@ -139,6 +139,40 @@ def test_converted_tracks_profile_within_gg_limit(harness, name, params):
     assert share > 0.95
     if not closed:
         assert v[0] == pytest.approx(12.0)  # an open track starts at the given speed
+
+
+def apex_reference(v: np.ndarray, closed: bool) -> np.ndarray:
+    """Per segment i (points i -> i+1): the speed at the end of the non-increasing run of the profile that
+    starts at point i+1, walked point by point (open tracks stop at the last point)."""
+    n, out = len(v), np.empty(len(v))
+    for i in range(n):
+        j = (i + 1) % n if closed else min(i + 1, n - 1)
+        for _ in range(n):
+            nx = j + 1
+            if nx == n:
+                if not closed:
+                    break
+                nx = 0
+            if v[nx] > v[j]:
+                break
+            j = nx
+        out[i] = v[j]
+    return out
+
+
+@pytest.mark.parametrize("name", ["fsg.csv", "michigan.csv"])
+def test_apex_ahead_of_every_segment(harness, name):
+    """sp_apex (the speed the driver brakes to on a braking branch) against a walk over the printed profile;
+    on every braking branch it is a local minimum of the profile and below the branch's speeds."""
+    closed, r = run_profile(harness, TRACKS / name, DRY, v_start=12.0)
+    v, apex = r[:, 5], r[:, 6]
+    np.testing.assert_array_equal(apex, apex_reference(v, closed))
+    nxt = np.roll(v, -1)
+    braking = (nxt < v)[: len(v) - (0 if closed else 1)]
+    assert braking.sum() > 20
+    idx = np.flatnonzero(braking)
+    assert np.all(apex[idx] <= nxt[idx]) and np.all(apex[idx] >= v.min())
+    assert len(np.unique(apex[idx])) >= 5  # several corners, each with its own apex
 
 
 def test_profile_of_the_fmu_is_the_same(harness, tmp_path):

@@ -30,7 +30,8 @@ def by_name(checks):
     ("jump_dry_snow_mf", "jump"), ("jump_high_low", "jump"), ("split_dry_wet_burckhardt", "split"),
     ("turn_0p5deg", "turn"), ("trail_4deg_60kmh", "trail"), ("pressure_40bar", "pressure"),
     ("accel_bias_minus0p5", "sensor_bias"),
-    ("turn_5deg", "turn"), ("split_ice_dry", "split"), ("lap_fsg", "other"),   # by prefix / unknown
+    ("lap_fsg", "lap"), ("lap_fsg_wet", "lap"),
+    ("turn_5deg", "turn"), ("split_ice_dry", "split"), ("lap_michigan", "lap"), ("hill_start", "other"),  # by prefix
 ])
 def test_classify(stem, cat):
     assert tg.classify(f"some/dir/{stem}.toml") == cat
@@ -38,7 +39,8 @@ def test_classify(stem, cat):
 
 def test_every_matrix_scenario_has_a_category():
     files = tg.default_scenarios()
-    assert {p.stem for p in files} >= {"dry_mf", "dry_burckhardt", "jump_high_low", "jump_low_high"}
+    assert {p.stem for p in files} >= {"dry_mf", "dry_burckhardt", "jump_high_low", "jump_low_high", "lap_fsg",
+                                       "lap_fsg_wet"}
     assert all(tg.classify(p) in tg.CATEGORIES.values() for p in files)
     assert len({p for p in files}) == len(files)
 
@@ -53,6 +55,23 @@ def test_applicable_targets_per_category():
     assert names["turn"] == ["distance", "yaw", "combined", *common[2:]]
     for cat in ("trail", "pressure", "sensor_bias", "other"):
         assert names[cat] == common
+    assert [c.name for c in tg.evaluate("lap", lap(), lap(), False)] == ["lap_time", "on_track", "lock", "fault"]
+
+
+def lap(**kw):
+    k = {"lap_time_s": 24.2, "lap_completed": True, "off_track": False, "wheel_lock_time_s": 0.0}
+    k.update(kw)
+    return k
+
+
+@pytest.mark.parametrize("abs_k, ok", [
+    (lap(), True), (lap(lap_time_s=24.199), True), (lap(lap_time_s=24.201), False),
+    (lap(lap_completed=False), False), (lap(off_track=True), False), (lap(wheel_lock_time_s=0.01), False),
+    (lap(lap_time_s=None), False),
+])
+def test_lap_targets(abs_k, ok):
+    """The ABS lap no slower than the no-ABS lap of 24.2 s, completed on the track, no lock."""
+    assert all(c.ok for c in tg.evaluate("lap", abs_k, lap(), False)) is ok
 
 
 # ------------------------------------------------------------ rules

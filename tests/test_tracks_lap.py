@@ -128,7 +128,7 @@ def test_lap_scenarios_read(tmp_path):
         # the SSP binds T_drive_max = 0 for the coasting brake test; a lap drives with the FMU's 300 N m
         assert pd["T_drive_max"] == 300.0
     wet = load_scenario(ROOT / "scenarios" / "lap_fsg_wet.toml")
-    assert wet.parameters["driver"]["mu"] == 1.2 and wet.parameters["driver"]["aggressiveness"] == 1.6
+    assert wet.parameters["driver"]["mu"] == 1.2 and wet.parameters["driver"]["aggressiveness"] == 1.8
     # Burckhardt peaks: wet 0.857 (1 - e^-x) - 0.347 s* over dry, computed here from the table
     def peak(c1: float, c2: float, c3: float) -> float:
         s = math.log(c1 * c2 / c3) / c2

@@ -277,6 +277,16 @@ static void lap_commands(DriverData *d, double dt) {
     }
     d->v_target = vt;
     d->a_target = at;
+    if (at < 0.0 && v < vt) {
+        /* Below the braking curve, a racing driver brakes only as hard as reaching the
+         * apex speed at the apex needs: on a constant-deceleration branch that is the
+         * branch's deceleration times (v^2 - v_apex^2) / (v_target^2 - v_apex^2). Without
+         * this the pedal follows the profile's braking point whatever the speed, and a car
+         * that brakes better than another (ABS) ends up slower at the apex. */
+        double va = sp_apex(&d->track, d->v_prof, d->s_prog + d->speed_preview * v);
+        double den = vt * vt - va * va, w = den > 1e-9 ? (v * v - va * va) / den : 0.0;
+        at *= w < 0.0 ? 0.0 : w;
+    }
     {
         SpeedLimits l = limits(d);
         double k = d->k_eff[d->hint], k1 = d->k_eff[(d->hint + 1) % d->track.n];

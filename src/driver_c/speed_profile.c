@@ -98,23 +98,29 @@ void sp_compute(const SpeedLimits *l, const Track *t, double v_start, double *v,
     for (i = 0; i < n; i++) v[i] = sqrt(u[i]);
 }
 
+/* Index of the point that starts the segment holding station s (wrapped, clamped). */
+static int seg_index(const Track *t, double *s) {
+    int n = t->n, lo = 0, hi = n - 1;
+    *s = track_wrap(t, *s);
+    if (*s <= t->s[0]) *s = t->s[0];
+    if (*s >= t->s[n - 1]) return n - 1;
+    while (hi - lo > 1) {
+        int mid = (lo + hi) / 2;
+        if (t->s[mid] <= *s) lo = mid;
+        else hi = mid;
+    }
+    return lo;
+}
+
 void sp_at(const Track *t, const double *v, double s, double *v_target, double *a_target) {
-    int n = t->n, lo = 0, hi = n - 1, j;
+    int n = t->n, lo, j;
     double ds, w, u0, u1;
-    s = track_wrap(t, s);
-    if (!t->closed && s >= t->s[n - 1]) {
+    if (!t->closed && track_wrap(t, s) >= t->s[n - 1]) {
         *v_target = v[n - 1];
         *a_target = 0.0;
         return;
     }
-    if (s <= t->s[0]) s = t->s[0];
-    if (s >= t->s[n - 1]) lo = n - 1;
-    else
-        while (hi - lo > 1) {
-            int mid = (lo + hi) / 2;
-            if (t->s[mid] <= s) lo = mid;
-            else hi = mid;
-        }
+    lo = seg_index(t, &s);
     j = (lo + 1) % n;
     ds = (lo == n - 1) ? t->length - t->s[lo] : t->s[j] - t->s[lo];
     w = (s - t->s[lo]) / ds;
@@ -123,4 +129,16 @@ void sp_at(const Track *t, const double *v, double s, double *v_target, double *
     /* constant acceleration between points: v^2 is linear in s */
     *v_target = sqrt(u0 + w * (u1 - u0));
     *a_target = (u1 - u0) / (2.0 * ds);
+}
+
+double sp_apex(const Track *t, const double *v, double s) {
+    int n = t->n, j = seg_index(t, &s) + 1, k;
+    if (j == n) j = t->closed ? 0 : n - 1; /* past the end of an open track: its last point */
+    /* at most one lap of points: a closed profile always rises again somewhere */
+    for (k = 0; k < n; k++) {
+        int nx = (j + 1) % n;
+        if ((!t->closed && nx == 0) || v[nx] > v[j]) break;
+        j = nx;
+    }
+    return v[j];
 }

@@ -55,4 +55,9 @@ void sp_compute(const SpeedLimits *l, const Track *t, double v_start, double *v,
 /* Target speed and its along-track acceleration v dv/ds at station s. */
 void sp_at(const Track *t, const double *v, double s, double *v_target, double *a_target);
 
+/* Speed at the end of the decreasing stretch of the profile that contains
+ * station s (the apex the braking branch leads to; the next point's speed where
+ * the profile does not fall there). */
+double sp_apex(const Track *t, const double *v, double s);
+
 #endif

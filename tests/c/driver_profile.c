@@ -1,7 +1,8 @@
 /* Test harness: loads a track with the Driver's C code and prints its target-speed
  * profile, so tests can check it against curvature and the g-g limit on their own.
  * usage: driver_profile TRACK.csv track_type mu mass ClA CdA rho wf T_max P_max r a_brake v_max v_start k_b
- * prints: a header line "n closed length", then per point "s x y kappa k_eff v". */
+ * prints: a header line "n closed length", then per point "s x y kappa k_eff v apex"
+ * (apex: sp_apex in the middle of the segment that starts at the point). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -38,7 +39,10 @@ int main(int argc, char **argv) {
     l.brake_factor = atof(argv[15]);
     sp_compute(&l, &t, atof(argv[14]), v, k);
     printf("%d %d %.17g\n", t.n, t.closed, t.length);
-    for (i = 0; i < t.n; i++)
-        printf("%.17g %.17g %.17g %.17g %.17g %.17g\n", t.s[i], t.x[i], t.y[i], t.kappa[i], k[i], v[i]);
+    for (i = 0; i < t.n; i++) {
+        double s_end = i + 1 < t.n ? t.s[i + 1] : t.length;
+        printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", t.s[i], t.x[i], t.y[i], t.kappa[i], k[i], v[i],
+               sp_apex(&t, v, 0.5 * (t.s[i] + s_end)));
+    }
     return 0;
 }
