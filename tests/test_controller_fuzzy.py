@@ -190,7 +190,7 @@ def test_pid_type_output_stage() -> None:
     lib = core.lib
     assert lib.abs_shim_sizeof(5) == ctypes.sizeof(WheelState)
     lib.abs_slip_control.restype = ctypes.c_double
-    lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 3
+    lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 4
     ke, kde = core.get("fz_ke"), core.get("fz_kde")
     kpi, kpd, ts = core.get("fz_k_pi"), core.get("fz_k_pd"), core.get("Ts")
     target, v_sched, sc_min = core.get("slip_target"), core.get("sched_v"), core.get("sched_min")
@@ -209,6 +209,43 @@ def test_pid_type_output_stage() -> None:
         sc = 1.0 if v >= v_sched else max(sc_min, v / v_sched)
         p_i = min(p_master, max(0.0, p_int + sc * kpi * y * ts))
         expect = min(p_master, max(0.0, p_i + sc * kpd * y))
-        got = lib.abs_slip_control(core.params, ctypes.byref(w), 0, v, 40e5, p_master)
+        got = lib.abs_slip_control(core.params, ctypes.byref(w), 0, v, -15.0, 40e5, p_master)
         assert got == pytest.approx(expect, rel=1e-12, abs=1e-6)
         assert w.p_int == pytest.approx(p_i, rel=1e-12, abs=1e-6)
+
+
+HOLD_DEC, DUMP, HOLD_REACC, BUILD_FAST, BUILD_SLOW = range(5)
+
+
+@pytest.mark.parametrize("phase, slip, a_w, a_car, p_int, want_phase, rate", [
+    # near the target: the slow, stepped build, held at -a = max(thr_dec, thr_dec_margin - a_car)
+    (BUILD_SLOW, 0.10, -10.0, -5.0, 40e5, BUILD_SLOW, "slow"),
+    (BUILD_SLOW, 0.10, -21.0, -5.0, 40e5, HOLD_DEC, "slow"),     # -21 < -max(20, 10)
+    # on a 2 g road the car itself decelerates at 18 m/s2: -a moves out to 5 + 18 = 23
+    (BUILD_SLOW, 0.10, -21.0, -18.0, 40e5, BUILD_SLOW, "slow"),
+    (HOLD_DEC, 0.10, -21.0, -18.0, 40e5, BUILD_SLOW, "none"),
+    (HOLD_DEC, 0.10, -24.0, -18.0, 40e5, HOLD_DEC, "none"),
+    # far below the target (slip < thr_far x target): fast build, held only at twice -a
+    (BUILD_SLOW, 0.03, -30.0, -5.0, 40e5, BUILD_SLOW, "fast"),
+    (BUILD_SLOW, 0.03, -41.0, -5.0, 40e5, HOLD_DEC, "fast"),
+    (HOLD_DEC, 0.03, -30.0, -5.0, 40e5, BUILD_SLOW, "none"),
+    # dump: at the dump rate past target + offset, four times faster past twice that
+    (DUMP, 0.20, -50.0, -5.0, 40e5, DUMP, "dump"),
+    (DUMP, 0.40, -50.0, -5.0, 40e5, DUMP, "deep"),
+])
+def test_threshold_phases_and_rates(phase, slip, a_w, a_car, p_int, want_phase, rate) -> None:
+    """One tick of the threshold algorithm against its rules, computed here from the parameters."""
+    core = Core(algorithm=3)
+    lib = core.lib
+    lib.abs_slip_control.restype = ctypes.c_double
+    lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 4
+    target, ts = core.get("slip_target"), core.get("Ts")
+    assert (target, core.get("thr_slip_offset"), core.get("thr_dec"), core.get("thr_dec_margin"),
+            core.get("thr_far")) == (0.12, 0.03, 20.0, 5.0, 0.5)  # the cases above are set for these
+    step = {"slow": core.get("thr_rate_slow"), "fast": core.get("thr_rate_fast"), "none": 0.0,
+            "dump": -core.get("thr_rate_dump"), "deep": -4.0 * core.get("thr_rate_dump")}[rate] * ts
+    w = WheelState(slip=slip, a_w=a_w, s_tgt=target, p_int=p_int, active=1, phase=phase)
+    got = lib.abs_slip_control(core.params, ctypes.byref(w), 0, 20.0, a_car, p_int, 100e5)
+    assert w.phase == want_phase
+    assert w.p_int == pytest.approx(p_int + step, rel=1e-12)
+    assert got == pytest.approx(p_int + step, rel=1e-12)

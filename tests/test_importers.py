@@ -254,7 +254,9 @@ def test_fsg_lap_agrees_with_master(lap):
                                                                                      "driver.steer"]
     for name in IMPORTERS:
         a, b = common(lap[name], ref[1:])
-        assert abs(_lap_time(a) - _lap_time(b)) / _lap_time(b) < 0.01
+        # lap times from the whole runs: the importer's lagging plant may cross the line a sample after the
+        # master's run (which stops at its crossing) ends
+        assert abs(_lap_time(lap[name]) - _lap_time(ref)) / _lap_time(ref) < 0.01
         frac = outlier_fractions(a, b, names)
         assert frac.pop("driver.p_master") < 0.002, f"{name} vs master over the lap: pedal pressure"
         assert max(frac.values()) == 0.0, f"{name} vs master over the lap: {frac}"

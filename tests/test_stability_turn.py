@@ -5,8 +5,8 @@ The reference is the same stop without ABS (every wheel locks and the car slides
 With ABS the stop must be no more than 0.5 % longer, the yaw deviation from the steering's neutral-steer
 yaw reference (co_sim.kpi) no more than 1 degree larger, no wheel may lock above 2 m/s, and the
 plausibility monitor must stay quiet. Before issue 10 every algorithm spun the car at 2 and 3 degrees
-(130-190 degrees of yaw, 62-83 m). The threshold algorithm still falls short at 2 degrees and more
-(README, Known limitations) and is checked only where it holds.
+(130-190 degrees of yaw, 62-83 m); the threshold algorithm held only up to 1 degree until its build rate
+and -a threshold learnt about the car's own deceleration and a raised slip target.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from co_sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 DRY = ROOT / "scenarios" / "dry_asphalt.toml"
-ALGS = ("fuzzy", "pid", "sliding_mode")
+ALGS = ("fuzzy", "pid", "threshold", "sliding_mode")
 
 
 def _stop(steer: float, enabled: bool, alg: str = "fuzzy"):
@@ -33,7 +33,7 @@ def plain() -> dict[float, dict]:
     return {s: _stop(s, False)[0] for s in (0.5, 1.0, 2.0, 3.0)}
 
 
-CASES = [(s, a) for s in (0.5, 1.0, 2.0, 3.0) for a in ALGS] + [(0.5, "threshold"), (1.0, "threshold")]
+CASES = [(s, a) for s in (0.5, 1.0, 2.0, 3.0) for a in ALGS]
 
 
 @pytest.mark.parametrize(("steer", "alg"), CASES, ids=[f"{s}deg-{a}" for s, a in CASES])

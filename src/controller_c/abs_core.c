@@ -235,7 +235,7 @@ static double v_handback(const AbsParams *p, const AbsState *s)
 {
     double v = s->v_hat * (1.0 + p->v_min_margin);
     int i, any_free = 0;
-    for (i = 0; i < ABS_NW; i++) any_free |= s->t_free[i] >= p->est_anchor_tmax;
+    for (i = 0; i < ABS_NW; i++) any_free |= s->t_free[i] >= p->est_free_time;
     /* The drift the bias uncertainty allows since the last re-anchoring covers an
      * estimate reading low. An unbraked wheel in ABS says it reads high instead;
      * keeping ABS on for the drift then would keep the brakes off for good. */
@@ -355,35 +355,46 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
  * rate above a_y / v, the sideslip growing) is oversteering: braking has
  * moved load off the rear, whose tyres saturate. The outer front wheel then
  * gets a higher slip target (less lateral force there, more braking force on
- * the side that turns the car back), up to the driver's pressure at
- * stab_slip_max, and the rear a lower one at high lateral acceleration (more
+ * the side that turns the car back), by at most stab_slip_max (still
+ * modulated: a locked wheel would steer nothing), and the rear a lower one at high lateral acceleration (more
  * lateral force at the rear). Fast attack, decay with stab_tau. */
+/* Share of stab_ay_turn the steering alone must ask for (v^2 steer / wheelbase) to count as a turn */
+#define STAB_STEER_AY_FRAC 0.5
+/* Lateral acceleration above which its sign gives the turn's direction [m/s2] */
+#define STAB_AY_DIR 1.0
+
 static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
 {
     const double v = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
-    const double r = in->yaw_rate, sgn = r > 0.0 ? 1.0 : (r < 0.0 ? -1.0 : 0.0);
-    double ds = 0.0, e_r, e_b, s_rear, s_base = p->slip_target;
+    const double r = in->yaw_rate;
+    /* the turn's direction is the path's (a_y), not the body's: a car swinging back
+     * from oversteer yaws against its turn, and is recovering, not oversteering the other way */
+    const double c = fabs(in->a_y) > STAB_AY_DIR ? (in->a_y > 0.0 ? 1.0 : -1.0) : (r > 0.0 ? 1.0 : (r < 0.0 ? -1.0 : 0.0));
+    const double e_path = c * (r - in->a_y / v); /* > 0: rotating faster than the path */
+    double ds = 0.0, e_b, s_rear, s_base = p->slip_target;
     int i;
-    if (p->stab && braking && sgn != 0.0) {
-        e_r = sgn * (r - in->a_y / v) - p->stab_r0; /* rotating faster than the path */
-        e_b = -sgn * s->v_y / v - p->stab_beta0;   /* sideslip on the oversteer side */
-        if (e_r > 0.0) ds += p->stab_k_r * e_r;
+    if (p->stab && braking && c != 0.0) {
+        e_b = -c * s->v_y / v - p->stab_beta0; /* sideslip on the oversteer side */
+        if (e_path > p->stab_r0) ds += p->stab_k_r * (e_path - p->stab_r0);
         if (e_b > 0.0) ds += p->stab_k_beta * e_b;
     }
     {
         const double decay = p->stab_tau > 0.0 ? exp(-p->Ts / p->stab_tau) : 0.0;
         s->stab_ds = ds > s->stab_ds * decay ? ds : s->stab_ds * decay;
-        if (!braking || !p->stab) s->stab_ds = 0.0;
+        /* rotating slower than the path: the yaw moment back has done its work; holding it on
+         * (decaying) would swing the car past straight into the other direction */
+        if (!braking || !p->stab || (e_path < 0.0 && ds == 0.0)) s->stab_ds = 0.0;
     }
-    /* the outer front is the one opposite the rotation: braking it harder turns the car back */
-    s->stab_outer = r > 0.0 ? ABS_FR : ABS_FL;
+    /* the outer front of the turn: braking it harder turns the car back */
+    if (c != 0.0) s->stab_outer = c > 0.0 ? ABS_FR : ABS_FL;
     s_rear = p->stab ? 1.0 - p->stab_ay_rear * clampd(fabs(in->a_y) / p->stab_ay_ref, 0.0, 1.0) : 1.0;
     if (p->tgt_mu_sched && s->mu_hat >= 0.0 && s->mu_hat < p->tgt_mu_ref) {
         const double r_mu = s->mu_hat > 0.01 * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : 0.01;
         s_base = clampd(p->slip_target * exp(p->tgt_mu_exp * log(r_mu)), p->tgt_min, p->slip_target);
     }
     for (i = 0; i < ABS_NW; i++)
-        s->w[i].s_tgt = s_base * (i < ABS_RL ? 1.0 : s_rear) + (i == s->stab_outer ? s->stab_ds : 0.0);
+        s->w[i].s_tgt = s_base * (i < ABS_RL ? 1.0 : s_rear) +
+                        (i == s->stab_outer ? (s->stab_ds < p->stab_slip_max ? s->stab_ds : p->stab_slip_max) : 0.0);
 }
 
 /* Plausibility monitor: a wheel whose controller asks for far less than the
@@ -430,7 +441,14 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     int released, braking, turning, any_active = 0, i;
 
     sanitize(s, raw, &in_ok);
-    turning = p->stab && fabs(in->a_y) > p->stab_ay_turn;
+    /* turning: the driver steers into a turn the car follows. Lateral acceleration alone is
+     * no proof: on split friction with the wheel held straight, the brake forces yaw the car,
+     * and GMA must stay on then */
+    {
+        const double ay_steer = s->v_hat * s->v_hat * in->steer / p->wheelbase; /* neutral steer */
+        turning = p->stab && fabs(in->a_y) > p->stab_ay_turn && ay_steer * in->a_y > 0.0 &&
+                  fabs(ay_steer) > STAB_STEER_AY_FRAC * p->stab_ay_turn;
+    }
     released = in->p_master < p->act_p_off;
     braking = in->p_master > p->est_p_brake;
 
@@ -481,12 +499,8 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             /* Released for re-anchoring: its controller holds its memory and
              * picks up where it was afterwards. */
             w->p_ref = 0.0;
-        } else if (w->active && i == s->stab_outer && s->stab_ds >= p->stab_slip_max) {
-            /* the car rotates too fast: the outer front brakes fully (no lateral force, yaw moment back) */
-            w->p_ref = in->p_master;
-            w->p_int = in->p_master;
         } else if (w->active) {
-            w->p_ref = abs_slip_control(p, w, i, s->v_hat, in->p[i], in->p_master);
+            w->p_ref = abs_slip_control(p, w, i, s->v_hat, s->a_cg, in->p[i], in->p_master);
             w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : 0.0;
         } else {
             w->p_ref = in->p_master;
@@ -512,7 +526,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             if (s->w[i].p_int > lo) s->w[i].p_int = lo;
     }
     /* GMA is for split friction; in a turn the load difference is why the fronts differ */
-    if (p->gma && s->stab_ds < p->stab_slip_max && !turning) gma_limit(p, s);
+    if (p->gma && !turning) gma_limit(p, s);
     else s->gma_dp = p->gma_dp0;
     monitor(p, s, in, released);
 

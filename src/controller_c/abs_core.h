@@ -24,7 +24,7 @@ enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, T
 typedef struct {
     int abs_enabled, algorithm, select_low_rear, gma, est_anchor, est_anchor_axle, stab, flt, tgt_mu_sched;
     double gma_dp0, gma_rate;
-    double wheelbase, l_front, track_f, track_r, est_vy_tau;
+    double wheelbase, l_front, track_f, track_r, est_vy_tau, est_free_time;
     double stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_turn;
     double flt_time, flt_p, flt_slip, flt_rate;
     double tgt_mu_ref, tgt_mu_exp, tgt_mu_tau, tgt_min, mass, CdA, ClA, rho_air;
@@ -40,7 +40,7 @@ typedef struct {
     double fz_e_c[ABS_NT], fz_de_c[ABS_NT];
     double tsk_r[ABS_NT][ABS_NT], tsk_p[ABS_NT][ABS_NT], tsk_q[ABS_NT][ABS_NT]; /* [e term][de term] */
     double pid_kp, pid_ki, pid_kd;
-    double thr_slip_offset, thr_dec, thr_acc, thr_acc_high, thr_rate_fast, thr_rate_slow, thr_rate_dump;
+    double thr_slip_offset, thr_dec, thr_dec_margin, thr_far, thr_acc, thr_acc_high, thr_rate_fast, thr_rate_slow, thr_rate_dump;
     double smc_k, smc_phi, smc_lambda, smc_J, smc_kb_front, smc_kb_rear;
 } AbsParams;
 
@@ -156,7 +156,8 @@ void abs_memberships(const double c[ABS_NT], double x, double mu[ABS_NT]);
 double abs_tsk(const AbsParams *p, double E, double dE);
 double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master);
 void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas);
-double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas,
+/* v, a_car: the estimator's speed and dv_x/dt (the threshold algorithm's -a is beyond the car's own deceleration) */
+double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double a_car, double p_meas,
                         double p_master);
 
 #endif

@@ -175,7 +175,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         k = wc;
         if (braking) {
             /* A wheel in ABS whose controller has asked for (nearly) no pressure,
-             * caliper empty, for est_anchor_tmax is unbraked and spun up: it rolls
+             * caliper empty, for est_free_time is unbraked and spun up: it rolls
              * at the car's speed. An estimate above it is too high (e.g. lifted
              * by a wheel's overshoot on a friction jump) and, left alone, would
              * keep the brakes released, since every wheel then looks slipping. */
@@ -183,7 +183,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
             for (i = 0; i < ABS_NW; i++) {
                 const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
                 s->t_free[i] = empty ? s->t_free[i] + Ts : 0.0;
-                if (s->t_free[i] >= p->est_anchor_tmax && i != s->anc.wheel) {
+                if (s->t_free[i] >= p->est_free_time && i != s->anc.wheel) {
                     const double vf = s->v_cg[i] / (1.0 - free_slip(p, -a));
                     if (vf > v_free) v_free = vf;
                 }

@@ -62,7 +62,7 @@
     XR("stab_r0", stab_r0, 0.05, 0.0, 10.0, "rad/s", "deg/s", "Yaw rate beyond the path's rotation a_y / v tolerated before the stability logic acts") \
     XR("stab_k_r", stab_k_r, 0.5, 0.0, 100.0, "s", NULL, "Front slip-target increase per rad/s (unit s = 1/(rad/s)) of yaw rate beyond a_y / v + stab_r0") \
     XR("stab_slip_max", stab_slip_max, 0.3, 0.0, 1.0, "1", NULL,                                    \
-       "Outer-front slip-target increase at which that wheel gets the driver's pressure (no lateral force there, full yaw moment back)") \
+       "Largest outer-front slip-target increase (the wheel stays modulated: most of its braking force for the yaw moment back, no lock)") \
     XR("stab_ay_turn", stab_ay_turn, 4.0, 0.0, 100.0, "m/s2", NULL,                                     \
        "Lateral acceleration above which the car counts as turning: GMA and rear select-low are off (the wheels of an axle differ by load, not by friction); each rear wheel runs at its own lowered target") \
     XR("stab_tau", stab_tau, 0.1, 0.0, 10.0, "s", NULL, "Decay time of the front slip-target increase once the car is stable again") \
@@ -139,6 +139,8 @@
        "Settling window of the released reference wheel (its mean speed over it is the measurement)")                                           \
     XR("est_anchor_tmax", est_anchor_tmax, 0.3, 0.001, 5.0, "s", NULL,                             \
        "Longest release of the reference wheel (no measurement if it has not spun up by then)")     \
+    XR("est_free_time", est_free_time, 0.08, 0.001, 5.0, "s", NULL,                               \
+       "A wheel in ABS with its caliper empty this long has spun up: it rolls at the car's speed, and an estimate above it is pulled down (a wrong estimate must not keep the brakes released)") \
     XR("est_vy_tau", est_vy_tau, 1.0, 0.0, 100.0, "s", NULL,                                       \
        "Leak time constant of the lateral speed integrator v_y' = a_y - r v_x (0 = no lateral speed estimate)") \
     XR("est_p_brake", est_p_brake, 2e5, 0.0, 1e7, "Pa", "bar",                                     \
@@ -194,6 +196,8 @@
     XR("thr_slip_offset", thr_slip_offset, 0.03, -0.2, 0.5, "1", NULL,                             \
        "Dump when slip exceeds slip_target + thr_slip_offset")                                      \
     XR("thr_dec", thr_dec, 20.0, 0.1, 1000.0, "m/s2", NULL, "Wheel deceleration threshold -a (hold, end of dump)") \
+    XR("thr_far", thr_far, 0.5, 0.0, 1.0, "1", NULL, "Below thr_far x the slip target the wheel is far from its peak: build at the fast rate, no -a hold") \
+    XR("thr_dec_margin", thr_dec_margin, 5.0, 0.0, 1000.0, "m/s2", NULL, "-a is at least this much beyond the car's own deceleration (estimator's dv_x/dt)") \
     XR("thr_acc", thr_acc, 5.0, 0.0, 1000.0, "m/s2", NULL, "Wheel re-acceleration threshold +a (end of hold, slow build)") \
     XR("thr_acc_high", thr_acc_high, 30.0, 0.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)") \
     XR("thr_rate_fast", thr_rate_fast, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Fast pressure build rate") \

@@ -49,16 +49,25 @@ static double pid(const AbsParams *p, AbsWheelState *w, double sc, double p_mast
     return w->p_int + sc * (p->pid_kp * e + p->pid_kd * w->de);
 }
 
-static double threshold(const AbsParams *p, AbsWheelState *w, double p_master)
+#define THR_DEEP_DUMP 4.0 /* dump-rate factor beyond twice the dump threshold */
+
+static double threshold(const AbsParams *p, AbsWheelState *w, double a_car, double p_master)
 {
     const double s_dump = w->s_tgt + p->thr_slip_offset;
     const double a = w->a_w;
+    /* -a must lie beyond the car's own deceleration: on a high-grip road (an FS car stops at
+     * about 2 g) a wheel rolling with the car would otherwise read as running into lock, and
+     * its pressure would be held where it is instead of built up */
+    const double dec = p->thr_dec > p->thr_dec_margin - a_car ? p->thr_dec : p->thr_dec_margin - a_car;
+    const int far = w->slip < p->thr_far * w->s_tgt;
     switch (w->phase) {
     case THR_DUMP:
-        w->p_int -= p->thr_rate_dump * p->Ts;
+        /* a wheel already twice past the dump threshold (a friction drop) is heading for lock:
+         * dump several times faster, as an outlet valve held open would */
+        w->p_int -= (w->slip > 2.0 * s_dump ? THR_DEEP_DUMP : 1.0) * p->thr_rate_dump * p->Ts;
         /* Stop dumping once the wheel recovers: no longer decelerating hard and
          * back under the slip threshold, or clearly re-accelerating. */
-        if ((a > -p->thr_dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
+        if ((a > -dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
         break;
     case THR_HOLD_REACC:
         if (a > p->thr_acc_high) w->phase = THR_BUILD_FAST;
@@ -70,13 +79,16 @@ static double threshold(const AbsParams *p, AbsWheelState *w, double p_master)
         if (a < p->thr_acc_high) w->phase = THR_HOLD_REACC;
         break;
     case THR_BUILD_SLOW:
-        w->p_int += p->thr_rate_slow * p->Ts;
+        /* far below the target (after a deep dump, or a target the stability logic raised) the
+         * wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
+         * decelerating that hard is running into lock on a low-friction road whatever its slip) */
+        w->p_int += (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts;
         if (w->slip > s_dump) w->phase = THR_DUMP;
-        else if (a < -p->thr_dec) w->phase = THR_HOLD_DEC;
+        else if (a < (far ? -2.0 * dec : -dec)) w->phase = THR_HOLD_DEC;
         break;
     default: /* THR_HOLD_DEC */
         if (w->slip > s_dump) w->phase = THR_DUMP;
-        else if (a > -p->thr_dec) w->phase = THR_BUILD_SLOW;
+        else if (a > (far ? -2.0 * dec : -dec)) w->phase = THR_BUILD_SLOW;
         break;
     }
     w->p_int = clampd(w->p_int, 0.0, p_master);
@@ -106,14 +118,14 @@ static double smc(const AbsParams *p, AbsWheelState *w, int wheel, double v, dou
     return w->p_filt + (sdot_des - sdot) * p->smc_J * v / (p->r_wheel * kb);
 }
 
-double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas,
+double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double a_car, double p_meas,
                         double p_master)
 {
     const double sc = speed_scale(p, v);
     double pr;
     switch (p->algorithm) {
     case ABS_ALG_PID: pr = pid(p, w, sc, p_master); break;
-    case ABS_ALG_THRESHOLD: pr = threshold(p, w, p_master); break;
+    case ABS_ALG_THRESHOLD: pr = threshold(p, w, a_car, p_master); break;
     case ABS_ALG_SMC: pr = smc(p, w, wheel, v, p_meas); break;
     default: pr = fuzzy_pid(p, w, sc, p_master); break;
     }

@@ -80,7 +80,7 @@ static const FmuVar vars[] = {
              "Front pressure-reference difference the yaw-moment build-up limitation allows now")
     OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h", "Estimated lateral speed at the CG (positive left)")
     OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
-             "Outer-front slip-target increase the stability logic asks for now (oversteer); that wheel gets the driver's pressure at stab_slip_max")
+             "Outer-front slip-target increase the stability logic asks for now (oversteer; applied up to stab_slip_max)")
     OUT_REAL("mu_est", mu_hat, FMU_NO_MIN, FMU_NO_MAX, 1.0, "1", NULL,
              "Friction in use the slip-target schedule estimates from the deceleration while in ABS (-1 before)")
     OUT_BOOL("abs_fault", fault,
