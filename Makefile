@@ -18,6 +18,10 @@ FMI_HEADERS = $(shell $(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirn
 CFLAGS_FMU = -std=c99 -O2 -g0 -fno-math-errno -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden -fPIC \
              -I$(FMI_HEADERS) -Isrc/fmi
 LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -Wl,-z,defs
+# glibc 2.17 (manylinux2014) is enough to load the Linux binaries: the libm functions newer glibc
+# re-versioned are bound to their old symbols (src/fmi/compat/glibc_compat.c, tests/test_binaries.py).
+GLIBC_COMPAT := src/fmi/compat/glibc_compat.c
+GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
@@ -59,9 +63,9 @@ $(1)_HDR := $$(wildcard $(2)/*.h)
 $(1)_RES := $$(wildcard $(2)/resources/*)
 $(1)_DIR := $(BUILD)/$(1)/fmu
 
-$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
+$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(GLIBC_COMPAT) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_FMU) $(3) -lm
+	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
 
 $(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)

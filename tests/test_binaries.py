@@ -3,6 +3,7 @@ and depends on nothing beyond libc, libm and the dynamic loader."""
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import zipfile
@@ -69,3 +70,35 @@ def test_model_identifier_matches_file(fmu: Path) -> None:
         assert v.description, f"{fmu.stem}.{v.name} has no description"
         if v.type == "Real" and v.causality in ("parameter", "input", "output"):
             assert v.unit is not None, f"{fmu.stem}.{v.name} has no unit"
+
+
+GLIBC_BASELINE = (2, 17)  # manylinux2014: RHEL 7, Ubuntu 20.04 and later load what needs no more
+
+
+def glibc_needs(so: Path) -> dict[str, tuple[int, ...]]:
+    """Symbol -> the glibc version its dynamic symbol table binds it to (objdump -T)."""
+    out = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True, check=True).stdout
+    needs = {}
+    for m in re.finditer(r"\(?GLIBC_([0-9.]+)\)?\s+(\S+)\s*$", out, re.M):
+        needs[m.group(2)] = tuple(int(x) for x in m.group(1).split("."))
+    return needs
+
+
+def test_glibc_needs_at_most_2_17(fmu: Path, tmp_path: Path) -> None:
+    needs = glibc_needs(unpacked_binary(fmu, tmp_path))
+    assert needs, "objdump -T listed no glibc symbols"
+    newer = {s: ".".join(map(str, v)) for s, v in needs.items() if v > GLIBC_BASELINE}
+    assert newer == {}, f"symbols needing glibc newer than 2.17 (bind them in src/fmi/compat/glibc_compat.c): {newer}"
+
+
+def test_glibc_needs_parser_sees_new_versions(tmp_path: Path) -> None:
+    """The check can fail: a library linked plainly against this glibc binds exp to 2.29 or later."""
+    src = tmp_path / "x.c"
+    src.write_text("#include <math.h>\ndouble f(double x) { return exp(x) + hypot(x, x); }\n")
+    so = tmp_path / "x.so"
+    subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", str(so), str(src), "-lm"], check=True)
+    needs = glibc_needs(so)
+    host = tuple(int(x) for x in os.confstr("CS_GNU_LIBC_VERSION").split()[1].split(".")[:2])
+    if host < (2, 35):
+        pytest.skip(f"host glibc {host} predates the hypot@GLIBC_2.35 symbol")
+    assert needs["exp"] >= (2, 29) and needs["hypot"] >= (2, 35)
