@@ -3,6 +3,7 @@
  * core's parameter list, and each communication step runs whole controller
  * ticks of length Ts.
  */
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
 
@@ -15,6 +16,7 @@ typedef struct {
     AbsInputs in;
     AbsOutputs out;
     AbsState st;
+    double t_carry; /* communication time not yet run as ticks: the master's round-off, |t_carry| << Ts */
 } ControllerData;
 
 #define OFF(f) offsetof(ControllerData, f)
@@ -105,6 +107,7 @@ static FmuStatus exit_init(FmuInstance *inst)
         return FMU_ERROR;
     }
     abs_init(&d->par, &d->st, &d->in, &d->out);
+    d->t_carry = 0.0;
     return FMU_OK;
 }
 
@@ -114,14 +117,21 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h)
 {
     ControllerData *d = fmu_data(inst);
     const double Ts = d->par.Ts;
-    const double ticks = floor(h / Ts + 0.5);
+    const double total = d->t_carry + h;
+    const double ticks = floor(total / Ts + 0.5);
+    /* Masters that add up their steps in floating point miss a whole number of
+     * ticks by round-off, up to about an ulp of t per step so far (2.2e-13 s
+     * left over at t = 3 s after 3000 steps of 1 ms): such a step runs the
+     * whole ticks it covers, possibly none, and the rest is carried. */
+    const double tol = fmin(1e-9 * h + DBL_EPSILON * fabs(t) * fmax(1.0, fabs(t) / Ts), 1e-3 * Ts);
     int was[ABS_NW], i;
     long k, n;
-    if (!(ticks >= 1.0) || fabs(ticks * Ts - h) > 1e-9 * h) {
+    if (!(ticks >= 0.0) || fabs(total - ticks * Ts) > tol) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
                 "fmi2DoStep: communication step size %.17g s at t = %g is not a whole multiple of the controller "
-                "sample period Ts = %g s (to 1e-9 relative); use a step of k * Ts",
-                h, t, Ts);
+                "sample period Ts = %g s (beyond the round-off of %.3g s a master's time can carry); use a step "
+                "of k * Ts",
+                h, t, Ts, tol);
         return FMU_ERROR;
     }
     /* Bounded work per call, and the count stays within a 32-bit long (win64). */
@@ -133,6 +143,7 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h)
         return FMU_ERROR;
     }
     n = (long)ticks;
+    d->t_carry = total - ticks * Ts;
     for (i = 0; i < ABS_NW; i++) was[i] = d->out.active[i];
     for (k = 0; k < n; k++) abs_step(&d->par, &d->st, &d->in, &d->out);
     for (i = 0; i < ABS_NW; i++)
