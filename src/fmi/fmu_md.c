@@ -319,9 +319,16 @@ int fmu_write_model_description(const char *path) {
     if (m->default_step > 0) put_real(f, "stepSize", m->default_step);
     fputs("/>\n  <ModelVariables>\n", f);
     for (i = 0; i < m->nvars; i++) write_variable(f, &m->vars[i], i);
+    /* Outputs are written only by fmi2DoStep (and by init_outputs in initialization
+     * mode, which InitialUnknowns covers by listing no dependencies, i.e. all knowns);
+     * the getters read stored values and fmi2SetReal stores inputs only. So no output
+     * depends on an input at the same instant: an empty list, not the attribute's
+     * absence, which FMI 2.0 reads as "depends on every input" (an algebraic loop in
+     * OMSimulator across all FMUs). tests/test_model_structure.py perturbs each input. */
     fputs("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n", f);
     for (i = 0; i < m->nvars; i++)
-        if (m->vars[i].causality == CAUS_OUTPUT) fprintf(f, "      <Unknown index=\"%lu\"/>\n", (unsigned long)i + 1);
+        if (m->vars[i].causality == CAUS_OUTPUT)
+            fprintf(f, "      <Unknown index=\"%lu\" dependencies=\"\"/>\n", (unsigned long)i + 1);
     fputs("    </Outputs>\n    <InitialUnknowns>\n", f);
     for (i = 0; i < m->nvars; i++)
         if (m->vars[i].causality == CAUS_OUTPUT || m->vars[i].causality == CAUS_CALCULATED_PARAMETER)
