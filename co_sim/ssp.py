@@ -7,7 +7,11 @@ The archive holds `SystemStructure.ssd` at its root and the FMUs under
 connectors), component-level parameter bindings with inline
 `ssv:ParameterSet`s that all carry the same set name (Ecos applies one named
 set), and a DefaultExperiment carrying the OSP fixed-step annotation with the
-controller period as base step.
+controller period as base step. OMSimulator needs its own annotation on the
+system (`org.openmodelica`: `oms:SimulationInformation` with a fixed-step
+master, the same step and the plant's tolerance); without it it cannot import
+the system. It reads the elements by their literal prefixes (`ssc:`, `oms:`)
+and only the first `ssc:Annotation` of the system, so it is the only one there.
 
 Wiring (names are the FMU interface contract):
   plant.omega_* / a_x / p_*            ->  abs.omega_* / a_x / p_*      (sensors)
@@ -36,6 +40,7 @@ import os
 import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from decimal import Decimal
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -48,6 +53,7 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 WHEELS = ("fl", "fr", "rl", "rr")
 SENSOR_SIGNALS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
@@ -95,8 +101,13 @@ def _fmt(typ: str, value: Value) -> str:
     return str(value)
 
 
+def _decimal(x: float) -> str:
+    """x as an xs:decimal (no exponent), as OMSimulator's schema types its step and tolerance."""
+    return format(Decimal(repr(float(x))), "f")
+
+
 def ssd_xml(name: str, components: Iterable[ComponentSpec], connections: Iterable[Connection],
-            start_time: float, stop_time: float, step_size: float) -> str:
+            start_time: float, stop_time: float, step_size: float, tolerance: float = 1e-4) -> str:
     """The SystemStructure.ssd text."""
     out = io.StringIO()
     w = out.write
@@ -129,7 +140,11 @@ def ssd_xml(name: str, components: Iterable[ComponentSpec], connections: Iterabl
         w(f'      <ssd:Connection startElement={quoteattr(k.start_element)} '
           f'startConnector={quoteattr(k.start_connector)} endElement={quoteattr(k.end_element)} '
           f'endConnector={quoteattr(k.end_connector)}/>\n')
-    w("    </ssd:Connections>\n  </ssd:System>\n")
+    w("    </ssd:Connections>\n")
+    w('    <ssd:Annotations>\n      <ssc:Annotation type="org.openmodelica">\n        <oms:Annotations>\n')
+    w(f'          <oms:SimulationInformation><oms:FixedStepMaster description="oms-ma" '
+      f'stepSize="{_decimal(step_size)}" relativeTolerance="{_decimal(tolerance)}"/></oms:SimulationInformation>\n')
+    w("        </oms:Annotations>\n      </ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:System>\n")
     w(f'  <ssd:DefaultExperiment startTime="{start_time!r}" stopTime="{stop_time!r}">\n')
     w('    <ssd:Annotations>\n      <ssc:Annotation type="com.opensimulationplatform">\n')
     w(f'        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{step_size!r}"/></osp:Algorithm>\n')
@@ -139,11 +154,13 @@ def ssd_xml(name: str, components: Iterable[ComponentSpec], connections: Iterabl
 
 
 def write_ssp(path: str | os.PathLike, name: str, components: list[ComponentSpec], connections: list[Connection],
-              start_time: float = 0.0, stop_time: float = 5.0, step_size: float = 1e-3) -> None:
+              start_time: float = 0.0, stop_time: float = 5.0, step_size: float = 1e-3,
+              tolerance: float = 1e-4) -> None:
     """Write the SSP archive atomically (SSD at the root, FMUs under resources/)."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", ssd_xml(name, components, connections, start_time, stop_time, step_size))
+        zf.writestr("SystemStructure.ssd", ssd_xml(name, components, connections, start_time, stop_time, step_size,
+                                                   tolerance))
         for c in components:
             zf.write(c.fmu_path, c.source)
     atomic_write_bytes(path, buf.getvalue())
@@ -207,6 +224,8 @@ def build_system(fmu_dir: str | os.PathLike = "fmus", out: str | os.PathLike | N
     abs_md = read_model_description(str(files["abs"]))
     ts_var = next((v for v in abs_md.modelVariables if v.name == "Ts"), None)
     ts = float(ts_var.start) if ts_var is not None and ts_var.start is not None else 1e-3
+    plant_exp = read_model_description(str(files["plant"])).defaultExperiment
+    rtol = float(plant_exp.tolerance) if plant_exp is not None and plant_exp.tolerance else 1e-4
     specs = {
         "plant": component_spec("plant", files["plant"], {"v0": V0_DEFAULT}),
         "abs": component_spec("abs", files["abs"], {"Ts": ts, "abs_enabled": True}),
@@ -217,7 +236,7 @@ def build_system(fmu_dir: str | os.PathLike = "fmus", out: str | os.PathLike | N
         if not files["driver"].is_file():
             raise FileNotFoundError(f"{files['driver']} not found: build it first (make fmus)")
         specs["driver"] = component_spec("driver", files["driver"], DRIVER_BINDINGS)
-    write_ssp(out, "AbsSystem", list(specs.values()), default_connections(specs), 0.0, 5.0, ts)
+    write_ssp(out, "AbsSystem", list(specs.values()), default_connections(specs), 0.0, 5.0, ts, rtol)
     return out
 
 

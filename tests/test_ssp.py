@@ -1,5 +1,6 @@
 """fmus/AbsSystem.ssp: structure, what the master reads from it, and an independent importer (libcosim)."""
 
+import re
 import zipfile
 from pathlib import Path
 
@@ -195,3 +196,44 @@ def test_libcosim_runs_the_same_ssp_like_our_master(tmp_path):
     # same physics; libcosim differs only in call details (about 1e-4 relative after 0.5 s)
     np.testing.assert_allclose(lc, ours, rtol=1e-3)
     assert ours[0] < 100 / 3.6 - 2.0   # it really braked
+
+
+DECIMAL = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)$")  # xs:decimal: no exponent
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+
+
+def test_omsimulator_annotation_as_it_reads_it(built):
+    """OMSimulator (checked against its sources and its schema/oms.xsd, not run here) imports a system only
+    with its org.openmodelica annotation: it matches element names with their literal prefixes, reads only
+    the system's first ssc:Annotation, and wants a FixedStepMaster named oms-ma with stepSize and
+    relativeTolerance, both xs:decimal."""
+    with zipfile.ZipFile(built) as zf:
+        root = etree.fromstring(zf.read("SystemStructure.ssd"))
+    system = root.find("ssd:System", NS)
+    children = [etree.QName(c).localname for c in system]
+    assert children[-2:] == ["Connections", "Annotations"]  # the order SSP 1.0's TSystem sequence requires
+    anns = system.find("ssd:Annotations", NS)
+    first = anns[0]
+    assert first.tag == f"{{{NS['ssc']}}}Annotation" and first.prefix == "ssc"
+    assert first.get("type") == "org.openmodelica"
+    (oms_anns,) = first
+    assert (oms_anns.prefix, etree.QName(oms_anns).localname, etree.QName(oms_anns).namespace) == (
+        "oms", "Annotations", OMS_NS)
+    (info,) = oms_anns
+    assert (info.prefix, etree.QName(info).localname) == ("oms", "SimulationInformation")
+    (master,) = info
+    assert (master.prefix, etree.QName(master).localname) == ("oms", "FixedStepMaster")
+    assert set(master.attrib) == {"description", "stepSize", "relativeTolerance"}  # all three required
+    assert master.get("description") == "oms-ma"
+    assert DECIMAL.match(master.get("stepSize")) and DECIMAL.match(master.get("relativeTolerance"))
+    ts = next(v for v in read_model_description(str(FMUS / "AbsController.fmu")).modelVariables if v.name == "Ts")
+    assert float(master.get("stepSize")) == float(ts.start)
+    plant = read_model_description(str(FMUS / "VehiclePlant.fmu")).defaultExperiment
+    assert float(master.get("relativeTolerance")) == float(plant.tolerance)
+
+
+def test_decimal_never_uses_an_exponent():
+    from co_sim.ssp import _decimal
+
+    for x, s in ((1e-3, "0.001"), (1e-5, "0.00001"), (2.5e-7, "0.00000025"), (0.1, "0.1"), (1.0, "1.0")):
+        assert _decimal(x) == s and float(s) == x
