@@ -26,7 +26,10 @@ Rig (all assumptions, not a vehicle model):
   `t_brake` (0.1 s).
 * Sensors: the one wheel's speed feeds all four `omega_*` inputs (plus optional
   noise), its caliper pressure all four `p_*` inputs; `a_x` is the car's true
-  dv/dt plus an optional bias and white noise.
+  dv/dt plus an optional bias and white noise. `zero_first` feeds 0 on every
+  input at initialization and on the first step instead, as fmpy's
+  `simulate_ssp` does; the controller then seeds its speed estimate on the
+  first real sample.
 * Only the front-left valve command `u_valve_fl` is applied. The rig has no rear
   wheel: when the controller releases a rear wheel (its reference-speed
   re-anchoring, `anchor_wheel` output) or commands anything else on the other
@@ -91,6 +94,7 @@ class RigParams:
     omega_noise: float = 0.0         # rad/s, wheel-speed white noise (std per sample)
     seed: int = 0
     abs_enabled: bool = True         # FMU parameter abs_enabled
+    zero_first: bool = False         # feed 0 at initialization and on the first step (as fmpy's simulate_ssp)
     use_controller: bool = True      # False: no FMU at all, u = +1 always (rig-only check)
     fmu_params: dict[str, float | int | bool] = field(default_factory=dict)  # further FMU parameters
 
@@ -229,13 +233,13 @@ def run(prm: RigParams | None = None, fmu: Path | str = CONTROLLER_FMU, **overri
     rec_ax = [0.0]
     try:
         if ctl is not None:
-            ctl.init(sensors(0.0))
+            ctl.init([0.0] * 10 if prm.zero_first else sensors(0.0))
         k = 0
         for k in range(n_max):
             t = k * prm.dt
             inputs = sensors(t)
             if ctl is not None:
-                out, flt = ctl.step(t, prm.dt, inputs)
+                out, flt = ctl.step(t, prm.dt, [0.0] * len(inputs) if prm.zero_first and k == 0 else inputs)
                 us, vref = out[:4], out[4]
                 fault[k] = bool(flt)
             else:
@@ -329,8 +333,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ax-bias", type=float, default=0.0, help="accelerometer bias [m/s2]")
     ap.add_argument("--ax-noise", type=float, default=0.0, help="accelerometer noise std [m/s2]")
     ap.add_argument("--no-abs", action="store_true", help="only the run with abs_enabled = false")
+    ap.add_argument("--zero-first", action="store_true", help="feed 0 on the first step (as fmpy's simulate_ssp)")
     a = ap.parse_args(argv)
-    prm = RigParams(surface=a.surface, v0=a.v0 / 3.6, ax_bias=a.ax_bias, ax_noise=a.ax_noise)
+    prm = RigParams(surface=a.surface, v0=a.v0 / 3.6, ax_bias=a.ax_bias, ax_noise=a.ax_noise,
+                    zero_first=a.zero_first)
     hc = hand_calc(a.surface, prm.v0)
     print(f"{a.surface}, {a.v0:g} km/h: hand calculation locked {hc['d_locked']:.2f} m (mu_slide "
           f"{hc['mu_slide']:.3f}), at the peak {hc['d_peak']:.2f} m (mu_peak {hc['mu_peak']:.3f} at slip "

@@ -138,3 +138,13 @@ def test_main_prints_kpis(capsys: pytest.CaptureFixture[str]):
     assert main(["--no-abs"]) == 0
     out = capsys.readouterr().out
     assert "no ABS" in out and "distance" in out and "wheel locked: yes" in out
+
+
+def test_zero_first_step_seeds_on_the_first_real_sample(abs_dry: RigResult):
+    """Zeros at initialization and on the first step (what fmpy's simulate_ssp feeds): the estimate is seeded
+    on the first real sample and the stop is the same as with real inputs from the start (before: the
+    estimate crawled up from 0, ABS never saw slip, the wheel locked: 51.3 m)."""
+    res = run(RigParams(zero_first=True))
+    assert res.v_ref[0] == 0.0 and res.v_ref[1] == pytest.approx(V0, rel=1e-9)
+    assert not res.kpi["locked"]
+    assert res.kpi["stop_distance"] == pytest.approx(abs_dry.kpi["stop_distance"], rel=0.01)

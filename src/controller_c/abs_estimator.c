@@ -140,6 +140,31 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     }
 }
 
+/* Seeded from zeros (every wheel and the estimate exactly 0), then wheel speeds
+ * that no acceleration reaches in one tick: the zeros were no measurement (a
+ * master such as fmpy's simulate_ssp feeds 0 on the first step). Seed again
+ * from the wheels; rate-limited up from 0 the estimate read 17.6 m/s after 1 s
+ * at a true 27.8 m/s. A car pulling away from rest stays below the bound. */
+static void reseed_after_zeros(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    double v = 0.0;
+    int i;
+    if (s->v_hat != 0.0 || s->v_wref != 0.0) return;
+    for (i = 0; i < ABS_NW; i++)
+        if (s->w[i].omega_prev != 0.0) return;
+    /* the wheel reference of abs_estimator_step: a driven rear wheel spinning up
+     * at launch is no measure of the car's speed */
+    if (in->p_master > p->est_p_brake) {
+        for (i = 0; i < ABS_NW; i++)
+            if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
+    } else {
+        v = 0.5 * (in->omega[ABS_FL] + in->omega[ABS_FR]) * p->r_wheel;
+    }
+    if (!(v > (p->est_a_max + p->est_a_tol_up) * p->Ts)) return;
+    s->v_hat = s->v_wref = v;
+    for (i = 0; i < ABS_NW; i++) s->w[i].omega_prev = in->omega[i];
+}
+
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
     const double Ts = p->Ts, r = p->r_wheel;
@@ -147,6 +172,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
     double v_wheel = 0.0; /* road speed of the wheel reference */
     int i;
 
+    reseed_after_zeros(p, s, in);
     refer_wheels(p, s, in, 1);
     /* Braked, the fastest wheel is the least braked one. Unbraked, the rear
      * wheels are driven (they spin under traction), and the mean of the two
