@@ -7,6 +7,8 @@ PY      := .venv/bin/python
 VENV    := .venv/.installed
 BUILD   := build
 APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
+# fmusim and the FMU Compliance Checker (make importers, mk/importers.mk)
+APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -26,7 +28,7 @@ GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean
+.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check importers clean
 
 all: fmus ssp default
 
@@ -54,6 +56,7 @@ $(APT_STAMP):
 
 include mk/sundials.mk
 include mk/win64.mk
+include mk/importers.mk
 
 # ---- FMUs: one template, one instance per model ----------------------------
 # $(1) model identifier, $(2) source folder, $(3) extra libraries, $(4) ship sources (yes/no)
@@ -108,6 +111,8 @@ default: fmus ssp
 test: fmus ssp
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
+	@if [ -d $(IMPORTERS_SRC) ]; then $(MAKE) --no-print-directory importers; \
+	else echo "make test: $(IMPORTERS_SRC) not found: fmusim and the FMU Compliance Checker not run (make importers)"; fi
 
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
