@@ -7,6 +7,8 @@ PY      := .venv/bin/python
 VENV    := .venv/.installed
 BUILD   := build
 APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
+# what the test suite runs (valgrind, wine64, nm/readelf/objdump, the C compiler, venv), so nothing skips
+APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -29,10 +31,11 @@ all: fmus ssp default
 setup: venv apt
 
 venv: $(VENV)
-$(VENV): requirements.txt
+$(VENV): requirements.txt pyproject.toml
 	@command -v python3 >/dev/null || { echo "make: python3 is missing: install python3 and python3-venv"; exit 1; }
 	@test -x $(PY) || python3 -m venv .venv || { echo "make: cannot create .venv: install python3-venv"; exit 1; }
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e .
 	@touch $@
 
 apt: $(APT_STAMP)
@@ -128,8 +131,6 @@ fuzz: fmus
 	$(PY) tests/fuzz_run.py --sequences 10000
 
 memcheck: fmus
-	@command -v valgrind >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq valgrind >/dev/null; } \
-	  || { echo "make: valgrind is missing (sudo apt-get install valgrind)"; exit 1; }
 	$(PY) tests/lifecycle.py --cycles 1000
 
 clean:

@@ -4,20 +4,48 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
 from .kpi import format_table
-from .results import atomic_write_text
+from .results import ResultFileError, atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _run_scenario(path: str, overrides: dict | None = None):
-    from .master import run
+class UsageError(Exception):
+    """A bad command line (an output path that cannot be written)."""
+
+
+def _validate(path: str, overrides: dict | None = None):
+    """The scenario, loaded and checked against what its FMUs accept (nothing simulated yet)."""
+    from .preflight import check_initialisation
     from .scenario import load_scenario
 
-    return run(load_scenario(path, overrides=overrides))
+    scn = load_scenario(path, overrides=overrides)
+    check_initialisation(scn)
+    return scn
+
+
+def _check_out(out: Path | str) -> None:
+    """Refuse an output folder that cannot be created or written, before anything runs."""
+    p = Path(out).absolute()
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    q = p
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        raise UsageError(f"--out {out}: {q} is a file, not a folder")
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out}: {q} is not writable")
+
+
+def _run_scenario(path: str, overrides: dict | None = None):
+    from .master import run
+
+    return run(_validate(path, overrides))
 
 
 def _write(out: Path, res, plots: bool, title: str) -> None:
@@ -48,6 +76,7 @@ def cmd_default(a: argparse.Namespace) -> int:
 
     scn = a.scenario or str(ROOT / "scenarios" / "default.toml")
     out = Path(a.out or ROOT / "out" / "default")
+    _check_out(out)
     runs = {}
     for label, on in (("ABS", True), ("no ABS", False)):
         runs[label] = _run_scenario(scn, {"abs.enabled": on})
@@ -66,6 +95,7 @@ def cmd_default(a: argparse.Namespace) -> int:
 
 
 def cmd_run(a: argparse.Namespace) -> int:
+    _check_out(a.out)
     res = _run_scenario(a.scenario)
     out = Path(a.out)
     _write(out, res, a.plots, Path(a.scenario).stem)
@@ -76,8 +106,6 @@ def cmd_run(a: argparse.Namespace) -> int:
 
 
 def cmd_compare(a: argparse.Namespace) -> int:
-    from .scenario import load_scenario
-
     if a.b is None:  # one scenario: with and without ABS
         runs_spec = [("ABS", a.a, {"abs.enabled": True}), ("no ABS", a.a, {"abs.enabled": False})]
     else:
@@ -85,8 +113,10 @@ def cmd_compare(a: argparse.Namespace) -> int:
         if la == lb:
             la, lb = a.a, a.b
         runs_spec = [(la, a.a, None), (lb, a.b, None)]
+    if a.out:
+        _check_out(a.out)
     for _, path, ov in runs_spec:  # validate both before running either
-        load_scenario(path, overrides=ov)
+        _validate(path, ov)
     runs = {label: _run_scenario(path, ov) for label, path, ov in runs_spec}
     (la, ra), (lb, rb) = runs.items()
     print(format_table({la: ra.kpis, lb: rb.kpis}))
@@ -154,7 +184,12 @@ def cmd_plot(a: argparse.Namespace) -> int:
     for r in runs:
         meta = {}
         if (r / "kpi.json").is_file():
-            meta = json.loads((r / "kpi.json").read_text()).get("meta", {})
+            try:
+                meta = json.loads((r / "kpi.json").read_text(encoding="utf-8")).get("meta", {})
+            except (ValueError, AttributeError) as e:
+                raise ResultFileError(f"{r / 'kpi.json'}: not a kpi.json of this toolchain ({e})") from None
+            if not isinstance(meta, dict):
+                raise ResultFileError(f"{r / 'kpi.json'}: key 'meta' is not a table")
         data[r.name] = read_csv(r / "result.csv")
         for p in plot_run(data[r.name], r, r.name, meta):
             print(f"wrote {p}")
@@ -250,10 +285,10 @@ def main(argv: list[str] | None = None) -> int:
         a = ap.parse_args(["default"])
     try:
         return a.func(a)
-    except ScenarioError as e:
+    except (ScenarioError, UsageError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except (SimulationError, SystemError_, KpiError, FileNotFoundError) as e:
+    except (SimulationError, SystemError_, KpiError, ResultFileError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
     except OSError as e:  # e.g. an output folder that cannot be written

@@ -62,14 +62,23 @@ def write_csv(path: str | os.PathLike, data: np.ndarray) -> None:
     atomic_write_bytes(path, csv_bytes(data))
 
 
+class ResultFileError(ValueError):
+    """A result file that cannot be read back; the message names the file and what is wrong."""
+
+
 def read_csv(path: str | os.PathLike) -> np.ndarray:
     """Read a result CSV back into a structured float array (names unquoted)."""
-    with open(path, encoding="ascii") as f:
-        header = f.readline().rstrip("\n")
-        names = [h.strip().strip('"') for h in header.split(",")]
-        mat = np.loadtxt(f, delimiter=",", ndmin=2)
+    try:
+        with open(path, encoding="ascii") as f:
+            header = f.readline().rstrip("\n")
+            names = [h.strip().strip('"') for h in header.split(",")]
+            mat = np.loadtxt(f, delimiter=",", ndmin=2)
+    except (UnicodeDecodeError, ValueError) as e:
+        raise ResultFileError(f"{path}: not a result CSV of this toolchain ({e})") from None
+    if not names or names[0] != "time" or len(set(names)) != len(names):
+        raise ResultFileError(f"{path}: the header must name the columns, \"time\" first, each once")
     if mat.shape[1] != len(names):
-        raise ValueError(f"{path}: {len(names)} column names but {mat.shape[1]} values per row")
+        raise ResultFileError(f"{path}: {len(names)} column names but {mat.shape[1]} values per row")
     out = np.empty(mat.shape[0], dtype=[(n, "f8") for n in names])
     for i, n in enumerate(names):
         out[n] = mat[:, i]

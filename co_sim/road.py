@@ -255,6 +255,8 @@ def road_from_dict(d: dict, where: str = "road") -> tuple[RoadMap, str | None]:
         start = s.get("start", 0.0 if i == 0 else None)
         if isinstance(start, bool) or not isinstance(start, (int, float)):
             raise RoadError(f"{w}.start: expected the x position in metres where the segment begins")
+        if not -1e4 <= float(start) <= 1e4:  # also NaN, which every order comparison lets through
+            raise RoadError(f"{w}.start: {start!r} is out of range; allowed: -10000 <= start <= 10000 [m]")
         if "surface" in s and ("left" in s or "right" in s):
             raise RoadError(f"{w}: give either surface, or left and right, not both")
         if "surface" in s:

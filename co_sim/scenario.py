@@ -154,6 +154,8 @@ SCHEMA: dict[str, Any] = {
     "scale": Key("fmu_scales"),
 }
 SEGMENT_KEYS = ("start", "surface", "left", "right")
+# keys given in other units than their FMU variable: (factor from the SI value, unit)
+KEY_UNITS = {"v0_kmh": (3.6, "km/h"), "pressure_bar": (1e-5, "bar"), "steer_deg": (180.0 / math.pi, "deg")}
 INCLUDE_KEYS = ("description", "parameters", "scale")
 
 # FMU parameters the sections set; overriding them in [parameters] would be ambiguous.
@@ -405,11 +407,16 @@ def _fmu_value(c: _Checker, system: System, key: str, name: str, value: object, 
     return comp, var, value
 
 
-def _check_fmu_range(c: _Checker, key: str, name: str, sv, x: float) -> None:
+def _check_fmu_range(c: _Checker, key: str, name: str, sv, x: float, shown: tuple[float, str] | None = None) -> None:
+    """x against the FMU's declared range; `shown` = (factor, unit) states it in the key's unit (km/h, bar)."""
     lo = float(sv.min) if sv.min is not None else -math.inf
     hi = float(sv.max) if sv.max is not None else math.inf
     if not (lo <= x <= hi):
         unit = f" [{sv.unit}]" if getattr(sv, "unit", None) else ""
+        if shown is not None:
+            f, u = shown
+            c.fail(key, f"{x * f:.6g} is out of range; allowed: {lo * f:.6g} <= {key.split('.')[-1]} <= "
+                        f"{hi * f:.6g} [{u}] ({name} in modelDescription.xml: {lo:g}..{hi:g}{unit})")
         c.fail(key, f"{x:g} is out of range; allowed: {lo:g} <= {name} <= {hi:g}{unit} (modelDescription.xml)")
 
 
@@ -475,7 +482,7 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
             c.fail(key, f"the {comp} FMU has no parameter '{var}' that this key sets")
         sv = variables[var]
         if sv.type in ("Real", "Integer"):
-            _check_fmu_range(c, key, f"{comp}.{var}", sv, float(value))
+            _check_fmu_range(c, key, f"{comp}.{var}", sv, float(value), KEY_UNITS.get(key.split(".")[-1]))
         params[comp][var] = value
 
     # includes first, then the file's own [parameters]/[scale]

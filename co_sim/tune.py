@@ -51,17 +51,37 @@ def load_tune(path: str | os.PathLike) -> dict[str, Any]:
     if not isinstance(params, dict) or not params:
         raise ScenarioError(f"{p}: key 'tune.parameters': expected a table \"<component>.<variable>\" = [lo, hi]")
     for name, b in params.items():
-        if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(x, (int, float)) for x in b)
+        key = f"tune.parameters.\"{name}\""
+        if (not isinstance(b, list) or len(b) != 2 or not all(_is_number(x) for x in b)
                 or not b[0] < b[1]):
-            raise ScenarioError(f"{p}: key 'tune.parameters.\"{name}\"': expected bounds [lo, hi] with lo < hi")
+            raise ScenarioError(f"{p}: key '{key}': expected finite bounds [lo, hi] with lo < hi, got {b!r}")
+        for x in b:  # each bound as the scenario loader checks it: name, type, the FMU's declared range
+            try:
+                load_scenario(cases[0].scenario, overrides={**cases[0].overrides, f"parameters.{name}": float(x)})
+            except ScenarioError as e:
+                reason = str(e).split("': ", 1)[-1]
+                raise ScenarioError(f"{p}: key '{key}': bound {x!r}: {reason}") from None
     weights = {"distance": 1.0, "slip": 20.0, "lock": 50.0}
-    for k, v in tu.get("weights", {}).items():
-        if k not in WEIGHT_KEYS or not isinstance(v, (int, float)):
-            raise ScenarioError(f"{p}: key 'tune.weights.{k}': allowed: {', '.join(WEIGHT_KEYS)} = number")
+    wt = tu.get("weights", {})
+    if not isinstance(wt, dict):
+        raise ScenarioError(f"{p}: key 'tune.weights': expected a table {{{' = 1.0, '.join(WEIGHT_KEYS)} = 1.0}}")
+    for k, v in wt.items():
+        if k not in WEIGHT_KEYS or not _is_number(v) or v < 0:
+            raise ScenarioError(f"{p}: key 'tune.weights.{k}': allowed: {', '.join(WEIGHT_KEYS)} = a finite number "
+                                f">= 0, got {v!r}")
         weights[k] = float(v)
+    n_eval = tu.get("max_evaluations", 40)
+    if isinstance(n_eval, bool) or not isinstance(n_eval, int) or not 1 <= n_eval <= 100000:
+        raise ScenarioError(f"{p}: key 'tune.max_evaluations': expected an integer 1..100000, got {n_eval!r}")
+    output = tu.get("output", "tuned_gains.toml")
+    if not isinstance(output, str) or not output:
+        raise ScenarioError(f"{p}: key 'tune.output': expected a file name, got {output!r}")
     return {"cases": cases, "parameters": {k: (float(v[0]), float(v[1])) for k, v in params.items()},
-            "weights": weights, "max_evaluations": int(tu.get("max_evaluations", 40)),
-            "output": (p.parent / tu.get("output", "tuned_gains.toml")).resolve()}
+            "weights": weights, "max_evaluations": n_eval, "output": (p.parent / output).resolve()}
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def _cost(kpis: dict[str, Any], w: dict[str, float]) -> float:
@@ -74,7 +94,7 @@ def _cost(kpis: dict[str, Any], w: dict[str, float]) -> float:
 def tune(path: str | os.PathLike, verbose: bool = True) -> dict[str, Any]:
     from scipy.optimize import minimize
 
-    from .master import run
+    from .master import SimulationError, run
 
     cfg = load_tune(path)
     names = list(cfg["parameters"])
@@ -97,22 +117,28 @@ def tune(path: str | os.PathLike, verbose: bool = True) -> dict[str, Any]:
                 res = run(load_scenario(c.scenario, overrides=ov), reuse_instances=True)
                 table[c.case_id] = res.kpis
                 total += _cost(res.kpis, cfg["weights"])
-            except Exception as e:
+            except (SimulationError, ValueError) as e:  # ScenarioError, KpiError are ValueErrors
                 table[c.case_id] = {"error": str(e)}
                 total += 1e6
         return total, table
 
     c0, before = evaluate(None)
+    failed = {cid: r["error"] for cid, r in before.items() if "error" in r}
+    if failed:  # nothing to tune against
+        raise SimulationError("the default gains do not run: " + "; ".join(f"{k}: {v}" for k, v in failed.items()))
     history: list[float] = []
     best_seen: list = [math.inf, None]
 
     def f(z: np.ndarray) -> float:
-        val, _ = evaluate(to_values(z))
+        val, runs = evaluate(to_values(z))
         history.append(val)
         if val < best_seen[0]:
             best_seen[:] = [val, np.array(z, dtype=float)]
         if verbose:
             print(f"  evaluation {len(history):3d}: cost {val:.4f}  {to_values(z)}", flush=True)
+            for cid, r in runs.items():
+                if "error" in r:
+                    print(f"    {cid} failed: {r['error']}", flush=True)
         return val
 
     # start from the FMU defaults where they are inside the bounds

@@ -158,10 +158,11 @@ def test_state_round_trip_bit_identical() -> None:
 @pytest.mark.parametrize(
     ("params", "words"),
     [
-        ({"fz_e_NS": -1.0}, ["fz_e_NS", "fz_e_NB"]),
-        ({"fz_de_PB": 0.5}, ["fz_de_PB", "fz_de_PS"]),
-        ({"act_p_off": 1e6}, ["act_p_off", "act_p_on"]),
-        ({"thr_acc": 50.0}, ["thr_acc", "thr_acc_high"]),
+        # each value inside its declared range, the pair out of order
+        ({"fz_e_NB": -0.55, "fz_e_NS": -0.9}, ["fz_e_NS", "fz_e_NB"]),
+        ({"fz_de_PS": 0.9, "fz_de_PB": 0.6}, ["fz_de_PB", "fz_de_PS"]),
+        ({"act_p_on": 3e5, "act_p_off": 4e5}, ["act_p_off", "act_p_on"]),
+        ({"thr_acc": 30.0, "thr_acc_high": 10.0}, ["thr_acc", "thr_acc_high"]),
     ],
 )
 def test_cross_checked_parameters_fail_initialisation(params: dict[str, float], words: list[str]) -> None:

@@ -590,10 +590,10 @@ def test_check_params(hyd: Hyd) -> None:
             setattr(q, name, bad)
             msg = hyd.check(q)
             assert msg is not None and msg.startswith(name + " must be a finite number in "), (name, bad, msg)
-        if e.min_open:
-            setattr(q, name, e.min)
-            msg = hyd.check(q)
-            assert msg is not None and name in msg
+        # every lower bound is closed (declared bounds are accepted: tests/test_declared_bounds.py)
+        assert not e.min_open, name
+        setattr(q, name, e.min)
+        assert hyd.check(q) is None, (name, e.min, hyd.check(q))
         # the bounds quoted in the message are the ones enforced
         setattr(q, name, e.max)
         assert hyd.check(q) in (None, "V_acc_eps must be smaller than V_acc_max")
@@ -602,7 +602,7 @@ def test_check_params(hyd: Hyd) -> None:
     assert "V_acc_eps" in (hyd.check(q) or "")
     q = hyd.defaults()
     q.tau_in = -0.003
-    assert hyd.check(q) == "tau_in must be a finite number in (1e-5, 0.1] s"
+    assert hyd.check(q) == "tau_in must be a finite number in [1e-5, 0.1] s"
     q = hyd.defaults()
     q.mu_pad_r = float("nan")
     assert hyd.check(q) == "mu_pad_r must be a finite number in [0.0, 2.0] 1"

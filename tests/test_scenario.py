@@ -125,7 +125,9 @@ def test_out_of_range_against_model_description(tmp_path, system):
     assert f"{float(sv.min):g} <= abs.slip_target <= {float(sv.max):g}" in msg
     sv = md_var(system, "plant", "v0")
     msg, _ = err(tmp_path, "v0_kmh = 250\n", system)
-    assert "'v0_kmh'" in msg and f"<= plant.v0 <= {float(sv.max):g}" in msg
+    # stated in the key's unit, km/h, with the FMU's own range in m/s
+    assert "'v0_kmh': 250 is out of range" in msg and f"<= v0_kmh <= {float(sv.max) * 3.6:.6g} [km/h]" in msg
+    assert f"plant.v0 in modelDescription.xml: {float(sv.min):g}..{float(sv.max):g} [m/s]" in msg
     m = md_var(system, "plant", "m")
     factor = 1.01 * float(m.max) / float(m.start)
     msg, _ = err(tmp_path, f'[scale]\n"plant.m" = {factor}\n', system)
@@ -209,12 +211,13 @@ def test_bad_scenarios_leave_earlier_output_intact(tmp_path):
         assert r.returncode == 2, (name, r.stdout, r.stderr)
         assert expect in r.stderr and str(p) in r.stderr, r.stderr
         assert digest(out) == before, name
-    # a run that fails inside the FMU (unreadable tyre file) does not touch the output either
+    # a file the FMU refuses at initialisation (unreadable tyre file) is a scenario error found before any
+    # simulation, naming the key; the output is not touched either
     (tmp_path / "broken.tir").write_text("[MODEL]\nFITTYP = 61\n[LONGITUDINAL_COEFFICIENTS]\nPCX1 = abc\n")
     p = write(tmp_path, '[road]\ntire_model = "mf"\n[parameters]\n"plant.tire_file" = "broken.tir"\n', "tir.toml")
     r = cli("run", str(p), "--out", str(out))
-    assert r.returncode == 3, (r.stdout, r.stderr)
-    assert "FMU 'plant'" in r.stderr and "broken.tir" in r.stderr
+    assert r.returncode == 2 and 'parameters."plant.tire_file"' in r.stderr, (r.stdout, r.stderr)
+    assert "VehiclePlant FMU" in r.stderr and "broken.tir" in r.stderr
     assert digest(out) == before
 
 

@@ -8,8 +8,8 @@ the run (MinGW's libm differs from glibc in the last bit of some functions,
 which CVODE and the filters carry along); Integers and Booleans exactly.
 Measured on the project FMUs: worst 7e-13 (plant, CVODE), <= 5e-16 for the
 controller and driver.
-Tests that need wine skip with the reason when wine64 is missing and cannot
-be installed (not root, or apt-get failed)."""
+Tests that need wine skip with the reason when wine64 is missing (`make`
+installs it with the other system packages)."""
 
 from __future__ import annotations
 
@@ -113,23 +113,6 @@ def find_wine() -> str | None:
         "/usr/lib/wine/wine64" if os.access("/usr/lib/wine/wine64", os.X_OK) else None)
 
 
-def install_wine() -> str:
-    """Installs wine64 when missing, as `make` installs its packages; returns why not otherwise."""
-    if os.geteuid() != 0:
-        return "wine64 is not installed and this user is not root (sudo apt-get install wine64)"
-    if shutil.which("apt-get") is None:
-        return "wine64 is not installed and there is no apt-get"
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    cmd = ["apt-get", "install", "-y", "-qq", "wine64"]
-    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-    if res.returncode != 0:
-        subprocess.run(["apt-get", "update", "-qq"], capture_output=True, env=env, timeout=600)
-        res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-    if res.returncode != 0:
-        return f"apt-get install wine64 failed: {res.stderr.strip()[-300:]}"
-    return ""
-
-
 @dataclass
 class Wine:
     exe: str
@@ -145,11 +128,8 @@ def wine(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Wine]:
     if shutil.which(MINGW) is None:
         pytest.skip(f"{MINGW} missing (make installs mingw-w64)")
     exe = find_wine()
-    if exe is None:
-        reason = install_wine()
-        exe = find_wine()
-        if exe is None:
-            pytest.skip(reason or "wine64 installed but no wine executable found")
+    if exe is None:  # make installs wine64 (APT_PACKAGES); a test never reaches the network
+        pytest.skip("wine64 is not installed (run make, or sudo apt-get install wine64)")
     prefix = tmp_path_factory.mktemp("wineprefix")
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     env.update(WINEPREFIX=str(prefix), WINEDEBUG="-all", WINEARCH="win64", WINEDLLOVERRIDES="mscoree,mshtml=")

@@ -115,9 +115,9 @@
        "Re-anchoring releases both rear wheels together (no yaw moment; the first rear wheel named is measured); false: one wheel, its partner holds the select-low pressure") \
     XR("est_anchor_dv", est_anchor_dv, 0.03, 0.001, 0.5, "1", NULL,                                \
        "Relative speed error the bias uncertainty may build up before the next re-anchoring")       \
-    XR("est_bias_unc", est_bias_unc, 0.5, 0.01, 10.0, "m/s2", NULL,                                \
+    XR("est_bias_unc", est_bias_unc, 0.5, 0.1, 10.0, "m/s2", NULL,                                \
        "Accelerometer bias uncertainty at the start of a stop without prior bias learning; decays as exp(-t_learn/est_bias_tau) with cruising time") \
-    XR("est_bias_floor", est_bias_floor, 0.1, 0.001, 10.0, "m/s2", NULL,                           \
+    XR("est_bias_floor", est_bias_floor, 0.1, 0.001, 0.5, "m/s2", NULL,                           \
        "Lower bound of the bias uncertainty after re-anchorings (unmodelled drift, pitch)")         \
     XR("est_anchor_gain", est_anchor_gain, 0.7, 0.0, 1.0, "1", NULL,                               \
        "Fraction of the bias implied by an anchor's speed correction that is learned (also the uncertainty reduction)") \
@@ -147,8 +147,8 @@
     XR("est_wacc_tau", est_wacc_tau, 0.005, 0.0, 1.0, "s", NULL, "Low-pass time constant of the wheel acceleration estimate") \
     XR("est_srate_tau", est_srate_tau, 0.01, 0.0, 1.0, "s", NULL, "Low-pass time constant of the slip error rate") \
     /* --- activation --- */                                                                       \
-    XR("act_p_on", act_p_on, 5e5, 0.0, 3e7, "Pa", "bar", "Driver pressure above which a wheel may enter ABS") \
-    XR("act_p_off", act_p_off, 2e5, 0.0, 3e7, "Pa", "bar", "Driver pressure below which ABS releases (driver let go)") \
+    XR("act_p_on", act_p_on, 5e5, 2e5, 3e7, "Pa", "bar", "Driver pressure above which a wheel may enter ABS") \
+    XR("act_p_off", act_p_off, 2e5, 0.0, 5e5, "Pa", "bar", "Driver pressure below which ABS releases (driver let go)") \
     XR("act_slip", act_slip, 0.14, 0.01, 1.0, "1", NULL, "Slip above which a braked wheel enters ABS") \
     XR("act_decel", act_decel, 25.0, 1.0, 1000.0, "m/s2", NULL,                                    \
        "Wheel circumferential deceleration above which a braked wheel enters ABS (with act_slip_decel)") \
@@ -173,16 +173,16 @@
     XR("fz_kde", fz_kde, 0.05, 0.0, 10.0, "s", NULL, "Slip error rate scaling gain: dE = fz_kde de/dt") \
     XR("fz_k_pi", fz_k_pi, 8e7, 0.0, 1e10, "Pa/s", "bar/s", "Incremental (PI-like) output gain of the fuzzy PID stage") \
     XR("fz_k_pd", fz_k_pd, 2e6, 0.0, 1e9, "Pa", "bar", "Direct (PD-like) output gain of the fuzzy PID stage") \
-    XR("fz_e_NB", fz_e_c[0], -1.0, -1.0, 1.0, "1", NULL, "Peak of membership function NB of E (left shoulder)") \
-    XR("fz_e_NS", fz_e_c[1], -0.5, -1.0, 1.0, "1", NULL, "Peak of membership function NS of E") \
-    XR("fz_e_ZE", fz_e_c[2], 0.0, -1.0, 1.0, "1", NULL, "Peak of membership function ZE of E") \
-    XR("fz_e_PS", fz_e_c[3], 0.5, -1.0, 1.0, "1", NULL, "Peak of membership function PS of E") \
-    XR("fz_e_PB", fz_e_c[4], 1.0, -1.0, 1.0, "1", NULL, "Peak of membership function PB of E (right shoulder)") \
-    XR("fz_de_NB", fz_de_c[0], -1.0, -1.0, 1.0, "1", NULL, "Peak of membership function NB of dE (left shoulder)") \
-    XR("fz_de_NS", fz_de_c[1], -0.5, -1.0, 1.0, "1", NULL, "Peak of membership function NS of dE") \
-    XR("fz_de_ZE", fz_de_c[2], 0.0, -1.0, 1.0, "1", NULL, "Peak of membership function ZE of dE") \
-    XR("fz_de_PS", fz_de_c[3], 0.5, -1.0, 1.0, "1", NULL, "Peak of membership function PS of dE") \
-    XR("fz_de_PB", fz_de_c[4], 1.0, -1.0, 1.0, "1", NULL, "Peak of membership function PB of dE (right shoulder)") \
+    XR("fz_e_NB", fz_e_c[0], -1.0, -1.0, -0.55, "1", NULL, "Peak of membership function NB of E (left shoulder)") \
+    XR("fz_e_NS", fz_e_c[1], -0.5, -0.95, -0.05, "1", NULL, "Peak of membership function NS of E") \
+    XR("fz_e_ZE", fz_e_c[2], 0.0, -0.45, 0.45, "1", NULL, "Peak of membership function ZE of E") \
+    XR("fz_e_PS", fz_e_c[3], 0.5, 0.05, 0.95, "1", NULL, "Peak of membership function PS of E") \
+    XR("fz_e_PB", fz_e_c[4], 1.0, 0.55, 1.0, "1", NULL, "Peak of membership function PB of E (right shoulder)") \
+    XR("fz_de_NB", fz_de_c[0], -1.0, -1.0, -0.55, "1", NULL, "Peak of membership function NB of dE (left shoulder)") \
+    XR("fz_de_NS", fz_de_c[1], -0.5, -0.95, -0.05, "1", NULL, "Peak of membership function NS of dE") \
+    XR("fz_de_ZE", fz_de_c[2], 0.0, -0.45, 0.45, "1", NULL, "Peak of membership function ZE of dE") \
+    XR("fz_de_PS", fz_de_c[3], 0.5, 0.05, 0.95, "1", NULL, "Peak of membership function PS of dE") \
+    XR("fz_de_PB", fz_de_c[4], 1.0, 0.55, 1.0, "1", NULL, "Peak of membership function PB of dE (right shoulder)") \
     ABS_TSK_TABLE(XR, r, ABS_TSK_R0, "TSK consequent constant r of rule") \
     ABS_TSK_TABLE(XR, p, ABS_ZERO2, "TSK consequent coefficient p (times E) of rule") \
     ABS_TSK_TABLE(XR, q, ABS_ZERO2, "TSK consequent coefficient q (times dE) of rule") \
@@ -191,11 +191,11 @@
     XR("pid_ki", pid_ki, 1.6e9, 0.0, 1e12, "Pa/s", "bar/s", "PID integral gain (Pa/s per unit slip error)") \
     XR("pid_kd", pid_kd, 8e4, 0.0, 1e9, "Pa.s", NULL, "PID derivative gain (Pa per unit slip error rate)") \
     /* --- 3: threshold build/hold/dump --- */                                                     \
-    XR("thr_slip_offset", thr_slip_offset, 0.03, -0.2, 0.5, "1", NULL,                             \
+    XR("thr_slip_offset", thr_slip_offset, 0.03, -0.1, 0.5, "1", NULL,                             \
        "Dump when slip exceeds slip_target + thr_slip_offset")                                      \
     XR("thr_dec", thr_dec, 20.0, 0.1, 1000.0, "m/s2", NULL, "Wheel deceleration threshold -a (hold, end of dump)") \
-    XR("thr_acc", thr_acc, 5.0, 0.0, 1000.0, "m/s2", NULL, "Wheel re-acceleration threshold +a (end of hold, slow build)") \
-    XR("thr_acc_high", thr_acc_high, 30.0, 0.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)") \
+    XR("thr_acc", thr_acc, 5.0, 0.0, 30.0, "m/s2", NULL, "Wheel re-acceleration threshold +a (end of hold, slow build)") \
+    XR("thr_acc_high", thr_acc_high, 30.0, 5.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)") \
     XR("thr_rate_fast", thr_rate_fast, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Fast pressure build rate") \
     XR("thr_rate_slow", thr_rate_slow, 1e7, 0.0, 1e11, "Pa/s", "bar/s", "Slow (stepped) pressure build rate") \
     XR("thr_rate_dump", thr_rate_dump, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Pressure dump rate") \

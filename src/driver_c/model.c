@@ -75,8 +75,8 @@ static const FmuVar vars[] = {
     PAR("stanley_gain", stanley_gain, 2.0, 0, 50, "1", NULL, "Stanley cross-track gain"),
     PAR("steer_max", steer_max, 0.45, 0.05, 1.0, "rad", "deg", "largest front road-wheel angle"),
     PAR("steer_rate_max", steer_rate_max, 2.0, 0.01, 50, "rad/s", "deg/s", "steering rate limit (road wheel)"),
-    PAR("wheelbase", wheelbase, 1.57, 0.5, 5, "m", NULL, "wheelbase"),
-    PAR("l_rear", l_rear, 0.738, 0.05, 4.9, "m", NULL, "CG to rear axle (wheelbase x front weight fraction)"),
+    PAR("wheelbase", wheelbase, 1.57, 0.75, 5, "m", NULL, "wheelbase"),
+    PAR("l_rear", l_rear, 0.738, 0.05, 1.5, "m", NULL, "CG to rear axle (wheelbase x front weight fraction)"),
     PAR("mu", mu, 1.3, 0.05, 3.0, "1", NULL, "friction level the target-speed profile is planned with"),
     PAR("mass", mass, 280, 50, 2000, "kg", NULL, "car mass with driver"),
     PAR("ClA", ClA, 3.2, 0, 20, "m2", NULL, "downforce area"),
@@ -378,8 +378,19 @@ static FmuStatus init_outputs(FmuInstance *inst) {
     return FMU_OK;
 }
 
+/* The driver decides once per communication step (a sampled controller): a step longer than this is a
+ * mistake of the importer, not a driving input. */
+#define DRIVER_MAX_STEP 1.0
+
 static FmuStatus do_step(FmuInstance *inst, double t, double h) {
     DriverData *d = fmu_data(inst);
+    if (!(h <= DRIVER_MAX_STEP)) {
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+                "fmi2DoStep: communication step size %.17g s at t = %g exceeds %g s; the driver acts once per "
+                "step, use steps of at most %g s (1 ms as in the SSP)",
+                h, t, DRIVER_MAX_STEP, DRIVER_MAX_STEP);
+        return FMU_ERROR;
+    }
     if (d->mode == MODE_BRAKE_TEST) {
         brake_test_commands(d, t, h);
         return FMU_OK;

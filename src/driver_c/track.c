@@ -9,6 +9,9 @@
 
 #define LINE_MAX_CHARS 1024
 #define MAX_FIELDS 32
+/* plausible limits: a track is within 1000 km of its origin, a half-width under 100 m */
+#define TRK_MAX_COORD 1e6
+#define TRK_MAX_WIDTH 100.0
 
 static const char *const COLS[5] = {"s_m", "x_m", "y_m", "w_left_m", "w_right_m"};
 
@@ -100,8 +103,13 @@ static int parse_data(Parser *p, char *line) {
         if (!isfinite(v[j]) || errno == ERANGE)
             return fail(p, p->line, "column '%s': '%s' is not a finite number", COLS[j], txt);
     }
-    if (!(v[3] > 0.0)) return fail(p, p->line, "w_left_m must be > 0 m (got %g)", v[3]);
-    if (!(v[4] > 0.0)) return fail(p, p->line, "w_right_m must be > 0 m (got %g)", v[4]);
+    for (j = 0; j < 3; j++)
+        if (!(fabs(v[j]) <= TRK_MAX_COORD))
+            return fail(p, p->line, "column '%s': %g is beyond +-%g m", COLS[j], v[j], TRK_MAX_COORD);
+    if (!(v[3] > 0.0 && v[3] <= TRK_MAX_WIDTH))
+        return fail(p, p->line, "w_left_m must be > 0 m and at most %g m (got %g)", TRK_MAX_WIDTH, v[3]);
+    if (!(v[4] > 0.0 && v[4] <= TRK_MAX_WIDTH))
+        return fail(p, p->line, "w_right_m must be > 0 m and at most %g m (got %g)", TRK_MAX_WIDTH, v[4]);
     if (t->n > 0 && !(v[0] > p->s_file_prev))
         return fail(p, p->line, "s_m = %g does not increase (previous point has %g)", v[0], p->s_file_prev);
     if (t->n > 0 && hypot(v[1] - t->x[t->n - 1], v[2] - t->y[t->n - 1]) < 1e-6)
@@ -170,11 +178,29 @@ int track_load(Track *t, const char *path, int closed_mode, char *err, size_t er
     parser_init(&p, t, path, closed_mode, err, errlen);
     f = fopen(path, "r");
     if (!f) return fail(&p, -1, "cannot open (%s)", strerror(errno));
-    while (fgets(buf, sizeof buf, f)) {
-        size_t len = strlen(buf);
+    for (;;) {
+        /* byte by byte, not fgets: a NUL byte must be seen (a line of NULs on /dev/zero would
+         * otherwise read as blank for ever) */
+        size_t len = 0;
+        int c = EOF, nul = 0;
+        while (len + 1 < sizeof buf && (c = fgetc(f)) != EOF) {
+            nul |= c == '\0';
+            buf[len++] = (char)c;
+            if (c == '\n') break;
+        }
+        buf[len] = '\0';
+        if (len == 0) break;
         p.line++;
-        if (len == sizeof buf - 1 && buf[len - 1] != '\n' && !feof(f)) {
+        if (nul) {
+            r = fail(&p, p.line, "NUL byte (not a text file)");
+            break;
+        }
+        if (len == sizeof buf - 1 && c != '\n' && (c = fgetc(f)) != EOF && c != '\n') {
             r = fail(&p, p.line, "line longer than %d characters", LINE_MAX_CHARS - 2);
+            break;
+        }
+        if (p.line > 4 * TRK_MAX_PTS) {
+            r = fail(&p, p.line, "more than %d lines (not a track file)", 4 * TRK_MAX_PTS);
             break;
         }
         if (p.line == 1 && len >= 3 && memcmp(buf, "\xEF\xBB\xBF", 3) == 0) memmove(buf, buf + 3, len - 2);

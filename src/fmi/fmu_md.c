@@ -74,6 +74,7 @@ void fmu_guid(char buf[40]) {
     const FmuModel *m = &fmu_model;
     uint64_t a = 1469598103934665603ULL, b;
     size_t i;
+    memset(buf, 0, 40); /* all 40 bytes defined: FMU states compare them whole */
     if (m->guid) {
         strncpy(buf, m->guid, 39);
         buf[39] = '\0';

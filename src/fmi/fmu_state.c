@@ -51,7 +51,7 @@ static const char *check_snapshot(const unsigned char *buf) {
     if (h.magic != FMU_STATE_MAGIC) return "not an FMU state of this toolchain (bad magic number)";
     if (h.format != FMU_STATE_FORMAT) return "unsupported FMU state format version";
     fmu_guid(guid);
-    if (memcmp(h.guid, guid, sizeof guid) != 0) return "FMU state belongs to a different model or build (GUID)";
+    if (h.guid[sizeof h.guid - 1] != '\0' || strcmp(h.guid, guid) != 0) return "FMU state belongs to a different model or build (GUID)";
     if (h.data_size != fmu_model.data_size) return "FMU state has the wrong data size";
     if (!(h.state & (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)))
         return "FMU state has an invalid call-sequence state";

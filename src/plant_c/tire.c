@@ -561,6 +561,58 @@ static int strip_comment(char *s)
     return 0;
 }
 
+/* Plausible range of a coefficient, so that a typo such as PDX1 = 1e300 is refused rather
+ * than simulated; generous enough for any published MF 6.1 fit. */
+static void plausible_range(const char *key, double *lo, double *hi)
+{
+    static const struct { const char *key; double lo, hi; } r[] = {
+        {"FNOMIN", 10.0, 1e5},       {"LONGVL", 0.1, 200.0}, {"VXLOW", 0.0, 50.0},
+        {"UNLOADED_RADIUS", 0.0, 5.0}, {"PCX1", 0.1, 10.0},  {"PCY1", 0.1, 10.0},
+        {"PDX1", 0.01, 10.0},        {"PDY1", -10.0, 10.0},  {"PKX1", -1e3, 1e3},
+        {"PKY1", -1e3, 1e3},
+    };
+    size_t i;
+    for (i = 0; i < sizeof r / sizeof r[0]; i++)
+        if (same_name(key, r[i].key)) {
+            *lo = r[i].lo;
+            *hi = r[i].hi;
+            return;
+        }
+    if (upper((unsigned char)key[0]) == 'L') { /* scaling factors */
+        *lo = 0.0;
+        *hi = 100.0;
+        return;
+    }
+    *lo = -1e4;
+    *hi = 1e4;
+}
+
+#define TIR_MAX_LINES 100000
+#define TIR_LINE_DROP_MAX 100000
+
+/* One line into buf (NUL-terminated, newline kept); 0 at end of file. Byte by byte so that a
+ * NUL byte is seen (fgets hides it, and a line of NULs on /dev/zero read as blank loops for
+ * ever): *has_nul is 1 for a NUL byte, 2 for a line that does not end. */
+static int read_line(FILE *f, char *buf, size_t size, int *truncated, int *has_nul)
+{
+    int c;
+    size_t n = 0, dropped = 0;
+    *truncated = *has_nul = 0;
+    while ((c = fgetc(f)) != EOF) {
+        if (c == '\0') {
+            *has_nul = 1;
+            break;
+        }
+        if (n + 1 < size) buf[n++] = (char)c;
+        else if (++dropped > TIR_LINE_DROP_MAX) break; /* a device that never ends the line */
+        else *truncated = 1;
+        if (c == '\n') break;
+    }
+    buf[n] = '\0';
+    if (dropped > TIR_LINE_DROP_MAX) *has_nul = 2;
+    return n > 0 || *truncated || *has_nul;
+}
+
 static const char *required_keys_of(int sec)
 {
     switch (sec) {
@@ -594,18 +646,19 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
     for (i = 0; i < SEC_N; i++) sec_line[i] = 0;
     for (i = 0; i < (int)N_KEYS; i++) key_line[i] = 0;
 
-    while (fgets(line, sizeof line, f)) {
-        size_t n = strlen(line);
-        int truncated = n == sizeof line - 1 && line[n - 1] != '\n' && !feof(f);
-        int had_comment;
+    for (;;) {
+        int truncated, has_nul, had_comment;
         char *s, *eq, *key, *val;
         const KeyDef *kd = NULL;
         int ki;
 
+        if (!read_line(f, line, sizeof line, &truncated, &has_nul)) break;
         lineno++;
-        if (truncated) { /* drop the rest of an over-long line */
-            int c;
-            while ((c = fgetc(f)) != EOF && c != '\n') {}
+        if (has_nul || lineno > TIR_MAX_LINES) {
+            set_err(err, errlen, "%s:%d: %s (not a text .tir file)", path, lineno,
+                    has_nul == 1 ? "NUL byte" : has_nul ? "line without end" : "too many lines");
+            fclose(f);
+            return -1;
         }
         s = line;
         if (lineno == 1 && (unsigned char)s[0] == 0xEF && (unsigned char)s[1] == 0xBB &&
@@ -696,6 +749,16 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
                 set_err(err, errlen, "%s:%d: key %s: %g must be > 0", path, lineno, kd->key, x);
                 fclose(f);
                 return -1;
+            }
+            {
+                double lo, hi;
+                plausible_range(kd->key, &lo, &hi);
+                if (!(x >= lo && x <= hi)) {
+                    set_err(err, errlen, "%s:%d: key %s: %g is outside the plausible range [%g, %g]",
+                            path, lineno, kd->key, x, lo, hi);
+                    fclose(f);
+                    return -1;
+                }
             }
             *(double *)((char *)&mf + kd->off) = x;
         }
