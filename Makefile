@@ -129,6 +129,7 @@ targets: fmus ssp
 
 fuzz: fmus
 	$(PY) tests/fuzz_run.py --sequences 10000
+	$(PY) tests/file_fuzz.py --copies 10000
 
 memcheck: fmus
 	$(PY) tests/lifecycle.py --cycles 1000

@@ -24,6 +24,9 @@ def _keys_for(scn: Scenario, comp: str, message: str) -> list[str]:
     """The scenario keys that set the parameters of `comp` named in the FMU's message."""
     variables = scn.system.components[comp].variables
     named = [w for w in dict.fromkeys(_WORD.findall(message)) if w in variables]
+    # a file the FMU could not read is named by its path, not by the parameter
+    named += [v for v, x in scn.parameters[comp].items()
+              if isinstance(x, str) and len(x) > 1 and x in message and v not in named]
     raw = scn.raw
     keys = []
     for var in named:

@@ -68,3 +68,22 @@ class LoggedSlave:
 
     def free(self) -> None:
         self.slave.freeInstance()
+
+
+def check_serialized_state(blob: bytes, other: LoggedSlave) -> None:
+    """`blob` (a serialized FMU state) restores whole into `other`, an instance with another history: serialized
+    again it gives the same bytes (a state that lost its tail would take it from `other`), and the same blob
+    8 bytes short is refused with a message."""
+    from fmpy.fmi1 import FMICallException
+
+    blob = bytes(blob)
+    state = other.slave.deSerializeFMUstate(blob)
+    other.slave.setFMUstate(state)
+    assert bytes(other.slave.serializeFMUstate(other.slave.getFMUstate())) == blob
+    other.slave.freeFMUstate(state)
+    n = len(other.messages)
+    try:
+        other.slave.deSerializeFMUstate(blob[:-8])
+        raise AssertionError("a serialized state 8 bytes short was accepted")
+    except FMICallException:
+        assert any("truncated" in m for _, _, m in other.messages[n:]), other.messages[n:]

@@ -6,6 +6,7 @@ fixed-seed short one."""
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 import tempfile
@@ -36,7 +37,9 @@ def write_vars(fmu: Path, out: Path) -> None:
         start = v.start if v.type in ("Real", "Integer") and v.start is not None else 1.0
         if v.type == "Boolean":
             start = 1.0
-        lines.append(f"{v.valueReference} {TYPE[v.type]} {CAUS[v.causality]} {v.variability[0]} {float(start)!r}")
+        lo, hi = (float(x) if x is not None else "nan" for x in (v.min, v.max))
+        lines.append(f"{v.valueReference} {TYPE[v.type]} {CAUS[v.causality]} {v.variability[0]} {float(start)!r} "
+                     f"{lo} {hi}")
     out.write_text("\n".join(lines) + "\n")
 
 
@@ -56,6 +59,27 @@ def fuzz(fmu: Path, sequences: int, seed: int, workdir: Path, lib: Path | None =
                            str(sequences), str(seed)], capture_output=True, text=True, env=env, timeout=3000)
 
 
+COVERAGE = re.compile(r"coverage: ([\d.]+) % of sequences with >= 200 steps.*?, (\d+) restores followed by >= 100 "
+                      r"steps, (\d+) of (\d+) functions called")
+
+
+def coverage_problems(stdout: str, sequences: int) -> list[str]:
+    """What `make fuzz` demands per FMU: at least half of the sequences 200 steps or longer, one restore followed
+    by 100 steps per ten sequences, every fmi2* function called."""
+    m = COVERAGE.search(stdout)
+    if not m:
+        return ["no coverage line"]
+    long_share, restores, called, total = float(m[1]), int(m[2]), int(m[3]), int(m[4])
+    bad = []
+    if long_share < 50.0:
+        bad.append(f"{long_share} % of sequences with >= 200 steps (target 50 %)")
+    if restores < sequences // 10:
+        bad.append(f"{restores} restores followed by >= 100 steps (target {sequences // 10})")
+    if called < total:
+        bad.append(f"{called} of {total} functions called")
+    return bad
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("fmus", nargs="*", type=Path)
@@ -70,6 +94,9 @@ def main() -> int:
             print(f"{fmu.name}: exit {r.returncode}: {r.stdout.strip()}")
             if r.returncode != 0:
                 print(r.stderr[-4000:])
+                bad += 1
+            for p in coverage_problems(r.stdout, a.sequences):
+                print(f"{fmu.name}: coverage target missed: {p}")
                 bad += 1
     return 1 if bad else 0
 

@@ -18,7 +18,8 @@ from fmu_build import FMI_HEADERS, ROOT  # noqa: E402
 
 # A short, representative run of each FMU: values to set and Real outputs to record.
 RUNS: dict[str, tuple[dict[str, float | int | bool | str], list[str]]] = {
-    "VehiclePlant": ({"v0": 20.0, "p_master": 3.0e6}, ["v_x", "omega_fl", "omega_rr", "p_fl", "x", "Fz_fl"]),
+    # a panic stop with the valves open: the front wheels lock within 0.3 s (omega_fl = 0 at the end of 300 steps)
+    "VehiclePlant": ({"v0": 20.0, "p_master": 1.2e7}, ["v_x", "omega_fl", "omega_rr", "p_fl", "x", "Fz_fl"]),
     "AbsController": ({"omega_fl": 80.0, "omega_fr": 80.0, "omega_rl": 85.0, "omega_rr": 85.0, "a_x": -12.0,
                        "p_fl": 4.0e6, "p_fr": 4.0e6, "p_rl": 3.0e6, "p_rr": 3.0e6, "p_master": 6.0e6},
                       ["u_valve_fl", "u_valve_rl", "v_ref", "slip_est_fl", "p_ref_fl"]),
@@ -69,7 +70,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("fmus", nargs="*", type=Path)
     ap.add_argument("--cycles", type=int, default=1000)
-    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=300)
     a = ap.parse_args()
     if not shutil.which("valgrind"):
         print("valgrind is not installed (apt-get install valgrind)")

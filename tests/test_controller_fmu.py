@@ -19,7 +19,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from test_controller_lib import Core
 
-from fmi_helpers import LoggedSlave
+from fmi_helpers import LoggedSlave, check_serialized_state
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU = ROOT / "fmus" / "AbsController.fmu"
@@ -153,6 +153,10 @@ def test_state_round_trip_bit_identical() -> None:
     assert run(other, 300, 200) == ref
     other.slave.freeFMUState(st2)
     other.free()
+    third = start("third")
+    run(third, 0, 41)  # yet another history: every byte of the restored state must come from the blob
+    check_serialized_state(blob, third)
+    third.free()
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmi_helpers import LoggedSlave
+from fmi_helpers import LoggedSlave, check_serialized_state
 from scenarios.tracks import convert
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -195,6 +195,7 @@ def test_driver_state_restores_bit_identically():
         drv.slave.setFMUstate(drv.slave.deSerializeFMUstate(state))
         b = run(0.2, 300)
         assert a == b
+        check_serialized_state(state, drv)  # drv has run on since: its own state differs from the blob's
     finally:
         drv.free()
 

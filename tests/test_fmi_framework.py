@@ -16,7 +16,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmi_helpers import LoggedSlave
+from fmi_helpers import LoggedSlave, check_serialized_state
 from fmu_build import ROOT, build_fmu
 
 MODEL = ROOT / "tests" / "c" / "fw_test_model.c"
@@ -209,6 +209,20 @@ def test_state_get_set_and_serialization_round_trip(inst: LoggedSlave) -> None:
     assert run_steps(inst, 0.1, 10) == first
     inst.slave.freeFMUstate(state)
     inst.slave.freeFMUstate(restored)
+
+
+def test_state_covers_the_whole_data_struct(inst: LoggedSlave) -> None:
+    """g (tunable) is the last member of the fixture's data struct: a snapshot or restore that stopped a few
+    bytes short would lose it, however little the continuation shows (the project FMUs' last members are
+    rarely used: the driver's is the curvature of track point 4096)."""
+    inst.initialize(k=1.5)
+    inst.set(g=3.25)
+    run_steps(inst, 0.0, 3)
+    blob = inst.slave.serializeFMUstate(inst.slave.getFMUstate())
+    inst.set(g=0.5)
+    inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(blob))
+    assert inst.real("g") == [3.25]
+    check_serialized_state(blob, inst)
 
 
 def test_corrupted_or_truncated_state_is_rejected(inst: LoggedSlave) -> None:

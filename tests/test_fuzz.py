@@ -9,24 +9,27 @@ from pathlib import Path
 import pytest
 
 from fmu_build import FRAMEWORK, ROOT, build_fmu, compile_shared, framework_sources
-from fuzz_run import SAN, fuzz
+from fuzz_run import SAN, coverage_problems, fuzz
 
-SEQUENCES = 300
+SEQUENCES = 120
 PROJECT_FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in ("VehiclePlant", "AbsController", "Driver"))
                 if p.exists()]
 
 
-def check(result) -> None:  # noqa: ANN001
+def check(result, coverage: bool = True) -> None:  # noqa: ANN001
     assert result.returncode == 0, result.stdout + result.stderr[-4000:]
     assert "ERROR: AddressSanitizer" not in result.stderr and "runtime error" not in result.stderr
     assert f"fuzz: {SEQUENCES} sequences" in result.stdout and " 0 failures" in result.stdout
+    # deep enough to matter even in the short run: long braked runs, restores, every function
+    if coverage:
+        assert coverage_problems(result.stdout, SEQUENCES) == [], result.stdout
 
 
 def test_fuzz_framework_fixture(tmp_path: Path) -> None:
     model = ROOT / "tests" / "c" / "fw_test_model.c"
     fmu = build_fmu("FwTest", [model], tmp_path)
     lib = compile_shared(framework_sources() + [model], tmp_path / "FwTest_asan.so", [FRAMEWORK], [], SAN)
-    check(fuzz(fmu, SEQUENCES, 7, tmp_path, lib))
+    check(fuzz(fmu, SEQUENCES, 7, tmp_path, lib), coverage=False)  # discards a quarter of its steps by design
 
 
 @pytest.mark.parametrize("fmu", PROJECT_FMUS, ids=lambda p: p.stem)

@@ -9,7 +9,8 @@ is run in each and compared with co_sim's master:
   default (Gauss-Seidel, no extra delay; with the driver component in the SSP, its brake ramp one sample
   later, because a Jacobi importer hands the driver's time-only pressure ramp on one sample late): every
   compared signal within fmpy's band (validate_signal) with no outlier at all (the fmi-cross-check
-  acceptance allows 10 %), and the KPIs within 1 %;
+  acceptance allows 10 %), and each KPI within what a two-sample schedule shift moves it (schedule_tolerances:
+  derived from v0, the step and the stop, and from the master's own response to one sample of ECU delay);
 - libcosim against Ecos likewise.
 KPIs are computed with co_sim's KPI module from each importer's own recorded signals.
 
@@ -52,11 +53,32 @@ SSP = Path(os.environ.get("ABS_SSP", ROOT / "fmus" / "AbsSystem.ssp"))  # ABS_SS
 DEFAULT = ROOT / "scenarios" / "default.toml"
 IMPORTERS = {"libcosim": run_libcosim, "ecos": run_ecos}
 
-# By-products of the ABS cycle in a straight stop (slip error, a yaw and sideslip below 1 deg, a few cm of
-# drift): they shift with the one-sample schedule difference and with round-off in the lateral signals the
-# controller reads, so they are compared to 10 % (relative to the floors of kpi_differences); the braking
-# KPIs to 1 %.
-SMALL_KPIS = {"slip_rms_error", "yaw_deviation_deg", "yaw_angle_deg", "sideslip_max_deg", "lateral_deviation_m"}
+# KPI tolerances derived from what the comparison measures: a Jacobi importer shifts the schedule by one
+# sample twice (the controller sees the plant one sample later, the plant gets the driver's ramp one sample
+# later), so a KPI may move by what SHIFT_SAMPLES samples of schedule move it:
+# - the stop as a whole: up to 2 samples later, v0 * 2 h more distance, 2 h more time, and the mean
+#   deceleration and the adhesion (both ~ v0 / t) by 2 h / t relative;
+# - the regulation (slip RMS error): twice what one sample of ECU delay changes it in the master itself;
+# - wheel lock time: 2 samples against its floor in kpi_differences (0.1 s);
+# - yaw, sideslip, lateral drift: round-off in a straight stop, so 1 % of their floors (1e-4 deg, 1e-5 m).
+SHIFT_SAMPLES = 2
+
+
+def schedule_tolerances(k_ref: dict, shift: dict[str, float], h: float, v0: float) -> dict[str, float]:
+    n = SHIFT_SAMPLES
+    t, d = float(k_ref["stopping_time_s"]), float(k_ref["stopping_distance_m"])
+    tol = {"stopping_distance_m": n * v0 * h / d, "stopping_time_s": n * h / t, "wheel_lock_time_s": n * h / 0.1,
+           "slip_rms_error": n * shift["slip_rms_error"]}
+    for k in ("mean_decel_mps2", "adhesion_utilisation", "combined_utilisation"):
+        tol[k] = n * h / t
+    for k in ("yaw_deviation_deg", "yaw_angle_deg", "sideslip_max_deg", "lateral_deviation_m"):
+        tol[k] = 0.01
+    return tol
+
+
+def check_kpis(diff: dict[str, float], tol: dict[str, float], what: str) -> None:
+    bad = {k: f"{v:.3g} > {tol[k]:.3g}" for k, v in diff.items() if not v <= tol[k]}
+    assert not bad, f"{what}: KPI relative differences beyond the two-sample schedule shift: {bad}"
 
 pytestmark = pytest.mark.skipif(not SSP.is_file(), reason="fmus/AbsSystem.ssp not built (make ssp)")
 
@@ -79,6 +101,9 @@ def runs() -> dict[str, object]:
     stim = stimulus_from_scenario(scn1, ssp, int(len(ref1.data) * 1.05) + 10)
     out: dict[str, object] = {"master": ref0.data, "master_delay1": ref1.data, "stim": stim, "ssp": ssp,
                               "v_stop": scn0.v_stop}
+    k0 = compute_kpis(signal_map(ref0.data), scn0.v_stop)
+    shift = kpi_differences(compute_kpis(signal_map(ref1.data), scn0.v_stop), k0, CONTINUOUS_KPIS)
+    out["tol"] = schedule_tolerances(k0, shift, scn0.step, scn0.v0)
     for name, fn in IMPORTERS.items():
         try:
             out[name] = fn(SSP, stim)
@@ -132,9 +157,7 @@ def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
     k_res = compute_kpis(signal_map(_result(runs, importer)), runs["v_stop"])
     k_ref = compute_kpis(signal_map(ref), runs["v_stop"])
     assert k_res["stopped"] and k_ref["stopped"]
-    diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
-    assert max(v for k, v in diff.items() if k not in SMALL_KPIS) < 0.01, f"{importer}: KPI relative differences {diff}"
-    assert max(v for k, v in diff.items() if k in SMALL_KPIS) < 0.1, f"{importer}: KPI relative differences {diff}"
+    check_kpis(kpi_differences(k_res, k_ref, CONTINUOUS_KPIS), runs["tol"], f"{importer} vs master (ECU delay 1)")
 
 
 @pytest.mark.parametrize("importer", list(IMPORTERS))
@@ -148,11 +171,7 @@ def test_default_stop_agrees_with_default_master(runs, importer: str):
     assert not bad, f"{importer} vs master (Gauss-Seidel): signals with > 1 % of samples outside fmpy's band: {bad}"
     k_res = compute_kpis(signal_map(_result(runs, importer)), runs["v_stop"])
     k_ref = compute_kpis(signal_map(ref), runs["v_stop"])
-    diff = kpi_differences(k_res, k_ref, CONTINUOUS_KPIS)
-    # the braking KPIs agree to 1 %; the small by-products of the ABS cycle (slip error, a yaw of ~0.6 deg,
-    # a few cm of drift) shift with the one-sample schedule difference, so to 5 %
-    assert max(v for k, v in diff.items() if k not in SMALL_KPIS) < 0.01, f"{importer}: KPI relative differences {diff}"
-    assert max(v for k, v in diff.items() if k in SMALL_KPIS) < 0.1, f"{importer}: KPI relative differences {diff}"
+    check_kpis(kpi_differences(k_res, k_ref, CONTINUOUS_KPIS), runs["tol"], f"{importer} vs master (Gauss-Seidel)")
 
 
 def test_importers_agree_with_each_other(runs):
@@ -161,8 +180,7 @@ def test_importers_agree_with_each_other(runs):
     bad = {n: f for n, f in frac.items() if f > 0.005}
     assert not bad, f"libcosim vs ecos: {bad}"
     diff = kpi_differences(compute_kpis(signal_map(a)), compute_kpis(signal_map(b)), CONTINUOUS_KPIS)
-    assert max(v for k, v in diff.items() if k not in SMALL_KPIS) < 0.01, diff
-    assert max(v for k, v in diff.items() if k in SMALL_KPIS) < 0.1, diff
+    check_kpis(diff, runs["tol"], "libcosim vs ecos")
 
 
 @pytest.mark.parametrize("importer", list(IMPORTERS))

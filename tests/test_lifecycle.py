@@ -19,9 +19,14 @@ FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in RUNS) if p.exists()]
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 @pytest.mark.parametrize("fmu", FMUS, ids=lambda p: p.stem)
 def test_no_leaks_under_valgrind(fmu: Path, tmp_path: Path) -> None:
-    r = run_cycles(fmu, tmp_path, cycles=5, steps=20, valgrind=True)
+    # the cycles include FMU-state round trips, resets, refused calls and (plant) a braked run to a lock
+    r = run_cycles(fmu, tmp_path, cycles=3, steps=300, valgrind=True)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "cycles: 5 ok" in r.stdout
+    assert "cycles: 3 ok" in r.stdout
+    if fmu.stem == "VehiclePlant":
+        out = dict(zip(RUNS["VehiclePlant"][1], (float(x.split()[2]) for x in r.stdout.splitlines()
+                                                 if x.startswith("out ")), strict=True))
+        assert out["omega_fl"] == 0.0 and out["v_x"] > 5.0, out  # locked front wheel while the car still moves
     assert "ERROR SUMMARY: 0 errors" in r.stderr
     assert "All heap blocks were freed" in r.stderr or "definitely lost: 0 bytes" in r.stderr
 

@@ -9,9 +9,14 @@
  * frees the instance. With THREADS > 1 that many instances run concurrently,
  * one per thread, and their outputs must equal, bit for bit, those of the same
  * runs done one after another (printed as "threads: identical" or a diff).
- * Under valgrind the cycles check that nothing leaks.
+ * Each cycle also takes the FMU state half way through and restores it (get,
+ * serialize, deserialize, set), and after the run resets the instance, goes
+ * through two refused calls (the error state) and a second initialisation.
+ * Under valgrind the cycles check that nothing leaks and nothing reads
+ * uninitialised memory.
  */
 #define _POSIX_C_SOURCE 200809L
+#include <math.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,6 +50,44 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     if (status >= fmi2Warning) fprintf(stderr, "[%s] %d: %s\n", name, (int)status, message);
 }
 
+/* Every state function once: get, serialize, deserialize, set (the same state: the run goes on unchanged). */
+static int state_round_trip(const FmiApi *a, fmi2Component c) {
+    fmi2FMUstate s = NULL, back = NULL;
+    size_t n = 0;
+    fmi2Byte *buf;
+    int st = a->get_state(c, &s);
+    st |= a->ser_size(c, s, &n);
+    buf = malloc(n ? n : 1);
+    st |= a->serialize(c, s, buf, n);
+    st |= a->deserialize(c, buf, n, &back);
+    free(buf);
+    st |= a->set_state(c, back);
+    st |= a->free_state(c, &back);
+    st |= a->free_state(c, &s);
+    return st;
+}
+
+/* After a run: reset, refused calls (the error state), reset again, a second initialisation, a state taken
+ * twice into the same buffer. Returns fmi2Error only if something that must work did not. */
+static int error_paths(const FmiApi *a, fmi2Component c) {
+    const fmi2ValueReference unknown = 0x7fffffffu;
+    const fmi2Real nan_value = NAN;
+    fmi2Real x;
+    fmi2FMUstate left = NULL;
+    int st = a->reset(c);
+    if (a->get_real(c, &unknown, 1, &x) != fmi2Error) st |= fmi2Error; /* unknown reference: error state */
+    st |= a->reset(c);
+    if (a->set_real(c, &unknown, 1, &nan_value) != fmi2Error) st |= fmi2Error;
+    st |= a->reset(c);
+    st |= a->setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    st |= a->enter_init(c);
+    st |= a->exit_init(c);
+    st |= a->get_state(c, &left);
+    st |= a->get_state(c, &left); /* overwritten in place */
+    st |= a->free_state(c, &left);
+    return st;
+}
+
 static int run_once(Run *r) {
     const FmiApi *a = r->api;
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
@@ -66,6 +109,7 @@ static int run_once(Run *r) {
     st |= a->enter_init(c);
     st |= a->exit_init(c);
     for (i = 0; i < r->steps && st <= fmi2Warning; i++) {
+        if (i == r->steps / 2) st |= state_round_trip(a, c);
         st |= a->do_step(c, t, r->h, fmi2True);
         t += r->h;
     }
@@ -73,6 +117,7 @@ static int run_once(Run *r) {
         if (r->items[i].kind == 'O') st |= a->get_real(c, &r->items[i].vr, 1, &r->out[k++]);
     r->nout = k;
     if (st <= fmi2Warning) st |= a->terminate(c);
+    if (st <= fmi2Warning) st |= error_paths(a, c);
     a->free_instance(c);
     r->status = st;
     return st;

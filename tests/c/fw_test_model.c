@@ -46,7 +46,11 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
     (void)t;
     if (d->on) d->y += d->tunable_gain * d->k * d->u * h;
     d->n++;
-    return d->u > 50 ? FMU_DISCARD : FMU_OK;
+    if (d->u > 50) {
+        fmu_log(inst, FMU_DISCARD, LOG_STATUS_WARNING, "u = %g > 50: step discarded", d->u);
+        return FMU_DISCARD;
+    }
+    return FMU_OK;
 }
 
 const FmuModel fmu_model = {
