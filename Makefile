@@ -5,6 +5,7 @@ SHELL := /bin/bash
 
 PY      := .venv/bin/python
 VENV    := .venv/.installed
+EDITABLE := .venv/.co_sim-editable
 BUILD   := build
 APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
 # what the test suite runs (valgrind, wine64, nm/readelf/objdump, the C compiler, venv), so nothing skips
@@ -26,15 +27,20 @@ FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
 .PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean
 
-all: fmus ssp default
+all: $(EDITABLE) fmus ssp default
 
 setup: venv apt
 
-venv: $(VENV)
-$(VENV): requirements.txt pyproject.toml
+venv: $(VENV) $(EDITABLE)
+$(VENV): requirements.txt
 	@command -v python3 >/dev/null || { echo "make: python3 is missing: install python3 and python3-venv"; exit 1; }
 	@test -x $(PY) || python3 -m venv .venv || { echo "make: cannot create .venv: install python3-venv"; exit 1; }
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	@touch $@
+
+# co_sim in editable mode, so that `python -m co_sim` works from any folder (a stamp of its own: an edit of
+# pyproject.toml does not rebuild the FMUs)
+$(EDITABLE): pyproject.toml $(VENV)
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e .
 	@touch $@
 
@@ -104,7 +110,7 @@ default: fmus ssp
 	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
 	else $(PY) tests/plant_run.py; fi
 
-test: fmus ssp
+test: $(EDITABLE) fmus ssp
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
 

@@ -77,9 +77,10 @@ def cmd_default(a: argparse.Namespace) -> int:
     scn = a.scenario or str(ROOT / "scenarios" / "default.toml")
     out = Path(a.out or ROOT / "out" / "default")
     _check_out(out)
-    runs = {}
-    for label, on in (("ABS", True), ("no ABS", False)):
-        runs[label] = _run_scenario(scn, {"abs.enabled": on})
+    from .master import run
+
+    scns = {label: _validate(scn, {"abs.enabled": on}) for label, on in (("ABS", True), ("no ABS", False))}
+    runs = {label: run(s) for label, s in scns.items()}
     for label, res in runs.items():
         sub = out / ("abs" if label == "ABS" else "no_abs")
         _write(sub, res, False, label)
@@ -115,9 +116,10 @@ def cmd_compare(a: argparse.Namespace) -> int:
         runs_spec = [(la, a.a, None), (lb, a.b, None)]
     if a.out:
         _check_out(a.out)
-    for _, path, ov in runs_spec:  # validate both before running either
-        _validate(path, ov)
-    runs = {label: _run_scenario(path, ov) for label, path, ov in runs_spec}
+    from .master import run
+
+    scns = {label: _validate(path, ov) for label, path, ov in runs_spec}  # both checked before either runs
+    runs = {label: run(scn) for label, scn in scns.items()}
     (la, ra), (lb, rb) = runs.items()
     print(format_table({la: ra.kpis, lb: rb.kpis}))
     if a.out:

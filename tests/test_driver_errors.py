@@ -152,3 +152,33 @@ def test_bad_track_in_initialization_mode_reads_zeros_then_fails(tmp_path):
         assert "missing.csv" in d.log_text()
     finally:
         d.free()
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+def test_huge_communication_step_refused(mode: int, tmp_path: Path) -> None:
+    """The driver decides once per step: a step of 1e30 s is an importer's mistake, refused with a message;
+    1 s (the limit) is taken."""
+    d = LoggedSlave(FMU)
+    try:
+        if mode == 2:
+            d.set(track_file=str(write(tmp_path, GOOD)))
+        d.initialize(mode=mode)
+        d.slave.doStep(0.0, 1.0)
+        with pytest.raises(FMICallException):
+            d.slave.doStep(1.0, 1e30)
+        assert "1e+30 s" in d.log_text() and "at most 1 s" in d.log_text()
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("content", [b"\0" * 64, b"s_m,x_m,y_m,w_left_m,w_right_m\n0.0,0.0,0\0.0,1.5,1.5\n"])
+def test_nul_bytes_refused_with_the_line(content: bytes, tmp_path: Path) -> None:
+    p = tmp_path / "nul.csv"
+    p.write_bytes(content)
+    msg = init_error(p)
+    assert "nul.csv" in msg and ("line 1" in msg or "line 2" in msg)
+    assert "NUL byte" in msg
+
+
+def test_dev_zero_track_does_not_hang() -> None:
+    assert "NUL byte" in init_error("/dev/zero")

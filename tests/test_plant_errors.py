@@ -142,3 +142,28 @@ def test_illegal_call_sequences(plant: Plant) -> None:
     plant.slave.terminate()
     with pytest.raises(FMICallException):
         plant.slave.doStep(plant.t, 1e-3)  # after terminate
+
+
+@pytest.mark.parametrize(
+    "name, damage, expect",
+    [("dev_zero", None, "NUL byte"),
+     ("nul_in_key", lambda b: b.replace(b"PDX1 ", b"PD\0X1", 1), "NUL byte"),
+     ("huge_pdx1", lambda b: b.replace(b"= 2.4722", b"= 1e300", 1), "PDX1: 1e+300 is outside the plausible range"),
+     ("tiny_fnomin", lambda b: b.replace(b"= 1080 ", b"= 1e-300 ", 1), "FNOMIN"),
+     ("endless_line", lambda b: b + b"x" * 300000, "line without end")],
+)
+def test_hostile_tyre_file_refused_promptly(plant: Plant, tmp_path: Path, name: str, damage, expect: str) -> None:
+    """/dev/zero used to hang the plant for ever; a NUL byte made a present key read as missing; PDX1 = 1e300
+    gave an adhesion of 0.049. Each is refused at initialisation, naming the file and the line."""
+    if damage is None:
+        path = "/dev/zero"
+    else:
+        path = tmp_path / f"{name}.tir"
+        path.write_bytes(damage(Path(R25B_TIR).read_bytes()))
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.set(tire_file=str(path))
+    plant.slave.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        plant.slave.exitInitializationMode()
+    msg = errors(plant)
+    assert f"{path}:" in msg and expect in msg, msg
