@@ -5,8 +5,15 @@ SHELL := /bin/bash
 
 PY      := .venv/bin/python
 VENV    := .venv/.installed
+EDITABLE := .venv/.co_sim-editable
 BUILD   := build
-APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12 chromium chromium-driver
+APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
+# fmusim and the FMU Compliance Checker (make importers, mk/importers.mk)
+APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
+# what the test suite runs (valgrind, wine64, nm/readelf/objdump, the C compiler, venv), so nothing skips
+APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
+# headless Chromium for the sweep report test (tests/test_sweep_report.py)
+APT_PACKAGES += chromium chromium-driver
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -18,21 +25,31 @@ FMI_HEADERS = $(shell $(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirn
 CFLAGS_FMU = -std=c99 -O2 -g0 -fno-math-errno -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden -fPIC \
              -I$(FMI_HEADERS) -Isrc/fmi
 LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -Wl,-z,defs
+# glibc 2.17 (manylinux2014) is enough to load the Linux binaries: the libm functions newer glibc
+# re-versioned are bound to their old symbols (src/fmi/compat/glibc_compat.c, tests/test_binaries.py).
+GLIBC_COMPAT := src/fmi/compat/glibc_compat.c
+GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean
+.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check importers clean
 
-all: fmus ssp default
+all: $(EDITABLE) fmus ssp default
 
 setup: venv apt
 
-venv: $(VENV)
+venv: $(VENV) $(EDITABLE)
 $(VENV): requirements.txt
 	@command -v python3 >/dev/null || { echo "make: python3 is missing: install python3 and python3-venv"; exit 1; }
 	@test -x $(PY) || python3 -m venv .venv || { echo "make: cannot create .venv: install python3-venv"; exit 1; }
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	@touch $@
+
+# co_sim in editable mode, so that `python -m co_sim` works from any folder (a stamp of its own: an edit of
+# pyproject.toml does not rebuild the FMUs)
+$(EDITABLE): pyproject.toml $(VENV)
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e .
 	@touch $@
 
 apt: $(APT_STAMP)
@@ -50,6 +67,7 @@ $(APT_STAMP):
 
 include mk/sundials.mk
 include mk/win64.mk
+include mk/importers.mk
 
 # ---- FMUs: one template, one instance per model ----------------------------
 # $(1) model identifier, $(2) source folder, $(3) extra libraries, $(4) ship sources (yes/no)
@@ -59,9 +77,9 @@ $(1)_HDR := $$(wildcard $(2)/*.h)
 $(1)_RES := $$(wildcard $(2)/resources/*)
 $(1)_DIR := $(BUILD)/$(1)/fmu
 
-$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
+$(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(GLIBC_COMPAT) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_FMU) $(3) -lm
+	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
 
 $(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
@@ -101,9 +119,11 @@ default: fmus ssp
 	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
 	else $(PY) tests/plant_run.py; fi
 
-test: fmus ssp
+test: $(EDITABLE) fmus ssp
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
+	@if [ -d $(IMPORTERS_SRC) ]; then $(MAKE) --no-print-directory importers; \
+	else echo "make test: $(IMPORTERS_SRC) not found: fmusim and the FMU Compliance Checker not run (make importers)"; fi
 
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
@@ -126,10 +146,9 @@ targets: fmus ssp
 
 fuzz: fmus
 	$(PY) tests/fuzz_run.py --sequences 10000
+	$(PY) tests/file_fuzz.py --copies 10000
 
 memcheck: fmus
-	@command -v valgrind >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq valgrind >/dev/null; } \
-	  || { echo "make: valgrind is missing (sudo apt-get install valgrind)"; exit 1; }
 	$(PY) tests/lifecycle.py --cycles 1000
 
 clean:
