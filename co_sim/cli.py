@@ -142,6 +142,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
         print("error: --workers and --scheduler exclude each other: the scheduler's workers run the cases "
               "(start them with `dask worker ADDRESS --nworkers N --nthreads 1`)", file=sys.stderr)
         return 2
+    _check_out(a.out)
     try:
         recs = run_sweep(a.sweep, a.out, workers=a.workers, scheduler=a.scheduler, save_csv=a.save_csv)
     except SweepInterrupted as e:
