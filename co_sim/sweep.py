@@ -380,8 +380,14 @@ def _run(todo: list[Planned], out: Path, records: dict[str, dict[str, Any]],
         if own_client is not None:
             client = own_client
         elif scheduler:
-            client = Client(scheduler, timeout="30s")
+            try:
+                client = Client(scheduler, timeout="30s")
+            except OSError as e:
+                raise OSError(f"--scheduler {scheduler}: cannot reach the dask scheduler: {e}") from e
             _upload_package(client)
+            from .sweep_worker import forget_co_sim
+
+            client.run(forget_co_sim)
             info = client.scheduler_info().get("workers", {})
             multi = sorted({w.get("nthreads", 1) for w in info.values()} - {1})
             if multi:

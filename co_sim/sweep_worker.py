@@ -124,6 +124,18 @@ def shipment(refs: list[FileRef]) -> dict[str, tuple[tuple[str, ...], bytes]]:
     return out
 
 
+def forget_co_sim() -> None:
+    """Run on every worker after the client uploaded co_sim: dask reloads only the package itself, so the
+    modules a long-lived worker imported for an earlier sweep are dropped, to be imported afresh."""
+    import sys
+
+    if _POISONED.is_set():  # a timed-out case still runs here: a fresh process instead
+        exit_process(0.05)
+        return
+    for name in [n for n in sys.modules if n == "co_sim" or n.startswith("co_sim.")]:
+        del sys.modules[name]
+
+
 def exit_process(delay: float = 0.0) -> None:
     """The process exits (after `delay` s, so that a client's call on the worker returns first); the nanny
     starts a fresh one."""
