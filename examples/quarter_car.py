@@ -35,6 +35,11 @@ Rig (all assumptions, not a vehicle model):
   re-anchoring, `anchor_wheel` output) or commands anything else on the other
   three channels, the rig ignores it, and the wheel speed the controller then sees
   on the "released" channel is the braked front-left's.
+* `rear_wheel` (`--rear-wheel`) makes it a half car instead: mass 2 m, a front
+  wheel (`omega_fl/fr`, `p_fl/fr`, command `u_valve_fl`) and a rear one
+  (`omega_rl/rr`, `p_rl/rr`, command `u_valve_rl`) with the static load split
+  `front_share`, each with its own modulator, so the controller's re-anchoring
+  can release the rear wheel and see it spin up.
 
 Integration: the controller steps at 1 ms (`doStep(t, 1e-3)`, inputs are the
 samples at t, the commands hold over [t, t + 1 ms)); inside, the rig takes
@@ -95,6 +100,8 @@ class RigParams:
     seed: int = 0
     abs_enabled: bool = True         # FMU parameter abs_enabled
     zero_first: bool = False         # feed 0 at initialization and on the first step (as fmpy's simulate_ssp)
+    rear_wheel: bool = False         # a second, rear wheel (half car: mass 2 m, static load split front_share)
+    front_share: float = 0.5         # share of the static load on the front wheel (with rear_wheel)
     use_controller: bool = True      # False: no FMU at all, u = +1 always (rig-only check)
     fmu_params: dict[str, float | int | bool] = field(default_factory=dict)  # further FMU parameters
 
@@ -116,6 +123,7 @@ class RigResult:
     abs_fault: np.ndarray | None  # Boolean output, None if the model has none
     x: np.ndarray          # distance travelled since t = 0
     kpi: dict[str, float | bool]
+    rear: dict[str, np.ndarray] | None  # with rear_wheel: omega, slip, p, u of the rear wheel; anchor_wheel
     params: RigParams
 
 
@@ -169,6 +177,7 @@ class _Controller:
                       [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS] + ["p_master"]]
         self.out_vr = [self.var[f"u_valve_{w}"].valueReference for w in WHEELS] + [self.var["v_ref"].valueReference]
         self.fault_vr = self.var["abs_fault"].valueReference if "abs_fault" in self.var else None
+        self.anchor_vr = self.var["anchor_wheel"].valueReference if "anchor_wheel" in self.var else None
         self.slave.instantiate()
         self.slave.setupExperiment(startTime=0.0)
         params: dict[str, float | int | bool] = {"abs_enabled": prm.abs_enabled, **prm.fmu_params}
@@ -197,6 +206,9 @@ class _Controller:
         fault = bool(self.slave.getBoolean([self.fault_vr])[0]) if self.fault_vr is not None else None
         return out, fault
 
+    def anchor_wheel(self) -> int:
+        return int(self.slave.getInteger([self.anchor_vr])[0]) if self.anchor_vr is not None else -1
+
     def close(self) -> None:
         try:
             self.slave.terminate()
@@ -205,30 +217,51 @@ class _Controller:
             shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
 
+def _wheel_step(omega: float, v: float, p: float, m_g: float, prm: RigParams, coef: tuple[float, float, float],
+                h: float) -> float:
+    """The wheel over h: linearly implicit Euler in omega (stable for the stiff slip dynamics at low speed)."""
+    s = slip_of(v, omega, prm.r)
+    fx = mu_burckhardt(coef, s) * m_g
+    tb = prm.k_b * p
+    f = (prm.r * fx - tb) / prm.J
+    dfdw = -(prm.r * prm.r * m_g * dmu_burckhardt(coef, s)) / (prm.J * max(v, 1e-6))
+    omega_new = omega + h * f / (1.0 - h * min(dfdw, 0.0))
+    if omega > 0.0 and omega_new < 0.0 or omega <= 0.0 and prm.r * fx <= tb:
+        omega_new = 0.0  # the brake holds the wheel; it cannot turn it backwards
+    return max(omega_new, 0.0)
+
+
 def run(prm: RigParams | None = None, fmu: Path | str = CONTROLLER_FMU, **overrides: object) -> RigResult:
     """One straight-line stop of the rig; keyword overrides replace RigParams fields."""
     prm = replace(prm or RigParams(), **overrides)  # type: ignore[arg-type]
     coef = BURCKHARDT[prm.surface]
     rng = np.random.default_rng(prm.seed)
-    m_g = prm.m * G
+    # wheel 0 the front (fl, and fr), wheel 1 the rear (rl, rr) with rear_wheel; static load shares
+    share = [prm.front_share, 1.0 - prm.front_share] if prm.rear_wheel else [1.0]
+    m_g = [(2.0 * prm.m if prm.rear_wheel else prm.m) * G * sh for sh in share]
     h = prm.dt / prm.n_sub
     n_max = int(round(prm.t_max / prm.dt)) + 1
 
     time = np.full(n_max, np.nan)
     rec = {k: np.full(n_max, np.nan) for k in ("v", "omega", "slip", "p", "pm", "ax", "u", "vref", "x")}
+    rear = {k: np.full(n_max, np.nan) for k in ("omega", "slip", "p", "u", "anchor")} if prm.rear_wheel else None
     u_all = np.full((n_max, 4), np.nan)
     fault = np.zeros(n_max, dtype=bool)
 
-    v, omega, p, x = prm.v0, prm.v0 / prm.r, 0.0, 0.0
+    v, x = prm.v0, 0.0
+    omega, p = [prm.v0 / prm.r] * len(share), [0.0] * len(share)
     ctl = _Controller(Path(fmu), prm) if prm.use_controller else None
     has_fault = ctl is not None and ctl.fault_vr is not None
 
+    def decel() -> float:
+        return G * sum(mu_burckhardt(coef, slip_of(v, om, prm.r)) * sh for om, sh in zip(omega, share, strict=True))
+
     def sensors(t: float) -> list[float]:
-        a_true = -G * mu_burckhardt(coef, slip_of(v, omega, prm.r))
-        a_meas = a_true + prm.ax_bias + (rng.normal(0.0, prm.ax_noise) if prm.ax_noise > 0 else 0.0)
-        w_meas = omega + (rng.normal(0.0, prm.omega_noise) if prm.omega_noise > 0 else 0.0)
+        a_meas = -decel() + prm.ax_bias + (rng.normal(0.0, prm.ax_noise) if prm.ax_noise > 0 else 0.0)
+        w_meas = [om + (rng.normal(0.0, prm.omega_noise) if prm.omega_noise > 0 else 0.0) for om in omega]
         rec_ax[0] = a_meas
-        return [w_meas] * 4 + [a_meas] + [p] * 4 + [p_master_at(prm, t)]
+        return [w_meas[0], w_meas[0], w_meas[-1], w_meas[-1], a_meas, p[0], p[0], p[-1], p[-1],
+                p_master_at(prm, t)]
 
     rec_ax = [0.0]
     try:
@@ -244,28 +277,25 @@ def run(prm: RigParams | None = None, fmu: Path | str = CONTROLLER_FMU, **overri
                 fault[k] = bool(flt)
             else:
                 us, vref = [1.0] * 4, math.nan
-            u = max(-1.0, min(1.0, us[0]))
+            # the front wheel follows u_valve_fl; the rear one u_valve_rl
+            u = [max(-1.0, min(1.0, us[0])), max(-1.0, min(1.0, us[2]))][:len(share)]
             time[k] = t
-            for name, val in (("v", v), ("omega", omega), ("slip", slip_of(v, omega, prm.r)), ("p", p),
-                              ("pm", inputs[-1]), ("ax", rec_ax[0]), ("u", u), ("vref", vref), ("x", x)):
+            for name, val in (("v", v), ("omega", omega[0]), ("slip", slip_of(v, omega[0], prm.r)), ("p", p[0]),
+                              ("pm", inputs[-1]), ("ax", rec_ax[0]), ("u", u[0]), ("vref", vref), ("x", x)):
                 rec[name][k] = val
+            if rear is not None:
+                for name, val in (("omega", omega[1]), ("slip", slip_of(v, omega[1], prm.r)), ("p", p[1]),
+                                  ("u", u[1]), ("anchor", ctl.anchor_wheel() if ctl is not None else -1)):
+                    rear[name][k] = val
             u_all[k] = us
             if v < prm.v_stop:
                 break
             for j in range(prm.n_sub):
                 ts = t + j * h
-                p = _pressure_step(p, p_master_at(prm, ts + h), u, prm, h)
-                # wheel: linearly implicit Euler in omega (stable for the stiff slip dynamics at low speed)
-                s = slip_of(v, omega, prm.r)
-                fx = mu_burckhardt(coef, s) * m_g
-                tb = prm.k_b * p
-                f = (prm.r * fx - tb) / prm.J
-                dfdw = -(prm.r * prm.r * m_g * dmu_burckhardt(coef, s)) / (prm.J * max(v, 1e-6))
-                omega_new = omega + h * f / (1.0 - h * min(dfdw, 0.0))
-                if omega > 0.0 and omega_new < 0.0 or omega <= 0.0 and prm.r * fx <= tb:
-                    omega_new = 0.0  # the brake holds the wheel; it cannot turn it backwards
-                omega = max(omega_new, 0.0)
-                a = -mu_burckhardt(coef, slip_of(v, omega, prm.r)) * G
+                for i in range(len(share)):
+                    p[i] = _pressure_step(p[i], p_master_at(prm, ts + h), u[i], prm, h)
+                    omega[i] = _wheel_step(omega[i], v, p[i], m_g[i], prm, coef, h)
+                a = -decel()
                 x += h * v + 0.5 * h * h * a
                 v = max(v + h * a, 0.0)
     finally:
@@ -276,7 +306,7 @@ def run(prm: RigParams | None = None, fmu: Path | str = CONTROLLER_FMU, **overri
     res = RigResult(time=time[:n], v=rec["v"][:n], omega=rec["omega"][:n], slip=rec["slip"][:n], p=rec["p"][:n],
                     p_master=rec["pm"][:n], a_x=rec["ax"][:n], u=rec["u"][:n], u_all=u_all[:n],
                     v_ref=rec["vref"][:n], abs_fault=fault[:n] if has_fault else None, x=rec["x"][:n],
-                    kpi={}, params=prm)
+                    kpi={}, params=prm, rear={k_: a_[:n] for k_, a_ in rear.items()} if rear is not None else None)
     res.kpi = kpis(res)
     return res
 
@@ -288,16 +318,20 @@ def kpis(res: RigResult) -> dict[str, float | bool]:
     stopped = bool(res.v[-1] < prm.v_stop)
     dt = prm.dt
     moving = res.v > 2.0
-    lock = float(np.sum((res.slip > 0.95) & moving) * dt)
+    slip = np.maximum(res.slip, res.rear["slip"]) if res.rear is not None else res.slip  # the worse wheel
+    lock = float(np.sum((slip > 0.95) & moving) * dt)
     k: dict[str, float | bool] = {
         "stopped": stopped,
         "stop_distance": float(res.x[-1] - res.x[i0]),
         "stop_time": float(res.time[-1] - res.time[i0]),
-        "max_slip": float(np.max(res.slip[moving])) if moving.any() else 0.0,
+        "max_slip": float(np.max(slip[moving])) if moving.any() else 0.0,
         "lock_time": lock,
         "locked": lock > 0.0,
         "v_ref_err_max": float(np.nanmax(np.abs(res.v_ref - res.v))) if np.isfinite(res.v_ref).any() else math.nan,
     }
+    if res.rear is not None:  # re-anchoring releases the controller started (anchor_wheel from -1 to a wheel)
+        anc = res.rear["anchor"]
+        k["anchor_releases"] = int(np.sum((anc[1:] >= 0) & (anc[:-1] < 0)))
     if res.abs_fault is not None:
         hit = np.flatnonzero(res.abs_fault)
         k["abs_fault"] = bool(hit.size)
@@ -322,6 +356,8 @@ def _fmt(name: str, res: RigResult) -> str:
          f"wheel locked: {'yes' if k['locked'] else 'no'} ({k['lock_time']:.3f} s)")
     if "abs_fault" in k:
         s += f"  abs_fault: {k['abs_fault']}"
+    if "anchor_releases" in k:
+        s += f"  re-anchoring releases: {k['anchor_releases']}"
     return s
 
 
@@ -334,9 +370,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ax-noise", type=float, default=0.0, help="accelerometer noise std [m/s2]")
     ap.add_argument("--no-abs", action="store_true", help="only the run with abs_enabled = false")
     ap.add_argument("--zero-first", action="store_true", help="feed 0 on the first step (as fmpy's simulate_ssp)")
+    ap.add_argument("--rear-wheel", action="store_true",
+                    help="a second, rear wheel on u_valve_rl (half car): re-anchoring can release it")
     a = ap.parse_args(argv)
     prm = RigParams(surface=a.surface, v0=a.v0 / 3.6, ax_bias=a.ax_bias, ax_noise=a.ax_noise,
-                    zero_first=a.zero_first)
+                    zero_first=a.zero_first, rear_wheel=a.rear_wheel)
     hc = hand_calc(a.surface, prm.v0)
     print(f"{a.surface}, {a.v0:g} km/h: hand calculation locked {hc['d_locked']:.2f} m (mu_slide "
           f"{hc['mu_slide']:.3f}), at the peak {hc['d_peak']:.2f} m (mu_peak {hc['mu_peak']:.3f} at slip "

@@ -148,3 +148,21 @@ def test_zero_first_step_seeds_on_the_first_real_sample(abs_dry: RigResult):
     assert res.v_ref[0] == 0.0 and res.v_ref[1] == pytest.approx(V0, rel=1e-9)
     assert not res.kpi["locked"]
     assert res.kpi["stop_distance"] == pytest.approx(abs_dry.kpi["stop_distance"], rel=0.01)
+
+
+def test_rear_wheel_lets_re_anchoring_correct_a_bias(no_abs_dry: RigResult):
+    """The same +0.5 m/s2 bias on a rig with a rear wheel that follows u_valve_rl: the controller releases it
+    (anchor_wheel), its caliper empties and it spins up to the car's speed (slip near 0), the estimate is
+    re-anchored, no fault, no lock, and the stop stays within 3 % of the unbiased one with that rig."""
+    clean = run(RigParams(rear_wheel=True))
+    res = run(RigParams(rear_wheel=True, ax_bias=0.5))
+    for r in (clean, res):
+        k = r.kpi
+        assert k["stopped"] and not k["locked"] and not k["abs_fault"]
+        assert k["anchor_releases"] >= 1
+        released = r.rear["anchor"] >= 0
+        assert r.rear["p"][released].min() < 1.5e5 and abs(r.rear["slip"][released]).min() < 0.01
+    assert D_PEAK < clean.kpi["stop_distance"] < 1.10 * (D_PEAK + RAMP_ALLOWANCE)
+    assert res.kpi["stop_distance"] <= 1.03 * clean.kpi["stop_distance"]
+    assert res.kpi["stop_distance"] < 0.95 * run(RigParams(ax_bias=0.5)).kpi["stop_distance"]  # one wheel: faults
+    assert res.kpi["v_ref_err_max"] < 1.0
