@@ -5,10 +5,13 @@ SHELL := /bin/bash
 
 PY      := .venv/bin/python
 VENV    := .venv/.installed
+EDITABLE := .venv/.co_sim-editable
 BUILD   := build
 APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
 # fmusim and the FMU Compliance Checker (make importers, mk/importers.mk)
 APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
+# what the test suite runs (valgrind, wine64, nm/readelf/objdump, the C compiler, venv), so nothing skips
+APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -30,15 +33,21 @@ FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
 .PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check importers clean
 
-all: fmus ssp default
+all: $(EDITABLE) fmus ssp default
 
 setup: venv apt
 
-venv: $(VENV)
+venv: $(VENV) $(EDITABLE)
 $(VENV): requirements.txt
 	@command -v python3 >/dev/null || { echo "make: python3 is missing: install python3 and python3-venv"; exit 1; }
 	@test -x $(PY) || python3 -m venv .venv || { echo "make: cannot create .venv: install python3-venv"; exit 1; }
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt
+	@touch $@
+
+# co_sim in editable mode, so that `python -m co_sim` works from any folder (a stamp of its own: an edit of
+# pyproject.toml does not rebuild the FMUs)
+$(EDITABLE): pyproject.toml $(VENV)
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps -e .
 	@touch $@
 
 apt: $(APT_STAMP)
@@ -108,7 +117,7 @@ default: fmus ssp
 	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
 	else $(PY) tests/plant_run.py; fi
 
-test: fmus ssp
+test: $(EDITABLE) fmus ssp
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
 	@if [ -d $(IMPORTERS_SRC) ]; then $(MAKE) --no-print-directory importers; \
@@ -135,10 +144,9 @@ targets: fmus ssp
 
 fuzz: fmus
 	$(PY) tests/fuzz_run.py --sequences 10000
+	$(PY) tests/file_fuzz.py --copies 10000
 
 memcheck: fmus
-	@command -v valgrind >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq valgrind >/dev/null; } \
-	  || { echo "make: valgrind is missing (sudo apt-get install valgrind)"; exit 1; }
 	$(PY) tests/lifecycle.py --cycles 1000
 
 clean:

@@ -19,7 +19,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from test_controller_lib import Core
 
-from fmi_helpers import LoggedSlave
+from fmi_helpers import LoggedSlave, check_serialized_state
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU = ROOT / "fmus" / "AbsController.fmu"
@@ -153,15 +153,20 @@ def test_state_round_trip_bit_identical() -> None:
     assert run(other, 300, 200) == ref
     other.slave.freeFMUState(st2)
     other.free()
+    third = start("third")
+    run(third, 0, 41)  # yet another history: every byte of the restored state must come from the blob
+    check_serialized_state(blob, third)
+    third.free()
 
 
 @pytest.mark.parametrize(
     ("params", "words"),
     [
-        ({"fz_e_NS": -1.0}, ["fz_e_NS", "fz_e_NB"]),
-        ({"fz_de_PB": 0.5}, ["fz_de_PB", "fz_de_PS"]),
-        ({"act_p_off": 1e6}, ["act_p_off", "act_p_on"]),
-        ({"thr_acc": 50.0}, ["thr_acc", "thr_acc_high"]),
+        # each value inside its declared range, the pair out of order
+        ({"fz_e_NB": -0.55, "fz_e_NS": -0.9}, ["fz_e_NS", "fz_e_NB"]),
+        ({"fz_de_PS": 0.9, "fz_de_PB": 0.6}, ["fz_de_PB", "fz_de_PS"]),
+        ({"act_p_on": 3e5, "act_p_off": 4e5}, ["act_p_off", "act_p_on"]),
+        ({"thr_acc": 30.0, "thr_acc_high": 10.0}, ["thr_acc", "thr_acc_high"]),
     ],
 )
 def test_cross_checked_parameters_fail_initialisation(params: dict[str, float], words: list[str]) -> None:
