@@ -114,3 +114,51 @@ def test_perturbed_inputs_move_only_declared_outputs(model: str) -> None:
     inst.slave.freeInstance()
     # the outputs react to inputs one step later: the perturbations were real and the reads live
     assert len(moved_after_step) >= min(3, len(ins)), moved_after_step
+
+
+def declared_initial(model: str) -> dict[str, set[str]]:
+    """Initial unknown -> the inputs among its declared dependencies (all parameters are listed too)."""
+    md = read_model_description(str(FMUS[model]))
+    out = {}
+    for u in md.initialUnknowns:
+        assert u.dependencies is not None
+        out[u.variable.name] = {d.name for d in u.dependencies if d.causality == "input"}
+        params = {d.name for d in u.dependencies if d.causality == "parameter"}
+        assert params == {v.name for v in md.modelVariables if v.causality == "parameter"}, u.variable.name
+    return out
+
+
+@pytest.mark.parametrize("model", list(FMUS))
+def test_initial_values_move_only_with_declared_inputs(model: str) -> None:
+    """Each input perturbed before fmi2ExitInitializationMode: an output read in initialization mode or right
+    after it may change only if its <InitialUnknowns> entry lists that input. The driver runs its reference
+    lap set-up (mode 2 on the shipped track), the others their defaults."""
+    md = read_model_description(str(FMUS[model]))
+    outs = [v for v in md.modelVariables if v.causality == "output"]
+    ins = [v for v in md.modelVariables if v.causality == "input" and v.type != "String"]
+    deps = declared_initial(model)
+    start = {"Driver": {"mode": 2, "track_file": "rules_layout.csv"}}.get(model, {})
+
+    def initial(perturb=None) -> tuple[list, list]:
+        inst = LoggedSlave(FMUS[model], name="init")
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.set(**start)
+        inst.slave.enterInitializationMode()
+        if perturb is not None:
+            _set(inst, perturb, _perturbed(perturb))
+        during = _read(inst, outs)
+        inst.slave.exitInitializationMode()
+        after = _read(inst, outs)
+        inst.slave.freeInstance()
+        return during, after
+
+    base = initial()
+    moved = set()
+    for v in ins:
+        now = initial(v)
+        for phase in (0, 1):
+            for o, a, b in zip(outs, base[phase], now[phase], strict=True):
+                if a != b:
+                    moved.add(v.name)
+                    assert v.name in deps[o.name], f"{model}.{o.name} changed with {v.name} at initialization"
+    assert moved, f"{model}: no input moved any initial output (the check would see nothing)"

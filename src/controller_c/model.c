@@ -111,6 +111,14 @@ static FmuStatus exit_init(FmuInstance *inst)
     return FMU_OK;
 }
 
+/* After initialization (abs_init) the estimate is seeded from the wheel speeds and the
+ * pressure references pass the driver's pressure; the other outputs start from parameters. */
+static const char *const init_dependencies[] = {
+    "v_ref omega_fl omega_fr omega_rl omega_rr",
+    "p_ref_fl p_master", "p_ref_fr p_master", "p_ref_rl p_master", "p_ref_rr p_master",
+    NULL,
+};
+
 #define ABS_MAX_TICKS_PER_STEP 10000000
 
 static FmuStatus do_step(FmuInstance *inst, double t, double h)
@@ -171,4 +179,5 @@ const FmuModel fmu_model = {
     .source_files = source_files,
     .exit_init = exit_init,
     .do_step = do_step,
+    .init_dependencies = init_dependencies,
 };

@@ -392,6 +392,17 @@ static FmuStatus init_outputs(FmuInstance *inst) {
  * mistake of the importer, not a driving input. */
 #define DRIVER_MAX_STEP 1.0
 
+/* The initial commands and track position come from the car's pose and speed (a lap:
+ * projection on the track, speed profile; the brake test: speed hold): every output
+ * may read every input. */
+#define ALL_INPUTS " x y psi v_x s"
+static const char *const init_dependencies[] = {
+    "p_master" ALL_INPUTS, "steer" ALL_INPUTS, "T_drive_rl" ALL_INPUTS, "T_drive_rr" ALL_INPUTS,
+    "s_track" ALL_INPUTS, "lateral_error" ALL_INPUTS, "v_target" ALL_INPUTS, "a_target" ALL_INPUTS,
+    "lap_count" ALL_INPUTS, "finished" ALL_INPUTS, "last_lap_time" ALL_INPUTS,
+    NULL,
+};
+
 static FmuStatus do_step(FmuInstance *inst, double t, double h) {
     DriverData *d = fmu_data(inst);
     if (!(h <= DRIVER_MAX_STEP)) {
@@ -437,4 +448,5 @@ const FmuModel fmu_model = {
     NULL,
     NULL,
     init_outputs,
+    init_dependencies,
 };

@@ -97,6 +97,10 @@ typedef struct {
      * Called before a getter in that mode whenever a value was set since the
      * last call; must be repeatable without leaking. */
     FmuStatus (*init_outputs)(FmuInstance *inst);
+    /* <InitialUnknowns> dependencies: NULL-terminated lines "output input input ...",
+     * the inputs an output's value after initialization is computed from. Every
+     * initial unknown also depends on every parameter; NULL: on parameters only. */
+    const char *const *init_dependencies;
 } FmuModel;
 
 /* The one model an FMU binary contains; defined by the model's model.c. */

@@ -154,6 +154,67 @@ static int has_start(const FmuVar *v) {
     return v->causality == CAUS_PARAMETER || v->causality == CAUS_INPUT || v->variability == VAR_CONSTANT;
 }
 
+/* Does the whitespace-separated `line` hold `word` at token position `first` (1) or after it (0)? */
+static int has_token(const char *line, const char *word, int first) {
+    size_t n = strlen(word), k = 0;
+    while (*line) {
+        size_t len;
+        while (*line == ' ') line++;
+        len = strcspn(line, " ");
+        if (len == 0) break;
+        if ((first ? k == 0 : k > 0) && len == n && strncmp(line, word, n) == 0) return 1;
+        line += len;
+        k++;
+    }
+    return 0;
+}
+
+static long var_index(const char *name, size_t len) {
+    size_t i;
+    for (i = 0; i < fmu_model.nvars; i++)
+        if (strlen(fmu_model.vars[i].name) == len && strncmp(fmu_model.vars[i].name, name, len) == 0) return (long)i;
+    return -1;
+}
+
+/* Each init_dependencies line names an output (or calculated parameter), then inputs. */
+static int check_init_dependencies(FILE *err) {
+    const char *const *l;
+    int bad = 0;
+    for (l = fmu_model.init_dependencies; l && *l; l++) {
+        const char *p = *l;
+        int k = 0;
+        while (*p) {
+            size_t len;
+            long i;
+            while (*p == ' ') p++;
+            len = strcspn(p, " ");
+            if (len == 0) break;
+            i = var_index(p, len);
+            if (i < 0 || (k == 0 ? fmu_model.vars[i].causality != CAUS_OUTPUT &&
+                                       fmu_model.vars[i].causality != CAUS_CALCULATED_PARAMETER
+                                 : fmu_model.vars[i].causality != CAUS_INPUT)) {
+                fprintf(err, "%s: init_dependencies \"%s\": '%.*s' is not %s\n", fmu_model.identifier, *l, (int)len,
+                        p, k == 0 ? "an output or calculated parameter" : "an input");
+                bad = 1;
+            }
+            p += len;
+            k++;
+        }
+    }
+    return bad;
+}
+
+/* Initial unknown u depends on known j: every parameter, and the inputs its lines list. */
+static int init_depends(size_t u, size_t j) {
+    const FmuVar *v = &fmu_model.vars[j];
+    const char *const *l;
+    if (v->causality == CAUS_PARAMETER) return 1;
+    if (v->causality != CAUS_INPUT) return 0;
+    for (l = fmu_model.init_dependencies; l && *l; l++)
+        if (has_token(*l, fmu_model.vars[u].name, 1) && has_token(*l, v->name, 0)) return 1;
+    return 0;
+}
+
 static int check_table(FILE *err) {
     const FmuModel *m = &fmu_model;
     size_t i, j;
@@ -196,7 +257,7 @@ static int check_table(FILE *err) {
                 bad = 1;
             }
     }
-    return bad;
+    return bad | check_init_dependencies(err);
 }
 
 static void write_units(FILE *f) {
@@ -330,10 +391,22 @@ int fmu_write_model_description(const char *path) {
     for (i = 0; i < m->nvars; i++)
         if (m->vars[i].causality == CAUS_OUTPUT)
             fprintf(f, "      <Unknown index=\"%lu\" dependencies=\"\"/>\n", (unsigned long)i + 1);
+    /* Initial unknowns: every parameter (a conservative list) and the inputs the model
+     * declares (init_dependencies), so that an importer sees no algebraic loop through
+     * an output that initialization does not compute from inputs. */
     fputs("    </Outputs>\n    <InitialUnknowns>\n", f);
     for (i = 0; i < m->nvars; i++)
-        if (m->vars[i].causality == CAUS_OUTPUT || m->vars[i].causality == CAUS_CALCULATED_PARAMETER)
-            fprintf(f, "      <Unknown index=\"%lu\"/>\n", (unsigned long)i + 1);
+        if (m->vars[i].causality == CAUS_OUTPUT || m->vars[i].causality == CAUS_CALCULATED_PARAMETER) {
+            size_t j;
+            const char *sep = "";
+            fprintf(f, "      <Unknown index=\"%lu\" dependencies=\"", (unsigned long)i + 1);
+            for (j = 0; j < m->nvars; j++)
+                if (init_depends(i, j)) {
+                    fprintf(f, "%s%lu", sep, (unsigned long)j + 1);
+                    sep = " ";
+                }
+            fputs("\"/>\n", f);
+        }
     fputs("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n", f);
     if (fclose(f) != 0) return 1;
     return 0;

@@ -377,6 +377,16 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
 
 static FmuStatus plant_init_outputs(FmuInstance *inst) { return prepare_initial_state(inst); }
 
+/* What the initial outputs read of the inputs: the steering the front slips, the road
+ * friction each tyre's peak; everything else comes from the initial state
+ * (tests/test_model_structure.py perturbs every input in initialization mode). */
+static const char *const plant_init_dependencies[] = {
+    "slip_fl steer", "slip_fr steer",
+    "mu_peak_fl mu_fl", "slip_peak_fl mu_fl", "mu_peak_fr mu_fr", "slip_peak_fr mu_fr",
+    "mu_peak_rl mu_rl", "slip_peak_rl mu_rl", "mu_peak_rr mu_rr", "slip_peak_rr mu_rr",
+    NULL,
+};
+
 static FmuStatus plant_exit_init(FmuInstance *inst)
 {
     PlantData *d = (PlantData *)fmu_data(inst);
@@ -454,4 +464,5 @@ const FmuModel fmu_model = {
     plant_state_saved,
     plant_state_restored,
     plant_init_outputs,
+    plant_init_dependencies,
 };

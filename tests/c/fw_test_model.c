@@ -55,5 +55,5 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
 
 const FmuModel fmu_model = {
     "FwTest", NULL, "framework test model", "tests", "1.0", vars, sizeof vars / sizeof *vars, sizeof(TestData), 1,
-    0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL, init_outputs,
+    0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL, init_outputs, NULL,
 };
