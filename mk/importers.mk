@@ -14,7 +14,7 @@ FMUCHECK      := $(IMP_DIR)/fmuCheck.linux64
 
 # fmusim's CMake build would download zlib, libxml2 and CVODE; Debian's packages serve instead, and
 # one compiler call builds it (-DSUN_COMM_NULL=NULL bridges its SUNDIALS 7 code to Debian's 6.4.1).
-$(FMUSIM): $(REFFMUS_TGZ) $(APT_STAMP)
+$(FMUSIM): $(REFFMUS_TGZ) | $(APT_STAMP)
 	@test -f "$(REFFMUS_TGZ)" || { echo "make: no Reference-FMUs-*.tar.gz in $(IMPORTERS_SRC)"; exit 1; }
 	@rm -rf $(IMP_DIR)/reference-fmus && mkdir -p $(IMP_DIR)/reference-fmus
 	tar -xzf $(REFFMUS_TGZ) -C $(IMP_DIR)/reference-fmus --strip-components=1
@@ -28,7 +28,7 @@ $(FMUSIM): $(REFFMUS_TGZ) $(APT_STAMP)
 
 # The Checker's CMakeLists fetches FMIL with git in an ExternalProject: FMIL goes where that project
 # expects its source (FMIL/), and the download and update steps are switched off; FMIL's tests are not built.
-$(FMUCHECK): $(CHECKER_TGZ) $(FMIL_TGZ) $(APT_STAMP)
+$(FMUCHECK): $(CHECKER_TGZ) $(FMIL_TGZ) | $(APT_STAMP)
 	@test -f "$(CHECKER_TGZ)" -a -f "$(FMIL_TGZ)" || { echo "make: no FMUComplianceChecker-*.tar.gz or fmi-library-*.tar.gz in $(IMPORTERS_SRC)"; exit 1; }
 	@rm -rf $(IMP_DIR)/checker && mkdir -p $(IMP_DIR)/checker/FMIL $(IMP_DIR)/checker/build
 	tar -xzf $(CHECKER_TGZ) -C $(IMP_DIR)/checker --strip-components=1
