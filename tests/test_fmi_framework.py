@@ -225,6 +225,24 @@ def test_state_covers_the_whole_data_struct(inst: LoggedSlave) -> None:
     check_serialized_state(blob, inst)
 
 
+def test_state_taken_in_the_error_state_restores_it(inst: LoggedSlave) -> None:
+    """FMI 2.0 allows fmi2GetFMUstate in the error state; setting that state again is accepted (found by the
+    fuzzer: it used to be refused as 'an invalid call-sequence state') and leaves the instance in the error state,
+    where only getters, state access, reset and free work."""
+    inst.initialize()
+    with pytest.raises(FMICallException):
+        inst.slave.setReal([inst.vr["u"]], [float("nan")])
+    state = inst.slave.getFMUstate()
+    inst.slave.setFMUstate(state)
+    with pytest.raises(FMICallException):
+        inst.slave.doStep(0.0, 1e-3)
+    inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(inst.slave.serializeFMUstate(state)))
+    inst.slave.freeFMUstate(state)
+    inst.slave.reset()
+    inst.initialize()
+    inst.slave.doStep(0.0, 1e-3)
+
+
 def test_corrupted_or_truncated_state_is_rejected(inst: LoggedSlave) -> None:
     inst.initialize()
     blob = bytes(inst.slave.serializeFMUstate(inst.slave.getFMUstate()))

@@ -53,7 +53,8 @@ static const char *check_snapshot(const unsigned char *buf) {
     fmu_guid(guid);
     if (h.guid[sizeof h.guid - 1] != '\0' || strcmp(h.guid, guid) != 0) return "FMU state belongs to a different model or build (GUID)";
     if (h.data_size != fmu_model.data_size) return "FMU state has the wrong data size";
-    if (!(h.state & (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)))
+    /* a state taken in the error state (FMI 2.0 allows it) restores the error state: only fmi2Reset then */
+    if (!(h.state & (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)))
         return "FMU state has an invalid call-sequence state";
     return NULL;
 }
