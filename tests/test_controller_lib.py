@@ -181,11 +181,12 @@ def test_set_rejects_out_of_range(name: str, value: float) -> None:
 @pytest.mark.parametrize(
     ("params", "words"),
     [
-        ({"fz_e_NS": -1.0}, ["fz_e_NS", "fz_e_NB", "increase"]),
-        ({"fz_de_PS": 0.0}, ["fz_de_PS", "fz_de_ZE"]),
-        ({"act_p_off": 6e5}, ["act_p_off", "act_p_on"]),
-        ({"thr_acc": 40.0}, ["thr_acc", "thr_acc_high"]),
-        ({"thr_slip_offset": -0.15}, ["thr_slip_offset"]),
+        # each value inside its declared range (abs_params.h), the pair inconsistent
+        ({"fz_e_NB": -0.55, "fz_e_NS": -0.9}, ["fz_e_NS", "fz_e_NB", "increase"]),
+        ({"fz_de_ZE": 0.45, "fz_de_PS": 0.05}, ["fz_de_PS", "fz_de_ZE"]),
+        ({"act_p_on": 3e5, "act_p_off": 4e5}, ["act_p_off", "act_p_on"]),
+        ({"thr_acc": 30.0, "thr_acc_high": 10.0}, ["thr_acc", "thr_acc_high"]),
+        ({"slip_target": 0.05, "thr_slip_offset": -0.1}, ["thr_slip_offset"]),
     ],
 )
 def test_cross_checks_name_the_variable(params: dict[str, float], words: list[str]) -> None:
