@@ -42,7 +42,11 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
     return FMU_OK;
 }
 
+/* y is u from initialization on */
+static const char *const init_deps[] = {"y u", NULL};
+
 const FmuModel fmu_model = {
     "Sleeper", NULL, "test FMU: sleeps in fmi2DoStep", "tests", "1.0", vars, sizeof vars / sizeof *vars,
     sizeof(SleepData), 1, 0.001, 1.0, 0, NULL, NULL, NULL, NULL, do_step, NULL, NULL, NULL, NULL, init_outputs,
+    init_deps,
 };
