@@ -22,9 +22,9 @@ LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean
+.PHONY: all setup venv apt fmus ssp cloop default test lint bench targets fuzz memcheck cross-check clean
 
-all: fmus ssp default
+all: fmus ssp cloop default
 
 setup: venv apt
 
@@ -93,22 +93,30 @@ FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
 
 fmus: $(FMUS)
 
+# co_sim's compiled stepping loop (issue 12), called through ctypes on the FMI functions fmpy loaded;
+# no FP contraction, so that it computes exactly what the Python reference loop computes.
+CLOOP := $(BUILD)/co_sim/libstep_loop.so
+cloop: $(CLOOP)
+$(CLOOP): $(wildcard co_sim/csrc/*.c) $(wildcard co_sim/csrc/*.h) $(VENV)
+	@mkdir -p $(@D)
+	gcc $(CFLAGS_FMU) -ffp-contract=off -o $@ $(filter %.c,$^) $(LDFLAGS_FMU) -lm
+
 ssp: fmus/AbsSystem.ssp
 fmus/AbsSystem.ssp: $(FMUS) $(wildcard co_sim/*.py) $(VENV)
 	@if [ -f co_sim/ssp.py ]; then $(PY) -m co_sim build-ssp --out $@; else echo "co_sim not built yet: no SSP"; fi
 
-default: fmus ssp
+default: fmus ssp cloop
 	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
 	else $(PY) tests/plant_run.py; fi
 
-test: fmus ssp
+test: fmus ssp cloop
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
 
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 
-bench: fmus ssp
+bench: fmus ssp cloop
 	$(PY) -m co_sim.bench
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
 

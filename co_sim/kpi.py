@@ -377,34 +377,105 @@ def compute_lap_kpis(sig: Mapping[str, np.ndarray], track: Track, laps: int = 1,
                      decimate: int = 1) -> dict[str, float | bool | None]:
     """Lap KPIs of one run (see the module docstring). `decimate` > 1 checks the wheels against the
     track edges on every n-th sample only."""
-    missing = [n for n in LAP_SIGNALS if n not in _names(sig)]
-    if missing:
-        raise KpiError(f"cannot compute lap KPIs, signals missing: {', '.join(missing)}")
-    t = np.asarray(sig["time"], float)
-    if len(t) < 2:
-        raise KpiError("cannot compute KPIs from fewer than two samples")
-    done = np.flatnonzero(np.asarray(sig["driver.lap_count"], float) >= laps)
-    k_lap = int(done[0]) if done.size else len(t) - 1
-    win = slice(0, k_lap + 1)
-    v = np.hypot(np.asarray(sig["plant.v_x"], float), np.asarray(sig["plant.v_y"], float))
-    out: dict[str, float | bool | None] = {"lap_time_s": float(t[k_lap] - t[0]) if done.size else None}
-    cg, _ = track_offsets(track, np.asarray(sig["plant.x"], float)[win], np.asarray(sig["plant.y"], float)[win])
-    worst = -math.inf
-    for w in WHEELS:
-        off, edge = track_offsets(track, np.asarray(sig[f"plant.x_{w}"], float)[win][::decimate],
-                                  np.asarray(sig[f"plant.y_{w}"], float)[win][::decimate])
-        worst = max(worst, float(np.max(np.abs(off) - edge)))
-    slip_max = np.max(np.vstack([np.asarray(sig[f"plant.slip_{w}"], float) for w in WHEELS]), axis=0)
-    tw = t[win]
-    out.update({
-        "off_track": bool(worst > 0.0),
-        "max_lateral_error_m": float(np.max(np.abs(cg))),
-        "abs_active_time_s": _time_where(abs_active(sig), t),
-        "wheel_lock_time_s": _time_where((slip_max > LOCK_SLIP) & (v > LOCK_MIN_SPEED), t),
-        "min_speed_mps": float(v[win].min()),
-        "mean_speed_mps": _trapz(v[win], tw) / (tw[-1] - tw[0]) if tw[-1] > tw[0] else float(v[0]),
-        "distance_m": float(np.asarray(sig["plant.s"], float)[k_lap] - float(np.asarray(sig["plant.s"], float)[0])),
-        "lap_completed": bool(done.size),
-        "max_wheel_offset_m": worst,
-    })
-    return out
+    acc = LapKpis(track, laps, decimate)
+    acc.add(sig)
+    return acc.result()
+
+
+class LapKpis:
+    """Lap KPIs accumulated over consecutive blocks of samples, so that a run of any length needs memory
+    for one block only; one block holding the whole run is `compute_lap_kpis`."""
+
+    def __init__(self, track: Track, laps: int = 1, decimate: int = 1):
+        self.track, self.laps, self.decimate = track, laps, max(1, int(decimate))
+        self.n = 0                       # samples seen
+        self.done = False                # lap_count reached `laps` (the window has ended)
+        self.first: tuple[float, float, float] | None = None   # t, s, v of the first sample
+        self.prev: tuple[float, bool, bool] | None = None      # t, abs active, locked of the last sample
+        self.win_prev: tuple[float, float] | None = None       # t, v of the last window sample
+        self.win_end: tuple[float, float] = (0.0, 0.0)         # t, s of the last window sample
+        self.abs_time = self.lock_time = self.v_int = self.cg_max = 0.0
+        self.worst, self.v_min = -math.inf, math.inf
+
+    def add(self, sig: Mapping[str, np.ndarray]) -> None:
+        missing = [n for n in LAP_SIGNALS if n not in _names(sig)]
+        if missing:
+            raise KpiError(f"cannot compute lap KPIs, signals missing: {', '.join(missing)}")
+        t = np.asarray(sig["time"], float)
+        if not len(t):
+            return
+        s = np.asarray(sig["plant.s"], float)
+        v = np.hypot(np.asarray(sig["plant.v_x"], float), np.asarray(sig["plant.v_y"], float))
+        slip_max = np.max(np.vstack([np.asarray(sig[f"plant.slip_{w}"], float) for w in WHEELS]), axis=0)
+        act, lock = abs_active(sig), (slip_max > LOCK_SLIP) & (v > LOCK_MIN_SPEED)
+        if self.first is None:
+            self.first = (float(t[0]), float(s[0]), float(v[0]))
+        # whole run: time of the sample intervals that start in an active / locked sample
+        te, ae, le = t, act, lock
+        if self.prev is not None:
+            te, ae, le = np.r_[self.prev[0], t], np.r_[self.prev[1], act], np.r_[self.prev[2], lock]
+        self.abs_time += _time_where(ae, te)
+        self.lock_time += _time_where(le, te)
+        self.prev = (float(t[-1]), bool(act[-1]), bool(lock[-1]))
+        # lap window: up to the first sample with lap_count >= laps
+        n0, self.n = self.n, self.n + len(t)
+        if self.done:
+            return
+        reached = np.flatnonzero(np.asarray(sig["driver.lap_count"], float) >= self.laps)
+        end = int(reached[0]) + 1 if reached.size else len(t)
+        self.done = bool(reached.size)
+        win = slice(0, end)
+        tw, vw = t[win], v[win]
+        cg, _ = track_offsets(self.track, np.asarray(sig["plant.x"], float)[win],
+                              np.asarray(sig["plant.y"], float)[win])
+        self.cg_max = max(self.cg_max, float(np.max(np.abs(cg))))
+        pick = slice((-n0) % self.decimate, end, self.decimate)   # every decimate-th sample of the run
+        for w in WHEELS:
+            px = np.asarray(sig[f"plant.x_{w}"], float)[pick]
+            if len(px):
+                off, edge = track_offsets(self.track, px, np.asarray(sig[f"plant.y_{w}"], float)[pick])
+                self.worst = max(self.worst, float(np.max(np.abs(off) - edge)))
+        self.v_min = min(self.v_min, float(vw.min()))
+        if self.win_prev is not None:
+            tw, vw = np.r_[self.win_prev[0], tw], np.r_[self.win_prev[1], vw]
+        self.v_int += _trapz(vw, tw)
+        self.win_prev = (float(t[end - 1]), float(v[end - 1]))
+        self.win_end = (float(t[end - 1]), float(s[end - 1]))
+
+    def result(self) -> dict[str, float | bool | None]:
+        if self.n < 2 or self.first is None:
+            raise KpiError("cannot compute KPIs from fewer than two samples")
+        t0, s0, v0 = self.first
+        t_end, s_end = self.win_end
+        return {
+            "lap_time_s": t_end - t0 if self.done else None,
+            "off_track": bool(self.worst > 0.0),
+            "max_lateral_error_m": self.cg_max,
+            "abs_active_time_s": self.abs_time,
+            "wheel_lock_time_s": self.lock_time,
+            "min_speed_mps": self.v_min,
+            "mean_speed_mps": self.v_int / (t_end - t0) if t_end > t0 else v0,
+            "distance_m": s_end - s0,
+            "lap_completed": self.done,
+            "max_wheel_offset_m": self.worst,
+        }
+
+
+class StopKpis:
+    """The braking KPIs of a run from a full-rate copy of just the signals they need, fed block by block
+    (about 45 columns, 360 bytes per step: a stop lasts seconds)."""
+
+    def __init__(self, names: list[str], v_stop: float = 0.1, wheelbase: float = WHEELBASE):
+        want = [*REQUIRED_SIGNALS, "plant.steer"]
+        self.names = [n for n in want if n in names]
+        self.cols = [names.index(n) for n in self.names]
+        self.v_stop, self.wheelbase = v_stop, wheelbase
+        self.blocks: list[np.ndarray] = []
+
+    def add_block(self, block: np.ndarray) -> None:
+        self.blocks.append(block[:, self.cols])
+
+    def result(self) -> dict[str, float | bool | None]:
+        m = np.concatenate(self.blocks) if self.blocks else np.zeros((0, len(self.cols)))
+        return compute_kpis({n: m[:, i] for i, n in enumerate(self.names)}, v_stop=self.v_stop,
+                            wheelbase=self.wheelbase)

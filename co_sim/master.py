@@ -29,404 +29,80 @@ given for [t_k, t_k+1] (`abs.omega_fl` is what the controller saw,
 the speed sqrt(plant.v_x^2 + plant.v_y^2) < v_min, where `driver.lap_count`
 reaches the scenario's `[stop] laps`, or at t_max.
 
-Fast path: value references are resolved once; the record array itself is the
-I/O buffer (the plant writes its outputs straight into row k+1, the others into
-row k, inputs are read from row k, connections are memmoves of contiguous
-column blocks), so a step is one fmi2SetReal, one fmi2DoStep and one
-fmi2GetReal per FMU (plus the Integer/Boolean outputs), and no Python
-dictionaries or allocations.
+The run in named pieces: the record's layout (co_sim.layout), the stepping
+plan and initialisation (here), the stepping loop (co_sim.stepping in Python,
+the reference; co_sim.cloop compiled, the default, bit-identical), recording
+(co_sim.recording: chosen signals every n-th step streamed to disk in chunks)
+and the KPIs (co_sim.kpi, from every step whatever is recorded). The record
+buffer is the FMUs' I/O buffer: the plant writes its outputs straight into row
+k+1, the others into row k, inputs are read from row k, and connections are
+copies of contiguous column blocks, so a step is one fmi2SetReal, one
+fmi2DoStep and one fmi2GetReal per FMU (plus the Integer/Boolean outputs).
 """
 
 from __future__ import annotations
 
-import ctypes
-import itertools
 import math
+import os
 import time as _time
-from collections import deque
-from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    fmi2CoSimulation,
-    fmi2LastSuccessfulTime,
-)
-from fmpy.fmi2 import defaultCallbacks as _fmpy_callbacks
 
-from .kpi import WHEELBASE, compute_kpis, compute_lap_kpis, read_track
+from .fmu import _POOL, FmuInstance, SimulationError, instance, release_instances
+from .kpi import WHEELBASE, LapKpis, StopKpis, read_track
+from .layout import Layout, changed_params, copy_runs, layout, start_value
+from .recording import Recorder
+from .results import write_kpi_timing
 from .scenario import Scenario
-from .system import Component, System
+from .stepping import CHUNK, END, Buffer, Plan, Sensors, Stage, Stop, step_python, vr_array
+from .system import System
 
-STATUS = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending"]
+__all__ = ["LOOPS", "RunResult", "SimulationError", "release_instances", "run", "_POOL"]
+
 WHEELS = ("fl", "fr", "rl", "rr")
+LOOPS = ("c", "python")
 
 
-class SimulationError(RuntimeError):
-    """An FMU call failed; the message names the FMU, the call, the time and the FMU's log."""
-
-
-# ------------------------------------------------------------------ logging
-# fmpy's native proxy formats the variadic message; it keeps one global target,
-# so a single Python logger routes messages by componentEnvironment.
-_ROUTES: dict[int, deque] = {}
-_ENV_IDS = itertools.count(1)
-
-
-def _py_logger(env, instance_name, status, category, message) -> None:
-    q = _ROUTES.get(env or 0)
-    text = message.decode("utf-8", "replace") if message else ""
-    cat = category.decode("utf-8", "replace") if category else ""
-    if q is not None:
-        q.append((int(status), cat, text))
-    else:
-        name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-        print(f"[{STATUS[status] if 0 <= status < len(STATUS) else status}] {name}: {text}")
-
-
-_LOGGER = fmi2CallbackLoggerTYPE(_py_logger)
-
-
-def _add_logger_proxy(cb: fmi2CallbackFunctions) -> None:
-    try:
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(cb))
-    except Exception:  # without the proxy the raw format string is logged
-        pass
-
-
-# ------------------------------------------------------------------ one FMU
-def _raw(dll, name: str, argtypes: list) -> ctypes._CFuncPtr:
-    f = dll[name]  # a fresh function object: fmpy's own keeps its argtypes
-    f.argtypes = argtypes
-    f.restype = c_int
-    return f
-
-
-class FmuInstance:
-    """One co-simulation FMU: library loaded once per process, raw FMI calls."""
-
-    def __init__(self, comp: Component):
-        self.comp = comp
-        self.name = comp.name
-        self.slave = FMU2Slave(guid=comp.md.guid, unzipDirectory=comp.unzip_dir,
-                               modelIdentifier=comp.model_identifier, instanceName=comp.name)
-        dll = self.slave.dll
-        P = c_void_p
-        self.f_instantiate = dll["fmi2Instantiate"]
-        self.f_instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, P, c_int, c_int]
-        self.f_instantiate.restype = c_void_p
-        self.f_free = dll["fmi2FreeInstance"]
-        self.f_free.argtypes = [P]
-        self.f_free.restype = None
-        self.f_setup = _raw(dll, "fmi2SetupExperiment", [P, c_int, c_double, c_double, c_int, c_double])
-        self.f_enter = _raw(dll, "fmi2EnterInitializationMode", [P])
-        self.f_exit = _raw(dll, "fmi2ExitInitializationMode", [P])
-        self.f_terminate = _raw(dll, "fmi2Terminate", [P])
-        self.f_reset = _raw(dll, "fmi2Reset", [P])
-        self.get_real = _raw(dll, "fmi2GetReal", [P, P, c_size_t, P])
-        self.set_real = _raw(dll, "fmi2SetReal", [P, P, c_size_t, P])
-        self.get_int = _raw(dll, "fmi2GetInteger", [P, P, c_size_t, P])
-        self.set_int = _raw(dll, "fmi2SetInteger", [P, P, c_size_t, P])
-        self.get_bool = _raw(dll, "fmi2GetBoolean", [P, P, c_size_t, P])
-        self.set_bool = _raw(dll, "fmi2SetBoolean", [P, P, c_size_t, P])
-        self.set_string = _raw(dll, "fmi2SetString", [P, P, c_size_t, P])
-        self.do_step = _raw(dll, "fmi2DoStep", [P, c_double, c_double, c_int])
-        self.get_real_status = _raw(dll, "fmi2GetRealStatus", [P, c_int, P])
-        self.env = next(_ENV_IDS)
-        self.log: deque = deque(maxlen=400)
-        _ROUTES[self.env] = self.log
-        self.c: int | None = None
-        self.state = "none"      # none | instantiated | initialized | failed
-        self.time = 0.0
-        self._callbacks: fmi2CallbackFunctions | None = None
-
-    # ---- errors
-    def fail(self, call: str, status: int, t: float | None = None, extra: str = "") -> None:
-        self.state = "failed"
-        when = f" at t = {t:.6g} s" if t is not None else ""
-        lines = [f"[{STATUS[s] if 0 <= s < len(STATUS) else s}] {m}" for s, _, m in list(self.log)[-15:]]
-        log = ("; FMU log:\n    " + "\n    ".join(lines)) if lines else "; the FMU logged nothing"
-        sname = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        raise SimulationError(f"FMU '{self.name}' ({self.comp.model_identifier}): {call} returned {sname}"
-                              f"{when}{extra}{log}")
-
-    def check(self, call: str, status: int, t: float | None = None) -> None:
-        if status > 1:
-            self.fail(call, status, t)
-
-    # ---- life cycle
-    def start(self, reuse: bool) -> None:
-        """Instantiate, or reuse the previous run's instance (already reset)."""
-        self.log.clear()
-        if self.c is not None and reuse and self.state == "instantiated":
-            return
-        self.free()
-        cb = fmi2CallbackFunctions()
-        cb.logger = _LOGGER
-        cb.allocateMemory = _fmpy_callbacks.allocateMemory
-        cb.freeMemory = _fmpy_callbacks.freeMemory
-        cb.stepFinished = ctypes.cast(None, type(cb.stepFinished))
-        cb.componentEnvironment = self.env
-        _add_logger_proxy(cb)
-        self._callbacks = cb
-        uri = Path(self.comp.unzip_dir, "resources").resolve().as_uri()
-        c = self.f_instantiate(self.name.encode(), fmi2CoSimulation, self.comp.md.guid.encode(), uri.encode(),
-                               ctypes.addressof(cb), 0, 0)
-        if not c:
-            self.fail("fmi2Instantiate", 3)
-        self.c = c
-        self.state = "instantiated"
-
-    def finish(self, keep: bool) -> None:
-        """After a run: terminate; keep (reset) the instance for the next run or free it."""
-        if self.c is None:
-            return
-        if self.state == "initialized":
-            st = self.f_terminate(self.c)
-            if st <= 1 and keep and self.f_reset(self.c) <= 1:
-                self.state = "instantiated"
-                return
-        self.free()
-
-    def free(self) -> None:
-        if self.c is not None:
-            self.f_free(self.c)
-            self.c = None
-        self.state = "none"
-
-    # ---- typed helpers (initialisation only; the step loop uses raw calls)
-    def vr(self, name: str) -> int:
-        return int(self.comp.variables[name].valueReference)
-
-    def set_values(self, values: dict[str, object]) -> None:
-        for name, value in values.items():
-            sv = self.comp.variables[name]
-            vr = (c_uint * 1)(sv.valueReference)
-            if sv.type == "Real":
-                st = self.set_real(self.c, vr, 1, (c_double * 1)(float(value)))
-            elif sv.type in ("Integer", "Enumeration"):
-                st = self.set_int(self.c, vr, 1, (c_int * 1)(int(value)))
-            elif sv.type == "Boolean":
-                st = self.set_bool(self.c, vr, 1, (c_int * 1)(1 if value else 0))
-            else:
-                st = self.set_string(self.c, vr, 1, (c_char_p * 1)(str(value).encode()))
-            if st > 1:
-                self.fail(f"setting {name} = {value!r}", st)
-
-
-_POOL: dict[tuple[str, str], FmuInstance] = {}
-
-
-def _instance(system: System, name: str) -> FmuInstance:
-    key = (str(system.path), name)
-    inst = _POOL.get(key)
-    if inst is None or inst.comp is not system.components[name]:
-        if inst is not None:
-            inst.free()
-        inst = FmuInstance(system.components[name])
-        _POOL[key] = inst
-    return inst
-
-
-def release_instances() -> None:
-    """Free every pooled instance (sweep workers call it when done)."""
-    for inst in _POOL.values():
-        inst.free()
-
-
-# ------------------------------------------------------------------ result
 @dataclass
 class RunResult:
-    data: np.ndarray                 # structured array, one float field per column
-    kpis: dict[str, object]
+    data: np.ndarray | None          # recorded signals (structured array, one float field per column); None
+    kpis: dict[str, object]          # when the run only streamed them to disk
     meta: dict[str, object] = field(default_factory=dict)
 
     @property
     def columns(self) -> list[str]:
-        return list(self.data.dtype.names or ())
+        return list(self.data.dtype.names or ()) if self.data is not None else []
 
 
-@dataclass
-class _Comp:
-    """Where one component's signals live in a record row (column indices)."""
-    name: str
-    r_out: list[str]
-    bools: list[str]
-    ints: list[str]
-    r_in: list[str]
-    c_out: int = 0
-    c_disc: int = 0
-    c_in: int = 0
-    # (dst input column, src output column, src component) for each connection into this component
-    feeds: list[tuple[int, int, str]] = field(default_factory=list)
+# ------------------------------------------------------------------ plan
+def _stage(lay: Layout, f: FmuInstance, name: str, disc0: int, sensors: bool = False) -> Stage:
+    lc = lay.comps[name]
+    return Stage(name, f, vr_array([f.vr(n) for n in lc.r_in]), vr_array([f.vr(n) for n in lc.r_out]),
+                 vr_array([f.vr(n) for n in lc.bools]), vr_array([f.vr(n) for n in lc.ints]),
+                 lc.c_in, lc.c_out, lc.c_disc - disc0, [(d, s, n) for d, s, n, _ in copy_runs(lc.feeds)],
+                 sensors=sensors)
 
 
-@dataclass
-class _Layout:
-    names: list[str]
-    comps: dict[str, _Comp]
-    order: list[str]          # stepping order of the components other than the plant
-
-    def col(self, name: str) -> int:
-        return self.names.index(name)
-
-
-def _changed_params(comp: Component, values: dict[str, object]) -> dict[str, object]:
-    out = {}
-    for name, value in values.items():
-        sv = comp.variables[name]
-        start = sv.start
-        if sv.type == "Real":
-            same = start is not None and float(start) == float(value)
-        elif sv.type in ("Integer", "Enumeration"):
-            same = start is not None and int(start) == int(value)
-        elif sv.type == "Boolean":
-            same = start is not None and (start in ("true", "1")) == bool(value)
-        else:
-            same = (start or "") == value
-        if not same:
-            out[name] = value
-    return out
-
-
-def _layout(system: System) -> _Layout:
-    """Columns of the record and the Gauss-Seidel order: the plant's outputs at t_k first, then the
-    other components in the order of the signal flow between them, then the plant's step."""
-    names_c = set(system.components)
-    if "plant" not in names_c:
-        raise SimulationError(f"{system.path}: the master needs a component 'plant' (the vehicle); this system "
-                              f"has {', '.join(sorted(names_c))}")
-    for k in system.links:
-        for c, v in ((k.src, k.src_var), (k.dst, k.dst_var)):
-            sv = system.components[c].variables[v]
-            if sv.type != "Real":
-                raise SimulationError(f"{system.path}: connection {k.src}.{k.src_var} -> {k.dst}.{k.dst_var} is "
-                                      f"not Real ({c}.{v} is {sv.type}); the master connects Real signals only")
-        if system.components[k.src].variables[k.src_var].causality != "output" or \
-                system.components[k.dst].variables[k.dst_var].causality != "input":
-            raise SimulationError(f"{system.path}: connection {k.src}.{k.src_var} -> {k.dst}.{k.dst_var} is not "
-                                  "output -> input")
-    dsts = [(k.dst, k.dst_var) for k in system.links]
-    if len(set(dsts)) != len(dsts):
-        raise SimulationError(f"{system.path}: an input is driven by two connections")
-    # order of the non-plant components: topological along their connections (SSD order otherwise)
-    rest = [n for n in system.components if n != "plant"]
-    deps = {n: {k.src for k in system.links if k.dst == n and k.src not in ("plant", n)} for n in rest}
-    order: list[str] = []
-    while len(order) < len(rest):
-        ready = [n for n in rest if n not in order and deps[n] <= set(order)]
-        if not ready:
-            cyc = sorted(n for n in rest if n not in order)
-            raise SimulationError(f"{system.path}: the connections between {', '.join(cyc)} form a loop; the "
-                                  "master steps the components one after another along the signal flow")
-        order.append(ready[0])
-    comps: dict[str, _Comp] = {}
-    for n in ["plant", *order]:
-        mv = system.components[n].md.modelVariables
-        # linked outputs first, in connection order, so that each connection block is contiguous
-        linked_out = list(dict.fromkeys(k.src_var for k in system.links if k.src == n))
-        r_out = linked_out + [v.name for v in mv if v.causality == "output" and v.type == "Real"
-                              and v.name not in linked_out]
-        comps[n] = _Comp(n, r_out,
-                         [v.name for v in mv if v.causality == "output" and v.type == "Boolean"],
-                         [v.name for v in mv if v.causality == "output" and v.type == "Integer"],
-                         [v.name for v in mv if v.causality == "input" and v.type == "Real"])
-    col = 1
-    for n in ["plant", *order]:
-        comps[n].c_out = col
-        col += len(comps[n].r_out)
-    for n in ["plant", *order]:
-        comps[n].c_disc = col
-        col += len(comps[n].bools) + len(comps[n].ints)
-    src_rank = {n: i for i, n in enumerate(["plant", *order])}
-    for n in [*order, "plant"]:
-        c = comps[n]
-        inc = {k.dst_var: k for k in system.links if k.dst == n}
-        linked = sorted(inc, key=lambda v: (src_rank[inc[v].src], comps[inc[v].src].r_out.index(inc[v].src_var)))
-        c.r_in = linked + [v for v in c.r_in if v not in inc]
-        c.c_in = col
-        col += len(c.r_in)
-        c.feeds = [(c.c_in + i, comps[inc[v].src].c_out + comps[inc[v].src].r_out.index(inc[v].src_var), inc[v].src)
-                   for i, v in enumerate(linked)]
-    names = ["time"]
-    for n in ["plant", *order]:
-        names += [f"{n}.{v}" for v in comps[n].r_out]
-    for n in ["plant", *order]:
-        names += [f"{n}.{v}" for v in comps[n].bools + comps[n].ints]
-    for n in [*order, "plant"]:
-        names += [f"{n}.{v}" for v in comps[n].r_in]
-    if len(set(names)) != len(names) or len(names) != col:
-        raise SimulationError("duplicate result column names")
-    return _Layout(names, comps, order)
-
-
-def _runs(feeds: list[tuple[int, int, str]]) -> list[tuple[int, int, int, str]]:
-    """Connection copies merged into contiguous blocks: (dst byte offset, src byte offset, bytes, src)."""
-    out: list[list] = []
-    for dst, src, comp in sorted(feeds):
-        if out and out[-1][3] == comp and dst == out[-1][0] // 8 + out[-1][2] // 8 and \
-                src == out[-1][1] // 8 + out[-1][2] // 8:
-            out[-1][2] += 8
-        else:
-            out.append([dst * 8, src * 8, 8, comp])
-    return [tuple(r) for r in out]
-
-
-def _vrs(comp: Component, names: list[str]):
-    arr = (c_uint * max(1, len(names)))(*[comp.variables[n].valueReference for n in names])
-    return arr, ctypes.addressof(arr)
-
-
-class _Disc:
-    """Boolean and Integer outputs of one FMU, recorded per step into an int32 buffer."""
-
-    def __init__(self, comp: Component, bools: list[str], ints: list[str], rows: int):
-        self.nb, self.ni = len(bools), len(ints)
-        self.buf = np.zeros((rows, max(1, self.nb + self.ni)), dtype=np.int32)
-        self.vb, self.vb_a = _vrs(comp, bools)
-        self.vi, self.vi_a = _vrs(comp, ints)
-        self.base = self.buf.ctypes.data
-        self.row = self.buf.shape[1] * 4
-
-    def read(self, f: FmuInstance, k: int, t: float) -> None:
-        addr = self.base + k * self.row
-        if self.nb:
-            st = f.get_bool(f.c, self.vb_a, self.nb, addr)
-            if st > 1:
-                f.fail("fmi2GetBoolean", st, t)
-        if self.ni:
-            st = f.get_int(f.c, self.vi_a, self.ni, addr + self.nb * 4)
-            if st > 1:
-                f.fail("fmi2GetInteger", st, t)
-
-
-def _start_value(comp: Component, name: str) -> float:
-    sv = comp.variables[name]
-    return float(sv.start) if sv.start is not None else 0.0
-
-
-def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> RunResult:
-    """Run one scenario; returns the recorded signals, KPIs and run information."""
+def _plan(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance]) -> Plan:
+    """Buffers, stages, sensor model, road map and stop rules of one run (checks what the loop needs)."""
     system = scn.system
-    lay = _layout(system)
-    h = scn.step
-    t0 = system.start_time
+    h, t0 = scn.step, system.start_time
     n_max = int(math.floor(scn.t_max / h + 1e-9)) + 1
-    ncol = len(lay.names)
-    rec = np.zeros((n_max + 1, ncol), dtype=np.float64)
-    rec[:, 0] = t0 + h * np.arange(n_max + 1)
     P = lay.comps["plant"]
-    pin_col = {n: P.c_in + i for i, n in enumerate(P.r_in)}
-    pout_col = {n: P.c_out + i for i, n in enumerate(P.r_out)}
+    pin = {n: P.c_in + i for i, n in enumerate(P.r_in)}
+    pout = {n: P.c_out + i for i, n in enumerate(P.r_out)}
+    sens = scn.sensors
+    delay = sens.ecu_delay_samples
+    chunk = min(CHUNK, n_max)
+    disc0 = lay.comps["plant"].c_disc
+    ndisc = sum(len(c.bools) + len(c.ints) for c in lay.comps.values())
+    buf = Buffer(np.zeros((delay + chunk + 1, len(lay.names))), np.zeros((delay + chunk + 1, max(1, ndisc)),
+                                                                        dtype=np.int32), delay)
 
     # unconnected inputs: the road friction from the road map, everything else at its start value
     road = scn.road.compile(scn.tire_model, scn.road_reference)
-    mu_cols = [pin_col.get(f"mu_{w}") for w in WHEELS]
+    mu_cols = [pin.get(f"mu_{w}") for w in WHEELS]
     dyn_road = not road.uniform and all(c is not None for c in mu_cols)
     for name, lc in lay.comps.items():
         fed = {d for d, _, _ in lc.feeds}
@@ -435,192 +111,214 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
             if j in fed:
                 continue
             if name == "plant" and n.startswith("mu_") and n[3:] in WHEELS:
-                rec[:, j] = road.left[0]
+                buf.rec[:, j] = road.left[0]
             else:
-                rec[:, j] = _start_value(system.components[name], n)
+                buf.rec[:, j] = start_value(system.components[name], n)
+    road_cols = None
+    if dyn_road:
+        xcols, ycols = [pout.get(f"x_{w}") for w in WHEELS], [pout.get(f"y_{w}") for w in WHEELS]
+        if None in xcols or None in ycols:
+            raise SimulationError("the road map needs the plant outputs x_fl, y_fl, ... x_rr, y_rr")
+        road_cols = (xcols, ycols, mu_cols)
 
-    sens = scn.sensors
+    # the controller's sensor model
     A = lay.comps.get("abs")
-    ain_col = {n: A.c_in + i for i, n in enumerate(A.r_in)} if A else {}
-    a_x_col = ain_col.get("a_x")
-    w_cols = [ain_col[f"omega_{w}"] for w in WHEELS if f"omega_{w}" in ain_col]
-    noisy = a_x_col is not None and (sens.accel_bias != 0.0 or sens.accel_noise > 0.0)
-    accel_err = np.full(n_max + 1, sens.accel_bias)
-    if sens.accel_noise > 0.0:
-        accel_err += np.random.default_rng(sens.seed).normal(0.0, sens.accel_noise, n_max + 1)
-    quant = sens.wheel_speed_resolution if w_cols else 0.0
-    w0, w1 = (min(w_cols), max(w_cols) + 1) if w_cols else (0, 0)
-    if quant > 0.0 and w1 - w0 != len(w_cols):
-        raise SimulationError("wheel-speed inputs of the controller are not contiguous")
-    delay = sens.ecu_delay_samples
-    xcols = [pout_col.get(f"x_{w}") for w in WHEELS]
-    ycols = [pout_col.get(f"y_{w}") for w in WHEELS]
-    if dyn_road and (None in xcols or None in ycols):
-        raise SimulationError("the road map needs the plant outputs x_fl, y_fl, ... x_rr, y_rr")
-    road_update = (road.updater(memoryview(rec).cast("B").cast("d"), ncol, xcols, ycols, mu_cols)
-                   if dyn_road else None)
-    if "v_x" not in pout_col or "v_y" not in pout_col:
-        raise SimulationError("the plant has no outputs v_x, v_y (needed for the stop condition)")
-    vx_col, vy_col = pout_col["v_x"], pout_col["v_y"]
-    v_min2 = scn.v_stop ** 2
-    laps = scn.lap.laps if scn.lap is not None else 0
-    if laps and ("driver" not in lay.comps or "lap_count" not in lay.comps["driver"].ints):
-        raise SimulationError(f"{scn.path}: [stop] laps needs a component 'driver' with the output lap_count")
+    ain = {n: A.c_in + i for i, n in enumerate(A.r_in)} if A else {}
+    w_cols = [ain[f"omega_{w}"] for w in WHEELS if f"omega_{w}" in ain]
+    sen = Sensors()
+    if "a_x" in ain and (sens.accel_bias != 0.0 or sens.accel_noise > 0.0):
+        sen = Sensors(col_ax=ain["a_x"], accel_err=np.zeros(buf.rows), bias=sens.accel_bias,
+                      noise=sens.accel_noise, rng=np.random.default_rng(sens.seed))
+    if sens.wheel_speed_resolution > 0.0 and w_cols:
+        if max(w_cols) + 1 - min(w_cols) != len(w_cols):
+            raise SimulationError("wheel-speed inputs of the controller are not contiguous")
+        sen.quant, sen.col_w0, sen.n_w = sens.wheel_speed_resolution, min(w_cols), len(w_cols)
 
-    insts = {n: _instance(system, n) for n in ["plant", *lay.order]}
-    discs = {n: _Disc(insts[n].comp, lay.comps[n].bools, lay.comps[n].ints, n_max + 1) for n in insts}
-    plant = insts["plant"]
+    # stop rules
+    if "v_x" not in pout or "v_y" not in pout:
+        raise SimulationError("the plant has no outputs v_x, v_y (needed for the stop condition)")
+    laps = scn.lap.laps if scn.lap is not None else 0
+    stop = Stop(n_max - 1, pout["v_x"], pout["v_y"], scn.v_stop ** 2, laps)
+    if laps:
+        if "driver" not in lay.comps or "lap_count" not in lay.comps["driver"].ints:
+            raise SimulationError(f"{scn.path}: [stop] laps needs a component 'driver' with the output lap_count")
+        D = lay.comps["driver"]
+        stop.disc_lap = D.c_disc - disc0 + len(D.bools) + D.ints.index("lap_count")
+
+    stages = [_stage(lay, insts[n], n, disc0, sensors=(n == "abs")) for n in lay.order]
+    plant = _stage(lay, insts["plant"], "plant", disc0)
+    # the controller's commands may reach the plant `delay` samples late (ECU delay)
+    runs = copy_runs(P.feeds)
+    plant.copies = [(d, s, n) for d, s, n, src in runs if not (delay and src == "abs")]
+    plant.late = [(d, s, n) for d, s, n, src in runs if delay and src == "abs"]
+    sen.fill(buf)
+    return Plan(t0, h, buf, stages, plant, sen, road if dyn_road else None, road_cols, stop)
+
+
+# ------------------------------------------------------------------ initialisation
+def _initialise(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance], p: Plan, reuse: bool) -> None:
+    """Instantiate (or reuse), parameters, and initialisation along the signal flow into the step-0 row:
+    the plant first, each other component from its sources' initial outputs."""
+    system, t0, buf = scn.system, p.t0, p.buf
+    for f in insts.values():
+        f.start(reuse)
+        f.check("fmi2SetupExperiment", f.f_setup(f.c, 0, 0.0, t0, 0, 0.0))
+        f.set_values(changed_params(f.comp, scn.parameters[f.name]))
+        f.check("fmi2EnterInitializationMode", f.f_enter(f.c))
+    r, row = buf.hist, buf.rec[buf.hist]
+    P = lay.comps["plant"]
+    for dst, src, comp in P.feeds:   # connected plant inputs start at their sources' start values
+        row[dst] = start_value(system.components[comp], lay.names[src].split(".", 1)[1])
+    for s in [p.plant, *p.stages]:
+        f = s.fmu
+        if s is not p.plant:
+            for d, src, n in s.copies:
+                row[d:d + n] = row[src:src + n]
+        addr = buf.rec.ctypes.data + r * buf.rec.strides[0]
+        f.check("fmi2SetReal", f.set_real(f.c, s.vr_in.ctypes.data, len(s.vr_in), addr + s.col_in * 8))
+        f.check("fmi2ExitInitializationMode", f.f_exit(f.c))
+        f.state = "initialized"
+        f.check("fmi2GetReal", f.get_real(f.c, s.vr_out.ctypes.data, len(s.vr_out), addr + s.col_out * 8))
+        _read_disc(s, buf, r, t0)
+    # outputs after initialisation: the commands before the first delayed ones
+    buf.rec[:buf.hist] = buf.rec[buf.hist]
+
+
+def _read_disc(s: Stage, buf: Buffer, r: int, t: float) -> None:
+    f, d = s.fmu, buf.disc.ctypes.data + r * buf.disc.strides[0] + s.disc_col * 4
+    if len(s.vr_bool):
+        st = f.get_bool(f.c, s.vr_bool.ctypes.data, len(s.vr_bool), d)
+        if st > 1:
+            f.fail("fmi2GetBoolean", st, t)
+    if len(s.vr_int):
+        st = f.get_int(f.c, s.vr_int.ctypes.data, len(s.vr_int), d + 4 * len(s.vr_bool))
+        if st > 1:
+            f.fail("fmi2GetInteger", st, t)
+
+
+# ------------------------------------------------------------------ stepping + recording
+def _step_all(p: Plan, lay: Layout, loop: str, sinks: list) -> int:
+    """Step chunk by chunk; each finished block of full-rate rows (time and discrete outputs filled in)
+    goes to every sink. Returns the number of steps."""
+    if loop == "c":
+        from .cloop import CompiledLoop
+
+        step = CompiledLoop(p).step
+    else:
+        def step(k: int) -> tuple[int, int]:
+            return step_python(p, k)
+    buf, c_disc = p.buf, lay.comps["plant"].c_disc
+    ndisc = sum(len(c.bools) + len(c.ints) for c in lay.comps.values())
+    k = 0
+    while True:
+        status, k = step(k)
+        n = (k - buf.k_base + 1) if status == END else buf.chunk
+        block = buf.rec[buf.hist:buf.hist + n]
+        block[:, 0] = p.t0 + p.h * np.arange(buf.k_base, buf.k_base + n)
+        block[:, c_disc:c_disc + ndisc] = buf.disc[buf.hist:buf.hist + n, :ndisc]
+        for sink in sinks:
+            sink(block, buf.k_base, status == END)
+        if status == END:
+            return k
+        buf.roll()
+        p.sensors.fill(buf)
+
+
+def default_loop() -> str:
+    """The stepping loop: CO_SIM_LOOP (c or python) from the environment, c by default."""
+    loop = os.environ.get("CO_SIM_LOOP", "c") or "c"
+    if loop not in LOOPS:
+        raise SimulationError(f"CO_SIM_LOOP={loop!r}: allowed: {', '.join(LOOPS)}")
+    return loop
+
+
+def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop: str | None = None,
+        out_dir: str | os.PathLike | None = None, keep_data: bool = True) -> RunResult:
+    """Run one scenario. `loop`: "c" (compiled, default) or "python" (the reference, bit-identical).
+    With `out_dir` the recorded signals stream into its result file as the run goes and kpi.json and
+    timing.json are written at the end; `keep_data` keeps them in memory too (RunResult.data)."""
+    loop = loop or default_loop()
+    if loop not in LOOPS:
+        raise SimulationError(f"unknown stepping loop {loop!r}; allowed: {', '.join(LOOPS)}")
+    system = scn.system
+    lay = layout(system)
+    insts = {n: instance(system, n) for n in ["plant", *lay.order]}
+    rec = Recorder(lay.names, scn.output, out_dir, keep_data)
+    kpi = _kpi_sink(scn, lay) if compute else None
+    sinks = [rec.add_block] + ([kpi.add_block] if kpi is not None else [])
     ok = False
     wall0 = _time.perf_counter()
-    k = 0
     try:
-        for f in insts.values():
-            f.start(reuse_instances)
-            f.check("fmi2SetupExperiment", f.f_setup(f.c, 0, 0.0, t0, 0, 0.0))
-            f.set_values(_changed_params(f.comp, scn.parameters[f.name]))
-            f.check("fmi2EnterInitializationMode", f.f_enter(f.c))
-        base = rec.ctypes.data
-        rb = ncol * 8
-        memmove = ctypes.memmove
-        bufs = []  # keeps the value-reference arrays alive
-        stages = []
-        for n in lay.order:
-            lc, f, dd = lay.comps[n], insts[n], discs[n]
-            vi, vi_a = _vrs(f.comp, lc.r_in)
-            vo, vo_a = _vrs(f.comp, lc.r_out)
-            bufs += [vi, vo]
-            stages.append((f, f.c, f.set_real, f.do_step, f.get_real, f.get_bool, f.get_int, vi_a, len(lc.r_in),
-                           lc.c_in * 8, vo_a, len(lc.r_out), lc.c_out * 8,
-                           tuple((d, s_, nb) for d, s_, nb, _ in _runs(lc.feeds)),
-                           dd.nb, dd.ni, dd.vb_a, dd.vi_a, dd.base, dd.row, dd.nb * 4, n == "abs"))
-        p_vin, p_vi_a = _vrs(plant.comp, P.r_in)
-        p_vout, p_vo_a = _vrs(plant.comp, P.r_out)
-        n_pin, n_pout = len(P.r_in), len(P.r_out)
-        off_pin, off_pout = P.c_in * 8, P.c_out * 8
-        p_runs = _runs(P.feeds)
-        # the controller's commands may reach the plant `delay` samples late (ECU delay)
-        p_now = tuple((d, s_, nb) for d, s_, nb, src in p_runs if not (delay and src == "abs"))
-        p_late = tuple((d, s_, nb) for d, s_, nb, src in p_runs if delay and src == "abs")
-
-        # initialisation along the signal flow; connected plant inputs start at their sources' start values
-        for dst, src, comp in P.feeds:
-            rec[0, dst] = _start_value(system.components[comp], lay.names[src].split(".", 1)[1])
-        plant.check("fmi2SetReal", plant.set_real(plant.c, p_vi_a, n_pin, base + off_pin))
-        plant.check("fmi2ExitInitializationMode", plant.f_exit(plant.c))
-        plant.state = "initialized"
-        plant.check("fmi2GetReal", plant.get_real(plant.c, p_vo_a, n_pout, base + off_pout))
-        discs["plant"].read(plant, 0, t0)
-        for st_ in stages:
-            f, c, _, _, _, _, _, vi_a, n_in, o_in, vo_a, n_out, o_out, runs = st_[:14]
-            for d, s_, nb in runs:
-                memmove(base + d, base + s_, nb)
-            f.check("fmi2SetReal", f.set_real(c, vi_a, n_in, base + o_in))
-            f.check("fmi2ExitInitializationMode", f.f_exit(c))
-            f.state = "initialized"
-            f.check("fmi2GetReal", f.get_real(c, vo_a, n_out, base + o_out))
-            discs[f.name].read(f, 0, t0)
-        init_row = rec[0].copy()  # outputs after initialisation: the commands before the first delayed ones
-        init_addr = init_row.ctypes.data
-
-        p_set, p_step, p_get = plant.set_real, plant.do_step, plant.get_real
-        p_getb, p_geti = plant.get_bool, plant.get_int
-        pd = discs["plant"]
-        pc = plant.c
-        p_nb, p_ni, p_vb, p_vi, p_db, p_dr = pd.nb, pd.ni, pd.vb_a, pd.vi_a, pd.base, pd.row
-        p_ioff = p_nb * 4
-        flat = memoryview(rec).cast("B").cast("d")
-        if laps:
-            dd = discs["driver"]
-            lap_flat = memoryview(dd.buf).cast("B").cast("i")
-            lap_stride = dd.buf.shape[1]
-            lap_idx = dd.nb + lay.comps["driver"].ints.index("lap_count")
-        stages_t = tuple(stages)
-        last = n_max - 1
+        p = _plan(scn, lay, insts)
+        _initialise(scn, lay, insts, p, reuse_instances)
         loop0 = _time.perf_counter()
-        for k in range(n_max):
-            t = t0 + k * h
-            rk = base + k * rb
-            # 1. the plant's outputs at t_k -> driver -> controller (Gauss-Seidel), each steps [t_k, t_k+1]
-            for (f, c, f_set, f_step, f_get, f_getb, f_geti, vi_a, n_in, o_in, vo_a, n_out, o_out, runs,
-                 nb, ni, vb, vi, db, dr, ioff, is_abs) in stages_t:
-                for d, s_, nbytes in runs:
-                    memmove(rk + d, rk + s_, nbytes)
-                if is_abs:
-                    if noisy:
-                        rec[k, a_x_col] += accel_err[k]
-                    if quant > 0.0:
-                        rec[k, w0:w1] = np.round(rec[k, w0:w1] / quant) * quant
-                st = f_set(c, vi_a, n_in, rk + o_in)
-                if st > 1:
-                    f.fail("fmi2SetReal", st, t)
-                st = f_step(c, t, h, 1)
-                if st > 1:
-                    f.fail("fmi2DoStep", st, t, _last_ok(f))
-                st = f_get(c, vo_a, n_out, rk + o_out)
-                if st > 1:
-                    f.fail("fmi2GetReal", st, t)
-                if nb:
-                    st = f_getb(c, vb, nb, db + k * dr)
-                    if st > 1:
-                        f.fail("fmi2GetBoolean", st, t)
-                if ni:
-                    st = f_geti(c, vi, ni, db + k * dr + ioff)
-                    if st > 1:
-                        f.fail("fmi2GetInteger", st, t)
-            # 2. commands (the controller's possibly delayed) and road friction -> plant
-            for d, s_, nbytes in p_now:
-                memmove(rk + d, rk + s_, nbytes)
-            if p_late:
-                src_row = base + (k - delay) * rb if k >= delay else init_addr
-                for d, s_, nbytes in p_late:
-                    memmove(rk + d, src_row + s_, nbytes)
-            if road_update is not None:
-                road_update(k)
-            if k == last:
-                break
-            if k:
-                vx, vy = flat[k * ncol + vx_col], flat[k * ncol + vy_col]
-                if vx * vx + vy * vy < v_min2:
-                    break
-            if laps and lap_flat[k * lap_stride + lap_idx] >= laps:
-                break
-            st = p_set(pc, p_vi_a, n_pin, rk + off_pin)
-            if st > 1:
-                plant.fail("fmi2SetReal", st, t)
-            st = p_step(pc, t, h, 1)
-            if st > 1:
-                plant.fail("fmi2DoStep", st, t, _last_ok(plant))
-            st = p_get(pc, p_vo_a, n_pout, rk + rb + off_pout)
-            if st > 1:
-                plant.fail("fmi2GetReal", st, t + h)
-            if p_nb:
-                st = p_getb(pc, p_vb, p_nb, p_db + (k + 1) * p_dr)
-                if st > 1:
-                    plant.fail("fmi2GetBoolean", st, t + h)
-            if p_ni:
-                st = p_geti(pc, p_vi, p_ni, p_db + (k + 1) * p_dr + p_ioff)
-                if st > 1:
-                    plant.fail("fmi2GetInteger", st, t + h)
-        n = k + 1
+        k = _step_all(p, lay, loop, sinks)
         loop_s = _time.perf_counter() - loop0
-        wall = _time.perf_counter() - wall0
         ok = True
-        del bufs, p_vin, p_vout
     finally:
         for f in reversed(list(insts.values())):
             try:
                 f.finish(keep=reuse_instances and ok)
             except Exception:
                 f.free()
-    out = rec[:n]
-    for name, dd in discs.items():
-        nd = dd.nb + dd.ni
-        if nd:
-            c0 = lay.comps[name].c_disc
-            out[:, c0:c0 + nd] = dd.buf[:n, :nd]
-    data = np.ascontiguousarray(out).view(np.dtype([(nm, "f8") for nm in lay.names])).reshape(n)
+        if not ok:
+            rec.abort()
+    wall = _time.perf_counter() - wall0
+    meta = _meta(scn, lay, system, k, wall, loop_s, loop0 - wall0, rec)
+    meta["loop"] = loop
+    kpis = kpi.result() if kpi is not None else {}
+    if out_dir is not None:
+        try:
+            rec.commit()
+        except BaseException:
+            rec.abort()
+            raise
+        write_kpi_timing(out_dir, kpis, meta)
+    return RunResult(rec.data(), kpis, meta)
+
+
+# ------------------------------------------------------------------ KPIs and run information
+class _LapSink:
+    def __init__(self, scn: Scenario, lay: Layout):
+        assert scn.lap is not None
+        self.acc = LapKpis(read_track(scn.lap.track_file), laps=scn.lap.laps)
+        self.cols = [i for i, n in enumerate(lay.names) if n in _LAP_NEED]
+        self.names = [lay.names[i] for i in self.cols]
+
+    def add_block(self, block: np.ndarray, k0: int, last: bool) -> None:
+        self.acc.add({n: block[:, i] for n, i in zip(self.names, self.cols, strict=True)})
+
+    def result(self) -> dict[str, object]:
+        return self.acc.result()
+
+
+class _StopSink:
+    def __init__(self, scn: Scenario, lay: Layout):
+        self.kpis = StopKpis(lay.names, v_stop=scn.v_stop,
+                             wheelbase=float(scn.parameters["plant"].get("wheelbase", WHEELBASE)))
+
+    def add_block(self, block: np.ndarray, k0: int, last: bool) -> None:
+        self.kpis.add_block(block)
+
+    def result(self) -> dict[str, object]:
+        return self.kpis.result()
+
+
+def _kpi_sink(scn: Scenario, lay: Layout) -> _LapSink | _StopSink:
+    return _LapSink(scn, lay) if scn.lap is not None else _StopSink(scn, lay)
+
+
+_LAP_NEED = frozenset(["time", "driver.lap_count", "plant.v_x", "plant.v_y", "plant.s", "plant.x", "plant.y"]
+                      + [f"plant.{q}_{w}" for q in ("x", "y", "slip") for w in WHEELS]
+                      + [f"abs.abs_active_{w}" for w in WHEELS])
+
+
+def _meta(scn: Scenario, lay: Layout, system: System, k: int, wall: float, loop_s: float, init_s: float,
+          rec: Recorder) -> dict[str, object]:
+    n, h = k + 1, scn.step
     pa = scn.parameters.get("abs", {})
-    meta = {
+    road = scn.road.compile(scn.tire_model, scn.road_reference)
+    meta: dict[str, object] = {
         "scenario": scn.name,
         "description": scn.description,
         "scenario_file": str(scn.path),
@@ -631,7 +329,7 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
         "simulated_s": (n - 1) * h,
         "wall_s": wall,
         "loop_s": loop_s,
-        "init_s": loop0 - wall0,
+        "init_s": init_s,
         "real_time_factor": ((n - 1) * h / wall) if wall > 0 else math.inf,
         "abs_enabled": scn.abs_enabled,
         "v_stop": scn.v_stop,
@@ -641,28 +339,13 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True) -> R
         "slip_target": pa.get("slip_target"),
         "sensors": dict(vars(scn.sensors)),
         "parameters": _changed_all(scn),
+        "output": {"format": scn.output.format, "interval_steps": scn.output.interval,
+                   "signals": len(rec.names), "rows": rec.rows},
     }
     if scn.lap is not None:
         meta["lap"] = {"laps": scn.lap.laps, "track_file": str(scn.lap.track_file)}
-    kpis: dict[str, object] = {}
-    if compute:
-        if scn.lap is not None:
-            kpis = compute_lap_kpis(data, read_track(scn.lap.track_file), laps=scn.lap.laps)
-        else:
-            kpis = compute_kpis(data, v_stop=scn.v_stop,
-                                wheelbase=float(scn.parameters["plant"].get("wheelbase", WHEELBASE)))
-    return RunResult(data, kpis, meta)
+    return meta
 
 
 def _changed_all(scn: Scenario) -> dict[str, dict[str, object]]:
-    return {c: _changed_params(scn.system.components[c], vals) for c, vals in scn.parameters.items()}
-
-
-def _last_ok(f: FmuInstance) -> str:
-    v = c_double(math.nan)
-    try:
-        if f.get_real_status(f.c, fmi2LastSuccessfulTime, ctypes.addressof(v)) <= 1 and not math.isnan(v.value):
-            return f" (last successful time {v.value:.6g} s)"
-    except Exception:
-        pass
-    return ""
+    return {c: changed_params(scn.system.components[c], vals) for c, vals in scn.parameters.items()}

@@ -89,9 +89,23 @@ def read_kpi_json(path: str | os.PathLike) -> dict[str, object]:
         return json.load(f)
 
 
-# Wall-clock figures of a run: kept out of kpi.json so that running a scenario
-# twice gives byte-identical result files.
-TIMING_KEYS = ("wall_s", "loop_s", "init_s", "real_time_factor")
+# Wall-clock figures and the stepping loop used: kept out of kpi.json so that running a scenario
+# twice (or with either loop) gives byte-identical result files.
+TIMING_KEYS = ("wall_s", "loop_s", "init_s", "real_time_factor", "loop")
+
+
+def _kpi_timing_docs(kpis: Mapping[str, object], meta: Mapping[str, object]) -> tuple[str, str]:
+    fixed = {k: v for k, v in meta.items() if k not in TIMING_KEYS}
+    timing = {k: meta[k] for k in TIMING_KEYS if k in meta}
+    return (json.dumps(kpi_document(kpis, fixed), indent=2, default=str) + "\n",
+            json.dumps(jsonable(timing), indent=2) + "\n")
+
+
+def write_kpi_timing(out_dir: str | os.PathLike, kpis: Mapping[str, object], meta: Mapping[str, object]) -> None:
+    """kpi.json and timing.json into out_dir (after the result file: a run is complete once kpi.json is)."""
+    doc, timing = _kpi_timing_docs(kpis, meta)
+    atomic_write_text(Path(out_dir) / "kpi.json", doc)
+    atomic_write_text(Path(out_dir) / "timing.json", timing)
 
 
 def write_run(out_dir: str | os.PathLike, data: np.ndarray, kpis: Mapping[str, object],
@@ -99,9 +113,7 @@ def write_run(out_dir: str | os.PathLike, data: np.ndarray, kpis: Mapping[str, o
     """result.csv, kpi.json and timing.json into out_dir (all produced before any is moved in)."""
     out = Path(out_dir)
     csv = csv_bytes(data)
-    fixed = {k: v for k, v in meta.items() if k not in TIMING_KEYS}
-    timing = {k: meta[k] for k in TIMING_KEYS if k in meta}
-    doc = json.dumps(kpi_document(kpis, fixed), indent=2, default=str) + "\n"
+    doc, timing = _kpi_timing_docs(kpis, meta)
     atomic_write_bytes(out / "result.csv", csv)
     atomic_write_text(out / "kpi.json", doc)
-    atomic_write_text(out / "timing.json", json.dumps(jsonable(timing), indent=2) + "\n")
+    atomic_write_text(out / "timing.json", timing)

@@ -81,6 +81,8 @@ from typing import Any
 
 import numpy as np
 
+from .layout import layout
+from .recording import FORMATS, Output, unmatched
 from .road import BURCKHARDT, SURFACE_IDS, TIRE_MODELS, RoadError, RoadMap, road_from_dict
 from .system import System, SystemError_, default_system_path, load_system
 
@@ -149,6 +151,11 @@ SCHEMA: dict[str, Any] = {
         "v_min": Key(NUM, 0.0, 50.0, lo_open=True, doc="m/s"),
         "t_max": Key(NUM, 0.0, 3600.0, lo_open=True, doc="s"),
         "laps": Key("int", 1, 1000),
+    },
+    "output": {
+        "signals": Key("patterns"),
+        "interval": Key(NUM, 0.0, 3600.0, lo_open=True, doc="s, a whole multiple of the step"),
+        "format": Key("str"),
     },
     "parameters": Key("fmu_values"),
     "scale": Key("fmu_scales"),
@@ -243,6 +250,7 @@ class Scenario:
     parameters: dict[str, dict[str, Value]]   # final values per component (SSP bindings + scenario)
     raw: dict[str, Any] = field(default_factory=dict)
     lap: Lap | None = None                    # a lap scenario (driver mode 2)
+    output: Output = field(default_factory=Output)   # what is recorded, how often, in which format
 
     @property
     def step(self) -> float:
@@ -321,6 +329,10 @@ class _Checker:
         elif k.kind == "list_str":
             if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
                 self.fail(key, "expected a list of file names")
+        elif k.kind == "patterns":
+            if not isinstance(v, list) or not v or not all(isinstance(x, str) and x for x in v):
+                self.fail(key, 'expected a non-empty list of signal names or glob patterns, e.g. '
+                               '["plant.v_*", "abs.u_valve_*"]')
         elif k.kind == "algorithm":
             ok = (isinstance(v, str) and v in ALGORITHMS) or (isinstance(v, int) and not isinstance(v, bool)
                                                               and v in ALGORITHMS.values())
@@ -567,12 +579,36 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
         ts = float(params["abs"]["Ts"])
         if not ts > 0:
             c.fail('parameters."abs.Ts"', f"controller period must be > 0, got {ts}")
+    output = _output_section(c, system, data.get("output", {}), float(params["abs"]["Ts"]) if "abs" in params
+                             else float(system.step_size or 1e-3))
     return Scenario(
         path=path, name=str(data.get("name", path.stem)), description=str(data.get("description", "")),
         system=system, driver=driver, road=road, road_reference=reference, tire_model=tire_model,
         sensors=sensors, v_stop=float(st.get("v_min", 0.1)), t_max=float(st.get("t_max", 20.0)),
-        parameters=params, raw=data, lap=lap,
+        parameters=params, raw=data, lap=lap, output=output,
     )
+
+
+def _output_section(c: _Checker, system: System, out: dict, step: float) -> Output:
+    """[output]: signals (every pattern must match a column), interval (whole steps), format."""
+    fmt = out.get("format", "csv")
+    if fmt not in FORMATS:
+        c.fail("output.format", f"unknown format {fmt!r}; allowed: {_allowed(FORMATS)}")
+    n = 1
+    if "interval" in out:
+        ratio = float(out["interval"]) / step
+        n = round(ratio)
+        if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+            c.fail("output.interval", f"{out['interval']!r} s is not a whole multiple of the step {step:g} s")
+    signals = tuple(out.get("signals", ("*",)))
+    if "signals" in out:
+        names = layout(system).names
+        bad = unmatched(names, signals)
+        if bad:
+            c.fail("output.signals", f"{', '.join(repr(b) for b in bad)} match(es) no signal; the signals are "
+                                     "time and <component>.<variable> of the outputs and inputs, e.g. "
+                                     f"{', '.join(names[1:4])}")
+    return Output(signals, n, fmt)
 
 
 def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, dict[str, Value]],
