@@ -13,17 +13,18 @@ from .results import atomic_write_text
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _run_scenario(path: str, overrides: dict | None = None):
+def _run_scenario(path: str, overrides: dict | None = None, out: Path | None = None, keep: bool = True,
+                  loop: str | None = None):
+    """One run; with `out` its results stream into that folder as it goes (progress bar on a terminal)."""
     from .master import run
     from .scenario import load_scenario
 
-    return run(load_scenario(path, overrides=overrides))
+    return run(load_scenario(path, overrides=overrides), out_dir=out, keep_data=keep, loop=loop,
+               progress=out is not None)
 
 
 def _write(out: Path, res, plots: bool, title: str) -> None:
-    from .results import write_run
-
-    write_run(out, res.data, res.kpis, res.meta)
+    """Plots of a run whose results are already in `out`."""
     if plots:
         from .plots import plot_run
 
@@ -50,10 +51,7 @@ def cmd_default(a: argparse.Namespace) -> int:
     out = Path(a.out or ROOT / "out" / "default")
     runs = {}
     for label, on in (("ABS", True), ("no ABS", False)):
-        runs[label] = _run_scenario(scn, {"abs.enabled": on})
-    for label, res in runs.items():
-        sub = out / ("abs" if label == "ABS" else "no_abs")
-        _write(sub, res, False, label)
+        runs[label] = _run_scenario(scn, {"abs.enabled": on}, out / ("abs" if on else "no_abs"), loop=a.loop)
     plot_run(runs["ABS"].data, out, "ABS", runs["ABS"].meta)
     plot_overlay({k: r.data for k, r in runs.items()}, out, Path(scn).stem)
     meta = runs["ABS"].meta
@@ -66,12 +64,13 @@ def cmd_default(a: argparse.Namespace) -> int:
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    res = _run_scenario(a.scenario)
     out = Path(a.out)
+    res = _run_scenario(a.scenario, out=out, keep=a.plots, loop=a.loop)
     _write(out, res, a.plots, Path(a.scenario).stem)
     print(format_table({res.meta["scenario"]: res.kpis}))
     print(f"{res.meta['steps']} steps in {res.meta['wall_s']:.2f} s (real-time factor "
-          f"{res.meta['real_time_factor']:.0f}); wrote {out / 'result.csv'}, {out / 'kpi.json'}, {out / 'timing.json'}")
+          f"{res.meta['real_time_factor']:.0f}); wrote {out / res.meta['output']['file']}, {out / 'kpi.json'}, "
+          f"{out / 'timing.json'}")
     return 0
 
 
@@ -87,15 +86,14 @@ def cmd_compare(a: argparse.Namespace) -> int:
         runs_spec = [(la, a.a, None), (lb, a.b, None)]
     for _, path, ov in runs_spec:  # validate both before running either
         load_scenario(path, overrides=ov)
-    runs = {label: _run_scenario(path, ov) for label, path, ov in runs_spec}
+    out = Path(a.out) if a.out else None
+    runs = {label: _run_scenario(path, ov, out / sub if out else None, loop=a.loop)
+            for (label, path, ov), sub in zip(runs_spec, ("a", "b"), strict=True)}
     (la, ra), (lb, rb) = runs.items()
     print(format_table({la: ra.kpis, lb: rb.kpis}))
-    if a.out:
+    if out:
         from .plots import plot_overlay
 
-        out = Path(a.out)
-        _write(out / "a", ra, False, la)
-        _write(out / "b", rb, False, lb)
         plot_overlay({la: ra.data, lb: rb.data}, out, f"{la} vs {lb}")
         for p in _lap_plots(runs, out, f"{Path(a.a).stem}"):
             print(f"wrote {p}")
@@ -185,22 +183,30 @@ def cmd_build_ssp(a: argparse.Namespace) -> int:
     return 0
 
 
+def _loop_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--loop", choices=("c", "python"), default=None,
+                   help="stepping loop: c (compiled, default) or python (the readable reference, bit-identical)")
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m co_sim", description="ABS co-simulation master (FMI 2.0, SSP)")
     sub = ap.add_subparsers(dest="cmd")
     p = sub.add_parser("default", help="default.toml with and without ABS, KPI table, plots in out/default/")
     p.add_argument("--scenario", default=None)
     p.add_argument("--out", default=None)
+    _loop_option(p)
     p.set_defaults(func=cmd_default)
     p = sub.add_parser("run", help="run one scenario")
     p.add_argument("scenario")
     p.add_argument("--out", required=True)
     p.add_argument("--plots", action="store_true", help="also write the PNG plots")
+    _loop_option(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("compare", help="run two scenarios (or one with and without ABS), KPI table side by side")
     p.add_argument("a")
     p.add_argument("b", nargs="?", default=None, help="second scenario [A with ABS off]")
     p.add_argument("--out", default=None)
+    _loop_option(p)
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("sweep", help="run a sweep on dask.distributed")
     p.add_argument("sweep")
@@ -241,6 +247,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from .kpi import KpiError
     from .master import SimulationError
+    from .recording import RecordingError
     from .scenario import ScenarioError
     from .system import SystemError_
 
@@ -253,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except (SimulationError, SystemError_, KpiError, FileNotFoundError) as e:
+    except (SimulationError, SystemError_, KpiError, RecordingError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
     except OSError as e:  # e.g. an output folder that cannot be written

@@ -233,10 +233,11 @@ def default_loop() -> str:
 
 
 def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop: str | None = None,
-        out_dir: str | os.PathLike | None = None, keep_data: bool = True) -> RunResult:
+        out_dir: str | os.PathLike | None = None, keep_data: bool = True, progress: bool = False) -> RunResult:
     """Run one scenario. `loop`: "c" (compiled, default) or "python" (the reference, bit-identical).
     With `out_dir` the recorded signals stream into its result file as the run goes and kpi.json and
-    timing.json are written at the end; `keep_data` keeps them in memory too (RunResult.data)."""
+    timing.json are written at the end; `keep_data` keeps them in memory too (RunResult.data).
+    `progress`: a progress bar in simulated seconds, shown only when stderr is a terminal."""
     loop = loop or default_loop()
     if loop not in LOOPS:
         raise SimulationError(f"unknown stepping loop {loop!r}; allowed: {', '.join(LOOPS)}")
@@ -246,6 +247,9 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
     rec = Recorder(lay.names, scn.output, out_dir, keep_data)
     kpi = _kpi_sink(scn, lay) if compute else None
     sinks = [rec.add_block] + ([kpi.add_block] if kpi is not None else [])
+    bar = _Progress(scn.t_max, scn.name) if progress else None
+    if bar is not None:
+        sinks.append(bar.add_block)
     ok = False
     wall0 = _time.perf_counter()
     try:
@@ -263,6 +267,8 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
                 f.free()
         if not ok:
             rec.abort()
+        if bar is not None:
+            bar.close()
     wall = _time.perf_counter() - wall0
     meta = _meta(scn, lay, system, k, wall, loop_s, loop0 - wall0, rec)
     meta["loop"] = loop
@@ -275,6 +281,27 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
             raise
         write_kpi_timing(out_dir, kpis, meta)
     return RunResult(rec.data(), kpis, meta)
+
+
+class _Progress:
+    """tqdm bar in simulated seconds; tqdm shows nothing when stderr is no terminal (CI, pipes)."""
+
+    def __init__(self, t_max: float, name: str):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=round(t_max, 3), desc=name, unit=" s", disable=None, leave=False,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} s simulated "
+                                   "[{elapsed}<{remaining}]")
+        self.t: float | None = None
+
+    def add_block(self, block: np.ndarray, k0: int, last: bool) -> None:
+        if len(block):
+            self.t = float(block[0, 0]) if self.t is None else self.t
+            self.bar.update(float(block[-1, 0]) - self.t)
+            self.t = float(block[-1, 0])
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 # ------------------------------------------------------------------ KPIs and run information
@@ -339,7 +366,7 @@ def _meta(scn: Scenario, lay: Layout, system: System, k: int, wall: float, loop_
         "slip_target": pa.get("slip_target"),
         "sensors": dict(vars(scn.sensors)),
         "parameters": _changed_all(scn),
-        "output": {"format": scn.output.format, "interval_steps": scn.output.interval,
+        "output": {"file": scn.output.file_name, "format": scn.output.format, "interval_steps": scn.output.interval,
                    "signals": len(rec.names), "rows": rec.rows},
     }
     if scn.lap is not None:

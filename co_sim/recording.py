@@ -79,7 +79,14 @@ class PendingFile:
         tmp = self.named
         if tmp is None:
             tmp = tempfile.mktemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
-            os.link(f"/proc/self/fd/{self.f.fileno()}", tmp, follow_symlinks=True)
+            # a dir_fd makes CPython call linkat(AT_SYMLINK_FOLLOW) instead of link(), which would not
+            # follow the /proc magic link
+            d = os.open(self.path.parent, os.O_RDONLY | os.O_DIRECTORY)
+            try:
+                os.link(f"/proc/self/fd/{self.f.fileno()}", os.path.basename(tmp), dst_dir_fd=d,
+                        follow_symlinks=True)
+            finally:
+                os.close(d)
         else:
             umask = os.umask(0)
             os.umask(umask)
