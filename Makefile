@@ -119,6 +119,7 @@ lint: $(VENV)
 bench: fmus ssp cloop
 	$(PY) -m co_sim.bench
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
+	$(PY) -m co_sim.bench_master
 
 # The FMUs in the layout of the fmi-cross-check rules, validated by fmpy.
 cross-check: fmus

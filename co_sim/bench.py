@@ -12,7 +12,7 @@
 4. Sweep throughput on a local dask cluster with 1 and 2 worker processes
    (cluster started and FMUs loaded before timing).
 Each timing is the best of a few repetitions. The results are printed as a
-table and written to BENCHMARKS.md.
+table and replace this section of BENCHMARKS.md (the other sections stay).
 """
 
 from __future__ import annotations
@@ -25,8 +25,6 @@ import platform
 import tempfile
 import time
 from pathlib import Path
-
-from .results import atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -405,8 +403,10 @@ def main(argv: list[str] | None = None) -> int:
            f"execution setup from the .ssp (unpacking, instantiation) took another {lc['off']['lc_create_s']:.3f} s.",
            f"- Default KPIs (ABS): stopping distance {d['kpi']['stopping_distance_m']:.2f} m, adhesion utilisation "
            f"{d['kpi']['adhesion_utilisation']:.3f}."]
-    atomic_write_text(a.out, "\n".join(md) + "\n")
-    print(f"\nwrote {a.out}")
+    from .targets import update_markdown
+
+    update_markdown(a.out, "\n".join(md) + "\n", md[0])  # the other writers' sections stay
+    print(f"\nupdated the section '{md[0]}' in {a.out}")
     return 0
 
 

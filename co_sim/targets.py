@@ -321,22 +321,26 @@ def section(results: Sequence[CaseResult], wall_s: float | None = None) -> str:
     return f"{SECTION_HEADING}\n\n{intro}\n\n{markdown_table(results)}"
 
 
-def replace_section(text: str, body: str, heading: str = SECTION_HEADING) -> str:
-    """`text` with the section under `heading` (up to the next heading of level 1 or 2) replaced by `body`
-    (which starts with the heading); appended at the end when there is no such section."""
+def replace_section(text: str, body: str, heading: str = SECTION_HEADING, subsections: tuple[str, ...] = ()) -> str:
+    """`text` with the section under `heading` (up to the next heading of level 1 or 2 that does not start
+    with one of `subsections`, the section's own subheadings) replaced by `body` (which starts with the
+    heading); appended at the end when there is no such section. Other writers' sections are kept."""
     lines = text.splitlines(keepends=True)
     start = next((i for i, ln in enumerate(lines) if ln.rstrip() == heading), None)
     body = body.rstrip("\n") + "\n"
     if start is None:
         return (text.rstrip("\n") + "\n\n" if text.strip() else "") + body
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith(("# ", "## "))), len(lines))
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith(("# ", "## "))
+                and not lines[i].startswith(subsections)), len(lines))
     rest = "".join(lines[end:])
     return "".join(lines[:start]) + body + ("\n" + rest if rest else "")
 
 
-def update_markdown(path: str | os.PathLike, body: str) -> None:
+def update_markdown(path: str | os.PathLike, body: str, heading: str = SECTION_HEADING,
+                    subsections: tuple[str, ...] = ()) -> None:
     p = Path(path)
-    atomic_write_text(p, replace_section(p.read_text(encoding="utf-8") if p.is_file() else "", body))
+    atomic_write_text(p, replace_section(p.read_text(encoding="utf-8") if p.is_file() else "", body, heading,
+                                         subsections))
 
 
 def write_json(path: str | os.PathLike, results: Sequence[CaseResult]) -> None:

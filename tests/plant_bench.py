@@ -204,7 +204,8 @@ def _row(label: str, b: dict[str, float] | None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--append-md", type=Path, default=None, help="append the tables to this Markdown file")
+    ap.add_argument("--append-md", type=Path, default=None,
+                    help="write the tables into this Markdown file (replacing their section)")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "default.toml")
     args = ap.parse_args(argv)
@@ -271,9 +272,11 @@ def main(argv: list[str] | None = None) -> int:
     lines.append("")
     text = "\n".join(lines)
     print(text)
-    if args.append_md:
-        with open(args.append_md, "a", encoding="utf-8") as f:
-            f.write(text)
+    if args.append_md:  # replaces this section (with its subsections) and keeps the others
+        sys.path.insert(0, str(REPO))
+        from co_sim.targets import update_markdown
+
+        update_markdown(args.append_md, text, lines[1], subsections=("## ABS stop", "## Stress"))
     return 0
 
 

@@ -168,6 +168,24 @@ def test_killed_run_leaves_no_file_and_no_progress_bar_when_piped(tmp_path):
     assert err == b""                        # stderr is a pipe: no progress bar
 
 
+def test_bench_sections_replace_only_their_own():
+    """make bench rewrites its sections (the plant's with its subsections) and keeps make targets' section."""
+    from co_sim.targets import replace_section
+
+    doc = ("# Benchmarks (co-simulation master)\n\nold master\n\n# Benchmarks (plant alone)\n\nold plant\n\n"
+           "## ABS stop: 1635 steps\n\nold stop\n\n## Stress: law\n\nold stress\n\n"
+           "## Off the straight line (issue 10 targets)\n\ntargets table\n")
+    plant = "# Benchmarks (plant alone)\n\nnew plant\n\n## ABS stop: 1700 steps\n\nnew stop\n"
+    out = replace_section(doc, plant, "# Benchmarks (plant alone)", ("## ABS stop", "## Stress"))
+    out = replace_section(out, "# Benchmarks (co-simulation master)\n\nnew master\n",
+                          "# Benchmarks (co-simulation master)")
+    out = replace_section(out, "## Master v2 (issue 12 targets)\n\nv2\n", "## Master v2 (issue 12 targets)")
+    assert out == ("# Benchmarks (co-simulation master)\n\nnew master\n\n" + plant + "\n"
+                   "## Off the straight line (issue 10 targets)\n\ntargets table\n\n"
+                   "## Master v2 (issue 12 targets)\n\nv2\n")
+    assert "old" not in out
+
+
 def _open_unnamed_file(pid: int, folder: Path) -> int:
     """Size of a file that `pid` holds open in `folder` without a name (O_TMPFILE), else 0."""
     fd_dir = Path(f"/proc/{pid}/fd")
