@@ -139,21 +139,25 @@ def cmd_targets(a: argparse.Namespace) -> int:
 
 def cmd_plot(a: argparse.Namespace) -> int:
     from .plots import plot_overlay, plot_run
-    from .results import read_csv
+    from .results import read_result
 
     d = Path(a.dir)
-    runs = sorted(p.parent for p in d.glob("*/result.csv"))
-    if (d / "result.csv").is_file():
+
+    def result_file(r: Path) -> Path | None:
+        return next((r / n for n in ("result.csv", "result.mat") if (r / n).is_file()), None)
+
+    runs = sorted(p for p in d.iterdir() if p.is_dir() and result_file(p)) if d.is_dir() else []
+    if result_file(d):
         runs.insert(0, d)
     if not runs:
-        print(f"error: no result.csv in {d} or its subfolders", file=sys.stderr)
+        print(f"error: no result.csv or result.mat in {d} or its subfolders", file=sys.stderr)
         return 2
     data, track = {}, None
     for r in runs:
         meta = {}
         if (r / "kpi.json").is_file():
             meta = json.loads((r / "kpi.json").read_text()).get("meta", {})
-        data[r.name] = read_csv(r / "result.csv")
+        data[r.name] = read_result(result_file(r))
         for p in plot_run(data[r.name], r, r.name, meta):
             print(f"wrote {p}")
         if track is None and meta.get("lap") and Path(meta["lap"]["track_file"]).is_file():

@@ -46,13 +46,26 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 
 
 def plot_run(d: np.ndarray, out_dir: str | os.PathLike, title: str = "", meta: Mapping | None = None) -> list[Path]:
-    """The four per-run figures into out_dir; returns their paths."""
+    """The four per-run figures into out_dir (each one whose signals were recorded); returns their paths."""
     meta = meta or {}
     out = Path(out_dir)
+    paths = []
+    for need, fig in ((_NEED_SPEEDS, _fig_speeds), (_NEED_SLIP, _fig_slip), (_NEED_PRESSURES, _fig_pressures),
+                      (_NEED_FRICTION, _fig_friction)):
+        if all(_has(d, n) for n in need):
+            paths.append(fig(d, out, title, meta))
+    return paths
+
+
+_NEED_SPEEDS = ("time", "plant.v_x")
+_NEED_SLIP = ("time", *(f"plant.slip_{w}" for w in WHEELS))
+_NEED_PRESSURES = ("time", "plant.p_master", *(f"plant.{q}_{w}" for q in ("p", "u_valve") for w in WHEELS))
+_NEED_FRICTION = tuple(f"plant.{q}_{w}" for q in ("slip", "Fx", "Fz") for w in WHEELS)
+
+
+def _fig_speeds(d: np.ndarray, out: Path, title: str, meta: Mapping) -> Path:
     t = d["time"]
     r = float(meta.get("wheel_radius", 0.229))
-    paths = []
-
     fig, ax = plt.subplots(figsize=(9, 5))
     ax.plot(t, d["plant.v_x"] * 3.6, "k", lw=2, label="vehicle v_x")
     if _has(d, "abs.v_ref"):
@@ -63,8 +76,11 @@ def plot_run(d: np.ndarray, out_dir: str | os.PathLike, title: str = "", meta: M
     ax.set(xlabel="time [s]", ylabel="speed [km/h]", title=f"{title}: vehicle and wheel speeds")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    paths.append(_save(fig, out / "speeds.png"))
+    return _save(fig, out / "speeds.png")
 
+
+def _fig_slip(d: np.ndarray, out: Path, title: str, meta: Mapping) -> Path:
+    t = d["time"]
     fig, ax = plt.subplots(figsize=(9, 5))
     peaks = [d[f"plant.slip_peak_{w}"] for w in WHEELS if _has(d, f"plant.slip_peak_{w}")]
     if peaks:
@@ -79,8 +95,11 @@ def plot_run(d: np.ndarray, out_dir: str | os.PathLike, title: str = "", meta: M
            title=f"{title}: true and estimated slip")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    paths.append(_save(fig, out / "slip.png"))
+    return _save(fig, out / "slip.png")
 
+
+def _fig_pressures(d: np.ndarray, out: Path, title: str, meta: Mapping) -> Path:
+    t = d["time"]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     a1.plot(t, d["plant.p_master"] / 1e5, "k", lw=2, label="master cylinder")
     for w in WHEELS:
@@ -93,8 +112,10 @@ def plot_run(d: np.ndarray, out_dir: str | os.PathLike, title: str = "", meta: M
     for a in (a1, a2):
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, ncol=2)
-    paths.append(_save(fig, out / "pressures.png"))
+    return _save(fig, out / "pressures.png")
 
+
+def _fig_friction(d: np.ndarray, out: Path, title: str, meta: Mapping) -> Path:
     fig, ax = plt.subplots(figsize=(8, 5))
     for w in WHEELS:
         fz = np.maximum(d[f"plant.Fz_{w}"], 1.0)
@@ -112,8 +133,7 @@ def plot_run(d: np.ndarray, out_dir: str | os.PathLike, title: str = "", meta: M
            title=f"{title}: friction used against the mu-slip curve")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    paths.append(_save(fig, out / "friction.png"))
-    return paths
+    return _save(fig, out / "friction.png")
 
 
 def plot_overlay(runs: Mapping[str, np.ndarray], out_dir: str | os.PathLike, title: str = "") -> Path:

@@ -76,6 +76,23 @@ def read_csv(path: str | os.PathLike) -> np.ndarray:
     return out
 
 
+def read_mat(path: str | os.PathLike) -> np.ndarray:
+    """Read a result.mat (co_sim.recording: `names`, `data` signals x samples) into a structured float array."""
+    import scipy.io
+
+    m = scipy.io.loadmat(path)
+    names = [str(n[0]) for n in m["names"].ravel()]
+    data = np.asarray(m["data"], dtype=float)
+    if data.shape[0] != len(names):
+        raise ValueError(f"{path}: {len(names)} names but {data.shape[0]} signals")
+    return np.ascontiguousarray(data.T).view(np.dtype([(n, "f8") for n in names])).reshape(data.shape[1])
+
+
+def read_result(path: str | os.PathLike) -> np.ndarray:
+    """result.csv or result.mat."""
+    return read_mat(path) if str(path).endswith(".mat") else read_csv(path)
+
+
 def kpi_document(kpis: Mapping[str, object], meta: Mapping[str, object]) -> dict[str, object]:
     return {"kpi": jsonable(kpis), "meta": dict(meta)}
 
