@@ -61,6 +61,11 @@ Example (all keys optional; defaults in brackets)::
 driver.v0 always equals plant.v0 (v0_kmh). A scenario with driver mode 2 is a
 lap: its KPIs are the lap KPIs of co_sim.kpi, computed on the track file.
 
+    [output]                             # what is recorded (co_sim.recording); KPIs use every step
+    signals = ["plant.v_*", "abs.*"]     # glob patterns on <component>.<variable>, time always [all]
+    interval = 0.01                      # s, a whole multiple of the step [every step]
+    format = "csv"                       # csv | mat [csv]
+
     [parameters]                         # any FMU parameter by <component>.<variable>
     "abs.slip_target" = 0.12
 
