@@ -41,18 +41,19 @@ class Layout:
 
 
 def changed_params(comp: Component, values: dict[str, object]) -> dict[str, object]:
+    """The values that differ from the FMU's start values (only those are set)."""
     out = {}
+    starts = comp.starts
     for name, value in values.items():
-        sv = comp.variables[name]
-        start = sv.start
-        if sv.type == "Real":
-            same = start is not None and float(start) == float(value)
-        elif sv.type in ("Integer", "Enumeration"):
-            same = start is not None and int(start) == int(value)
-        elif sv.type == "Boolean":
-            same = start is not None and (start in ("true", "1")) == bool(value)
+        typ, start = comp.variables[name].type, starts[name]
+        if typ == "Real":
+            same = start is not None and start == float(value)
+        elif typ in ("Integer", "Enumeration"):
+            same = start is not None and start == int(value)
+        elif typ == "Boolean":
+            same = start is not None and start == bool(value)
         else:
-            same = (start or "") == value
+            same = start == value
         if not same:
             out[name] = value
     return out

@@ -45,6 +45,25 @@ class Component:
     def variables(self) -> dict[str, ScalarVariable]:
         return {v.name: v for v in self.md.modelVariables}
 
+    @functools.cached_property
+    def starts(self) -> dict[str, object]:
+        """Start values parsed once (None when a variable has none): Real float, Integer/Enumeration int,
+        Boolean bool, String str."""
+        out: dict[str, object] = {}
+        for v in self.md.modelVariables:
+            st = v.start
+            if st is None:
+                out[v.name] = None if v.type != "String" else ""
+            elif v.type == "Real":
+                out[v.name] = float(st)
+            elif v.type in ("Integer", "Enumeration"):
+                out[v.name] = int(st)
+            elif v.type == "Boolean":
+                out[v.name] = st in ("true", "1")
+            else:
+                out[v.name] = st
+        return out
+
     @property
     def model_identifier(self) -> str:
         return self.md.coSimulation.modelIdentifier
