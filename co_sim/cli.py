@@ -58,7 +58,8 @@ def cmd_default(a: argparse.Namespace) -> int:
     print(f"scenario {scn} ({meta['scenario']}: {meta['description']})" if meta["description"] else f"scenario {scn}")
     print(format_table({k: r.kpis for k, r in runs.items()}))
     for k, r in runs.items():
-        print(f"{k}: {r.meta['steps']} steps, real-time factor {r.meta['real_time_factor']:.0f}")
+        print(f"{k}: {r.meta['steps']} steps, real-time factor {r.meta['real_time_factor']:.0f} "
+              f"({r.meta['stepping_real_time_factor']:.0f} stepping alone, {r.meta['record_s']:.2f} s recording)")
     print(f"results and plots in {out}/")
     return 0
 
@@ -69,7 +70,8 @@ def cmd_run(a: argparse.Namespace) -> int:
     _write(out, res, a.plots, Path(a.scenario).stem)
     print(format_table({res.meta["scenario"]: res.kpis}))
     print(f"{res.meta['steps']} steps in {res.meta['wall_s']:.2f} s (real-time factor "
-          f"{res.meta['real_time_factor']:.0f}); wrote {out / res.meta['output']['file']}, {out / 'kpi.json'}, "
+          f"{res.meta['real_time_factor']:.0f}, {res.meta['stepping_real_time_factor']:.0f} stepping alone); "
+          f"wrote {out / res.meta['output']['file']}, {out / 'kpi.json'}, "
           f"{out / 'timing.json'}")
     return 0
 

@@ -216,8 +216,10 @@ def _step_all(p: Plan, lay: Layout, loop: str, sinks: list) -> int:
         block = buf.rec[buf.hist:buf.hist + n]
         block[:, 0] = p.t0 + p.h * np.arange(buf.k_base, buf.k_base + n)
         block[:, c_disc:c_disc + ndisc] = buf.disc[buf.hist:buf.hist + n, :ndisc]
+        t_sink = _time.perf_counter()
         for sink in sinks:
             sink(block, buf.k_base, status == END)
+        p.sink_s += _time.perf_counter() - t_sink
         if status == END:
             return k
         buf.roll()
@@ -272,6 +274,8 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
     wall = _time.perf_counter() - wall0
     meta = _meta(scn, lay, system, k, wall, loop_s, loop0 - wall0, rec)
     meta["loop"] = loop
+    meta["record_s"] = p.sink_s   # recording, KPIs and progress, part of loop_s
+    meta["stepping_real_time_factor"] = meta["simulated_s"] / max(loop_s - p.sink_s, 1e-12)
     kpis = kpi.result() if kpi is not None else {}
     if out_dir is not None:
         try:

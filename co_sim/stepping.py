@@ -122,6 +122,7 @@ class Plan:
     road: CompiledRoad | None          # None: uniform road (the mu inputs stay constant)
     road_cols: tuple[list[int], list[int], list[int]] | None
     stop: Stop
+    sink_s: float = 0.0      # time spent recording the chunks (for timing.json)
 
 
 def _addr(a: np.ndarray, row: int = 0, col: int = 0) -> int:
