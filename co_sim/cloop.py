@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .fmu import SimulationError, last_ok
-from .stepping import CALLS, FULL, Plan, Stage
+from .stepping import CALLS, Plan, Stage
 
 LIBRARY = Path(__file__).resolve().parent.parent / "build" / "co_sim" / "libstep_loop.so"
 ROAD_KIND = {"uniform": 0, "segments": 1, "checkerboard": 2}
@@ -137,4 +137,4 @@ class CompiledLoop:
             s = ([*self.plan.stages, self.plan.plant])[L.err_stage]
             call = CALLS[L.err_call]
             s.fmu.fail(call, L.err_status, L.err_time, last_ok(s.fmu) if call == "fmi2DoStep" else "")
-        return (FULL if res == FULL else res), int(L.k)
+        return res, int(L.k)

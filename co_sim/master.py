@@ -247,16 +247,17 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
     lay = layout(system)
     insts = {n: instance(system, n) for n in ["plant", *lay.order]}
     rec = Recorder(lay.names, scn.output, out_dir, keep_data)
-    kpi = _kpi_sink(scn, lay) if compute else None
-    sinks = [rec.add_block] + ([kpi.add_block] if kpi is not None else [])
-    bar = _Progress(scn.t_max, scn.name) if progress else None
-    if bar is not None:
-        sinks.append(bar.add_block)
+    bar = kpi = None
     ok = False
     wall0 = _time.perf_counter()
     try:
         p = _plan(scn, lay, insts)
         _initialise(scn, lay, insts, p, reuse_instances)
+        kpi = _kpi_sink(scn, lay) if compute else None   # after the FMUs had their say about their inputs
+        sinks = [rec.add_block] + ([kpi.add_block] if kpi is not None else [])
+        bar = _Progress(scn.t_max, scn.name) if progress else None
+        if bar is not None:
+            sinks.append(bar.add_block)
         loop0 = _time.perf_counter()
         k = _step_all(p, lay, loop, sinks)
         loop_s = _time.perf_counter() - loop0

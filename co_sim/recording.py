@@ -33,6 +33,7 @@ import numpy as np
 
 FORMATS = {"csv": "result.csv", "mat": "result.mat"}
 MAT_LIMIT = 2**32 - 1 - 64   # a MAT 5 element's byte count is 32 bits
+MAT_HEADER_TEXT = "MATLAB 5.0 MAT-file, written by co_sim (FS ABS FMI toolchain): names, data (signals x samples)"
 
 
 class RecordingError(ValueError):
@@ -131,7 +132,8 @@ class MatWriter:
         cell[:] = names
         scipy.io.savemat(head, {"names": cell}, oned_as="column")
         f = self.file.f
-        f.write(head.getvalue())
+        # scipy's header text carries the creation time; a fixed one keeps a rerun's file byte-identical
+        f.write(MAT_HEADER_TEXT.ljust(116).encode("ascii") + head.getvalue()[116:])
         self.start = f.tell()
         f.write(self._element(0))
         self.rows = 0
@@ -182,6 +184,9 @@ class Recorder:
         pick = np.arange(first, len(block), self.every)
         if last and len(block) and (not len(pick) or pick[-1] != len(block) - 1):
             pick = np.append(pick, len(block) - 1)
+        if self.writer is None and self.kept is None:
+            self.rows += len(pick)
+            return
         rows = block[np.ix_(pick, self.cols)] if self.every > 1 or len(self.cols) < block.shape[1] \
             else block.copy()
         self.rows += len(rows)

@@ -115,7 +115,7 @@ def run_case(case: Case, save_csv: bool = False) -> dict[str, Any]:
                 if "system" not in tomllib.load(f):
                     ov["system"] = case.system
         scn = load_scenario(case.scenario, overrides=ov)
-        res = run(scn, reuse_instances=True)
+        res = run(scn, reuse_instances=True, keep_data=save_csv)  # only the KPIs unless the CSV is kept
         rec.update(status="ok", kpi=jsonable(res.kpis), steps=res.meta["steps"])
         if save_csv:
             rec["csv"] = csv_bytes(res.data).decode("ascii")

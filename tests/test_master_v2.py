@@ -168,6 +168,35 @@ def test_killed_run_leaves_no_file_and_no_progress_bar_when_piped(tmp_path):
     assert err == b""                        # stderr is a pipe: no progress bar
 
 
+def test_progress_bar_on_a_terminal(tmp_path):
+    """With stderr on a terminal (a pty) `run` shows tqdm's bar in simulated seconds."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master_fd, slave_fd = pty.openpty()
+    fcntl.ioctl(slave_fd, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))  # tqdm needs a width
+    try:
+        proc = subprocess.run([sys.executable, "-m", "co_sim", "run", str(SCEN / "default.toml"), "--out",
+                               str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE, stderr=slave_fd, timeout=120)
+        os.close(slave_fd)
+        seen = b""
+        while True:
+            try:
+                chunk = os.read(master_fd, 65536)
+            except OSError:
+                break
+            if not chunk:
+                break
+            seen += chunk
+    finally:
+        os.close(master_fd)
+    assert proc.returncode == 0
+    assert b"s simulated" in seen and b"default" in seen
+    assert b"s simulated" not in proc.stdout
+
+
 def test_bench_sections_replace_only_their_own():
     """make bench rewrites its sections (the plant's with its subsections) and keeps make targets' section."""
     from co_sim.targets import replace_section
