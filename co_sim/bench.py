@@ -356,7 +356,10 @@ def main(argv: list[str] | None = None) -> int:
             (f"Bare fmpy loop per step, {label} (FMU2Slave methods)", f"{oo['fmpy_us']:.1f} us -> master/bare = "
              f"**{oo['ratio_fmpy']:.3f}** (target < 1.20)"),
             (f"Bare ctypes loop per step, {label} (preallocated buffers)", f"{oo['raw_us']:.1f} us -> master/bare = "
-             f"**{oo['ratio_raw']:.3f}**; master's own cost {oo['master_us'] - oo['raw_us']:.1f} us/step"),
+             f"**{oo['ratio_raw']:.3f}**; " + (f"master's own cost {oo['master_us'] - oo['raw_us']:.1f} us/step"
+                                               if oo['master_us'] > oo['raw_us'] else
+                                               f"the compiled loop saves {oo['raw_us'] - oo['master_us']:.1f} us/step "
+                                               "of Python call overhead")),
         ]
     rows += [
         (f"Same SSP, ABS off, 100 bar from 0.1 s to {lc['t_end']} s: ours vs libcosim",

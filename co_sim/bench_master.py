@@ -159,6 +159,7 @@ f = Path(sys.argv[2]) / scn.output.file_name
 print(json.dumps({"rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "bytes": f.stat().st_size,
                   "rows": r.meta["output"]["rows"], "signals": r.meta["output"]["signals"],
                   "steps": r.meta["steps"], "wall_s": r.meta["wall_s"], "loop_s": r.meta["loop_s"],
+                  "record_s": r.meta["record_s"],
                   "format": scn.output.format, "interval": scn.output.interval * scn.step, "kpi": r.kpis}))
 """
 
@@ -231,7 +232,7 @@ def section(imp: dict, har: dict, end: dict | None, sw: dict | None) -> str:
                      f"peak RSS **{end['rss_kb'] / 1024:.0f} MB** (target < 400); {end['format'].upper()} file "
                      f"{end['bytes'] / 1e6:.1f} MB for {end['rows']} rows of {end['signals']} signals at "
                      f"{end['interval'] * 1e3:.0f} ms = **{end['bytes_per_row'] / 1e3:.3f} kB/row** (target <= 0.3); "
-                     f"run {end['wall_s']:.1f} s (stepping + recording + lap KPIs)"))
+                     f"run {end['wall_s']:.1f} s, of which {end['record_s']:.1f} s recording and lap KPIs"))
     if sw is not None:
         b, a = sw["before"], sw["after"]
         for w in ("1", "2"):

@@ -277,14 +277,14 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
     meta["loop"] = loop
     meta["record_s"] = p.sink_s   # recording, KPIs and progress, part of loop_s
     meta["stepping_real_time_factor"] = meta["simulated_s"] / max(loop_s - p.sink_s, 1e-12)
-    kpis = kpi.result() if kpi is not None else {}
-    if out_dir is not None:
-        try:
+    try:
+        kpis = kpi.result() if kpi is not None else {}
+        if out_dir is not None:   # the result file gets its name, then kpi.json completes the run's folder
             rec.commit()
-        except BaseException:
-            rec.abort()
-            raise
-        write_kpi_timing(out_dir, kpis, meta)
+            write_kpi_timing(out_dir, kpis, meta)
+    except BaseException:
+        rec.abort()
+        raise
     return RunResult(rec.data(), kpis, meta)
 
 
