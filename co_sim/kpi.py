@@ -461,21 +461,201 @@ class LapKpis:
         }
 
 
+class _FromOnset:
+    """The KPIs measured from a brake onset (the anchor sample) to the stop, accumulated sample by sample."""
+
+    def __init__(self, row: dict[str, float], wheelbase: float, v_stop: float):
+        self.wheelbase, self.v_stop = wheelbase, v_stop
+        self.t_on, self.s_on = row["t"], row["s"]
+        self.x_on, self.y_on, self.psi_on = row["x"], row["y"], row["psi"]
+        self.ref = 0.0                                 # integral of v_x delta / L since the onset
+        self.prev_rate, self.prev_t = row["rate"], row["t"]
+        self.yaw_dev = self.yaw_angle = self.lat = 0.0
+        self.sideslip = -math.inf
+        self.end: tuple[float, float] | None = None    # t, s of the stop
+        self.last = (row["t"], row["s"])
+
+    def add(self, t, v, vx, vy, s, x, y, psi, rate, first: int) -> None:
+        """Samples first.. of a block (the anchor's own block from the anchor on); stops at v < v_stop."""
+        if self.end is not None or first >= len(t):
+            return
+        sl = slice(first, None)
+        t, v, vx, vy, s, x, y, psi, rate = (a[sl] for a in (t, v, vx, vy, s, x, y, psi, rate))
+        below = np.flatnonzero(v < self.v_stop)
+        n = int(below[0]) + 1 if below.size else len(t)
+        t, v, vx, vy, s, x, y, psi, rate = (a[:n] for a in (t, v, vx, vy, s, x, y, psi, rate))
+        # the anchor's own increment is 0 (prev_t is its time)
+        te, re = np.r_[self.prev_t, t], np.r_[self.prev_rate, rate]
+        ref = self.ref + np.cumsum(0.5 * (re[1:] + re[:-1]) * np.diff(te))
+        self.ref, self.prev_rate, self.prev_t = float(ref[-1]), float(rate[-1]), float(t[-1])
+        psi_ref = self.psi_on + ref
+        self.yaw_dev = max(self.yaw_dev, float(np.max(np.abs(psi - psi_ref))))
+        self.yaw_angle = max(self.yaw_angle, float(np.max(np.abs(psi - self.psi_on))))
+        moving = v > SIDESLIP_MIN_SPEED
+        if moving.any():
+            self.sideslip = max(self.sideslip, float(np.max(np.abs(np.arctan2(vy[moving], vx[moving])))))
+        lat = -(x - self.x_on) * math.sin(self.psi_on) + (y - self.y_on) * math.cos(self.psi_on)
+        self.lat = max(self.lat, float(np.max(np.abs(lat))))
+        self.last = (float(t[-1]), float(s[-1]))
+        if below.size:
+            self.end = self.last
+
+
 class StopKpis:
-    """The braking KPIs of a run from a full-rate copy of just the signals they need, fed block by block
-    (about 45 columns, 360 bytes per step: a stop lasts seconds)."""
+    """The braking KPIs of compute_kpis accumulated over consecutive blocks of samples, so that memory does
+    not grow with the run (the same definitions; sums in another order, so the last digits may differ)."""
 
     def __init__(self, names: list[str], v_stop: float = 0.1, wheelbase: float = WHEELBASE):
-        want = [*REQUIRED_SIGNALS, "plant.steer"]
-        self.names = [n for n in want if n in names]
-        self.cols = [names.index(n) for n in self.names]
+        if not (wheelbase > 0.0):
+            raise KpiError(f"wheelbase must be > 0, got {wheelbase!r}")
+        self.missing = [n for n in REQUIRED_SIGNALS if n not in names]
+        self.col = {n: names.index(n) for n in [*REQUIRED_SIGNALS, "plant.steer"] if n in names}
         self.v_stop, self.wheelbase = v_stop, wheelbase
-        self.blocks: list[np.ndarray] = []
+        self.n = 0
+        self.v0 = math.nan
+        self.at0: _FromOnset | None = None        # from sample 0 (a run that never brakes)
+        self.onset: _FromOnset | None = None      # from the brake onset
+        self.onset_t = math.nan
+        self.prev: dict[str, object] | None = None
+        self.lock_time = 0.0
+        self.switches = 0
+        # window: from v <= 0.9 v0 to v <= 0.1 v0
+        self.win = "before"                       # before | in | after
+        self.win_a: tuple[float, float] | None = None   # t, v at the window's start
+        self.win_b: tuple[float, float] = (math.nan, math.nan)
+        self.fx = self.fxy = self.avail = 0.0
+        self.err2 = dict.fromkeys(WHEELS, 0.0)
+        self.cnt = 0
+        self.active = dict.fromkeys(WHEELS, False)
+        self.win_prev: tuple[float, float, float, float] | None = None   # t, fx, fxy, avail
+        self.last: dict[str, object] = {}        # the last sample (the window when v never fell to 0.9 v0)
 
     def add_block(self, block: np.ndarray) -> None:
-        self.blocks.append(block[:, self.cols])
+        self.add({n: block[:, i] for n, i in self.col.items()})
+
+    def add(self, sig: Mapping[str, np.ndarray]) -> None:
+        if self.missing:
+            return
+        f = {n: np.asarray(sig[n], dtype=float) for n in self.col}
+        t = f["time"]
+        if not len(t):
+            return
+        vx, vy = f["plant.v_x"], f["plant.v_y"]
+        v = np.hypot(vx, vy)
+        steer = f.get("plant.steer")
+        rate = vx * steer / self.wheelbase if steer is not None else np.zeros(len(t))
+        cols = (t, v, vx, vy, f["plant.s"], f["plant.x"], f["plant.y"], f["plant.psi"], rate)
+
+        def row(i: int) -> dict[str, float]:
+            return {"t": float(t[i]), "s": float(f["plant.s"][i]), "x": float(f["plant.x"][i]),
+                    "y": float(f["plant.y"][i]), "psi": float(f["plant.psi"][i]), "rate": float(rate[i])}
+
+        if self.n == 0:
+            self.v0 = float(v[0])
+            self.at0 = _FromOnset(row(0), self.wheelbase, self.v_stop)
+            self.at0.add(*cols, first=0)
+        elif self.at0 is not None and self.onset is None:
+            self.at0.add(*cols, first=0)
+        if self.onset is None:
+            braking = np.flatnonzero(f["plant.p_master"] > 0.0)
+            if braking.size:
+                k = int(braking[0])
+                self.onset = _FromOnset(row(k), self.wheelbase, self.v_stop)
+                self.onset_t = float(t[k])
+                self.onset.add(*cols, first=k)
+                if self.n + k > 0:
+                    self.at0 = None
+        else:
+            self.onset.add(*cols, first=0)
+        self._window(f, t, v)
+        self._whole_run(f, t, v)
+        self.n += len(t)
+
+    def _whole_run(self, f: dict[str, np.ndarray], t: np.ndarray, v: np.ndarray) -> None:
+        slip_max = np.max(np.vstack([f[f"plant.slip_{i}"] for i in WHEELS]), axis=0)
+        locked = (slip_max > LOCK_SLIP) & (v > LOCK_MIN_SPEED)
+        states = {i: np.where(f[f"abs.u_valve_{i}"] > 1.0 / 3.0, 1, np.where(f[f"abs.u_valve_{i}"] < -1.0 / 3.0,
+                                                                               -1, 0)) for i in WHEELS}
+        te, le = t, locked
+        if self.prev is not None:
+            te, le = np.r_[self.prev["t"], t], np.r_[self.prev["locked"], locked]
+            for i in WHEELS:
+                states[i] = np.r_[self.prev[i], states[i]]
+        self.lock_time += float(np.sum(np.diff(te)[le[:-1]]))
+        self.switches += sum(int(np.count_nonzero(np.diff(states[i]))) for i in WHEELS)
+        self.prev = {"t": float(t[-1]), "locked": bool(locked[-1]), **{i: int(states[i][-1]) for i in WHEELS}}
+
+    def _window(self, f: dict[str, np.ndarray], t: np.ndarray, v: np.ndarray) -> None:
+        self.last = {"t": float(t[-1]), "v": float(v[-1]),
+                     **{i: (bool(f[f"abs.abs_active_{i}"][-1] > 0.5),
+                            float(f[f"plant.slip_{i}"][-1] - f[f"plant.slip_peak_{i}"][-1])) for i in WHEELS}}
+        if self.win == "after":
+            return
+        a = 0
+        if self.win == "before":
+            start = np.flatnonzero(v <= 0.9 * self.v0)
+            if not start.size:
+                return
+            a = int(start[0])
+            self.win, self.win_a = "in", (float(t[a]), float(v[a]))
+        end = np.flatnonzero(v[a:] <= 0.1 * self.v0)
+        b = a + int(end[0]) + 1 if end.size else len(t)
+        w = slice(a, b)
+        fx = sum(np.abs(f[f"plant.Fx_{i}"][w]) for i in WHEELS)
+        fxy = sum(np.hypot(f[f"plant.Fx_{i}"][w], f[f"plant.Fy_{i}"][w]) for i in WHEELS)
+        avail = sum(f[f"plant.mu_peak_{i}"][w] * f[f"plant.Fz_{i}"][w] for i in WHEELS)
+        tw = t[w]
+        if self.win_prev is not None:
+            pt, pfx, pfxy, pav = self.win_prev
+            tw, fx, fxy, avail = np.r_[pt, tw], np.r_[pfx, fx], np.r_[pfxy, fxy], np.r_[pav, avail]
+        self.fx += _trapz(fx, tw)
+        self.fxy += _trapz(fxy, tw)
+        self.avail += _trapz(avail, tw)
+        self.win_prev = (float(tw[-1]), float(fx[-1]), float(fxy[-1]), float(avail[-1]))
+        for i in WHEELS:
+            err = f[f"plant.slip_{i}"][w] - f[f"plant.slip_peak_{i}"][w]
+            self.err2[i] += float(np.sum(err ** 2))
+            self.active[i] = self.active[i] or bool(np.any(f[f"abs.abs_active_{i}"][w] > 0.5))
+        self.cnt += b - a
+        self.win_b = (float(t[b - 1]), float(v[b - 1]))
+        if end.size:
+            self.win = "after"
 
     def result(self) -> dict[str, float | bool | None]:
-        m = np.concatenate(self.blocks) if self.blocks else np.zeros((0, len(self.cols)))
-        return compute_kpis({n: m[:, i] for i, n in enumerate(self.names)}, v_stop=self.v_stop,
-                            wheelbase=self.wheelbase)
+        if self.missing:
+            raise KpiError(f"cannot compute KPIs, signals missing: {', '.join(self.missing)}")
+        if self.n < 2:
+            raise KpiError("cannot compute KPIs from fewer than two samples")
+        o = self.onset or self.at0
+        assert o is not None
+        if self.win == "before":   # the speed never fell to 0.9 v0: the window is the last sample
+            lw = self.last
+            controlled = [i for i in WHEELS if lw[i][0]] or list(WHEELS)
+            err2 = [lw[i][1] ** 2 for i in controlled]
+            slip_rms = float(np.sqrt(np.mean(err2)))
+            adhesion = combined = decel = math.nan
+        else:
+            controlled = [i for i in WHEELS if self.active[i]] or list(WHEELS)
+            slip_rms = math.sqrt(sum(self.err2[i] for i in controlled) / (self.cnt * len(controlled)))
+            adhesion = self.fx / self.avail if self.avail > 0.0 else math.nan
+            combined = self.fxy / self.avail if self.avail > 0.0 else math.nan
+            (ta, va), (tb, vb) = self.win_a, self.win_b
+            decel = (va - vb) / (tb - ta) if tb - ta > 0 else math.nan
+        t_end, s_end = o.end if o.end is not None else o.last
+        return {
+            "stopping_distance_m": s_end - o.s_on,
+            "stopping_time_s": t_end - o.t_on,
+            "mean_decel_mps2": decel,
+            "adhesion_utilisation": adhesion,
+            "combined_utilisation": combined,
+            "slip_rms_error": slip_rms,
+            "wheel_lock_time_s": self.lock_time,
+            "yaw_deviation_deg": math.degrees(o.yaw_dev),
+            "yaw_angle_deg": math.degrees(o.yaw_angle),
+            "sideslip_max_deg": math.degrees(o.sideslip) if o.sideslip > -math.inf else math.nan,
+            "lateral_deviation_m": o.lat,
+            "valve_switches": self.switches,
+            "v0_mps": self.v0,
+            "brake_onset_s": o.t_on,
+            "stopped": o.end is not None,
+        }

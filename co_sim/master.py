@@ -326,7 +326,7 @@ class _LapSink:
 
 class _StopSink:
     def __init__(self, scn: Scenario, lay: Layout):
-        self.kpis = StopKpis(lay.names, v_stop=scn.v_stop,
+        self.kpis = StopKpis(lay.names, v_stop=scn.v_stop,  # accumulated: memory independent of the duration
                              wheelbase=float(scn.parameters["plant"].get("wheelbase", WHEELBASE)))
 
     def add_block(self, block: np.ndarray, k0: int, last: bool) -> None:

@@ -13,7 +13,7 @@ import pytest
 import scipy.io
 
 from co_sim import master
-from co_sim.kpi import LapKpis, compute_lap_kpis, read_track
+from co_sim.kpi import LapKpis, StopKpis, compute_kpis, compute_lap_kpis, read_track
 from co_sim.master import SimulationError, run
 from co_sim.results import read_csv
 from co_sim.scenario import ScenarioError, load_scenario
@@ -144,6 +144,29 @@ def test_lap_kpis_accumulated_in_blocks_equal_one_block():
         for k, v in whole.items():
             assert blocks[k] == pytest.approx(v, rel=1e-12, abs=1e-12), k
         assert whole["lap_time_s"] == pytest.approx(25.0) and whole["distance_m"] == pytest.approx(250.0)
+
+
+@pytest.mark.parametrize("ov", [{}, {"stop.t_max": 0.5}, {"driver.pressure_bar": 0.0, "stop.t_max": 0.3},
+                                {"driver.t_brake": 0.0, "driver.ramp_s": 0.0, "driver.steer_deg": 2.0}],
+                         ids=["stop", "window_not_closed", "never_brakes", "brakes_at_0_in_a_turn"])
+def test_braking_kpis_accumulated_in_blocks_equal_compute_kpis(ov):
+    """The streamed braking KPIs (any block sizes) against compute_kpis on the whole record at once."""
+    scn = load_scenario(SCEN / "default.toml", overrides=ov)
+    d = run(scn, compute=False).data
+    ref = compute_kpis(d, v_stop=scn.v_stop)
+    m = np.ascontiguousarray(d).view(np.float64).reshape(len(d), -1)
+    rng = np.random.default_rng(1)
+    for cuts in ([], sorted(rng.choice(np.arange(1, len(d)), size=7, replace=False))):
+        acc = StopKpis(list(d.dtype.names), v_stop=scn.v_stop)
+        for a, b in zip([0, *cuts], [*cuts, len(d)], strict=True):
+            acc.add_block(m[a:b])
+        got = acc.result()
+        assert got.keys() == ref.keys()
+        for k, v in ref.items():
+            if isinstance(v, float) and np.isnan(v):
+                assert np.isnan(got[k]), k
+            else:
+                assert got[k] == pytest.approx(v, rel=1e-10, abs=1e-12), k
 
 
 def test_killed_run_leaves_no_file_and_no_progress_bar_when_piped(tmp_path):
