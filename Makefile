@@ -130,7 +130,7 @@ cross-check: fmus
 # Long checks, not part of `make test`.
 # Issue 10's targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
 # targets)" of BENCHMARKS.md (written also when a target is missed; then make reports the failure).
-targets: fmus ssp
+targets: fmus ssp cloop
 	$(PY) -m co_sim targets --workers 2 --out out/targets --benchmarks BENCHMARKS.md
 
 fuzz: fmus
