@@ -55,7 +55,8 @@ def library() -> ctypes.CDLL:
     if _LIB is None:
         if not LIBRARY.is_file():
             raise SimulationError(f"the compiled stepping loop {LIBRARY} is missing: build it with `make` "
-                                  "(or run with loop='python')")
+                                  "(or use the Python loop: --loop python, run(..., loop='python') or "
+                                  "CO_SIM_LOOP=python)")
         lib = ctypes.CDLL(str(LIBRARY))
         lib.cs_run.argtypes = [POINTER(CsLoop)]
         lib.cs_run.restype = c_int
