@@ -118,6 +118,20 @@ def test_failing_fmi_call_names_component_call_status_and_time(tmp_path, system,
         assert inst.c is None
 
 
+def test_missing_library_and_bad_loop_are_clear_errors(tmp_path, system, monkeypatch):
+    from co_sim import cloop
+
+    scn = load_scenario(_write(tmp_path, "s.toml", BASE + "[stop]\nt_max = 0.05\n"), system=system)
+    monkeypatch.setattr(cloop, "LIBRARY", tmp_path / "nowhere" / "libstep_loop.so")
+    monkeypatch.setattr(cloop, "_LIB", None)
+    with pytest.raises(SimulationError, match="compiled stepping loop .*nowhere.* is missing: build it with `make`"):
+        run(scn)
+    assert run(scn, loop="python").meta["steps"] == 50      # the reference loop needs no library
+    monkeypatch.setenv("CO_SIM_LOOP", "fortran")
+    with pytest.raises(SimulationError, match="CO_SIM_LOOP='fortran': allowed: c, python"):
+        run(scn)
+
+
 def test_lap_kpis_accumulated_in_blocks_equal_one_block():
     """Block by block (any block sizes) the lap KPIs are those of the whole run at once."""
     tr = read_track(SCEN / "tracks" / "fsg.csv")
