@@ -328,6 +328,7 @@ def track_offsets(tr: Track, px: np.ndarray, py: np.ndarray, candidates: int = 8
     nseg = n if tr.closed else n - 1
     ex_all = np.roll(tr.x, -1) - tr.x
     ey_all = np.roll(tr.y, -1) - tr.y
+    l2_all = np.where(ex_all * ex_all + ey_all * ey_all > 0.0, ex_all * ex_all + ey_all * ey_all, 1.0)
     kq = min(candidates, n)
     _, near = cKDTree(np.column_stack([tr.x, tr.y])).query(np.column_stack([px, py]), k=kq)
     near = near.reshape(len(px), kq)
@@ -339,11 +340,16 @@ def track_offsets(tr: Track, px: np.ndarray, py: np.ndarray, candidates: int = 8
         seg = np.clip(seg, 0, nseg - 1)
     ax, ay = tr.x[seg], tr.y[seg]
     ex, ey = ex_all[seg], ey_all[seg]
-    l2 = np.where(ex * ex + ey * ey > 0.0, ex * ex + ey * ey, 1.0)
-    qx, qy = px[:, None], py[:, None]
-    u = np.clip(((qx - ax) * ex + (qy - ay) * ey) / l2, 0.0, 1.0)
-    dx, dy = qx - ax - u * ex, qy - ay - u * ey
-    d2 = dx * dx + dy * dy
+    # in place, operation for operation: u = clip(((q - a) . e) / |e|^2, 0, 1), d = q - a - u e
+    dx, dy = px[:, None] - ax, py[:, None] - ay
+    u = dx * ex
+    u += dy * ey
+    u /= l2_all[seg]
+    np.clip(u, 0.0, 1.0, out=u)
+    dx -= u * ex
+    dy -= u * ey
+    d2 = dx * dx
+    d2 += dy * dy
     j = np.argmin(d2, axis=1)
     r = np.arange(len(px))
     i0, uk = seg[r, j], u[r, j]
