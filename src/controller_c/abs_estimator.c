@@ -140,6 +140,31 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     }
 }
 
+/* Seeded from zeros (every wheel and the estimate exactly 0), then wheel speeds
+ * that no acceleration reaches in one tick: the zeros were no measurement (a
+ * master such as fmpy's simulate_ssp feeds 0 on the first step). Seed again
+ * from the wheels; rate-limited up from 0 the estimate read 17.6 m/s after 1 s
+ * at a true 27.8 m/s. A car pulling away from rest stays below the bound. */
+static void reseed_after_zeros(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    double v = 0.0;
+    int i;
+    if (s->v_hat != 0.0 || s->v_wref != 0.0) return;
+    for (i = 0; i < ABS_NW; i++)
+        if (s->w[i].omega_prev != 0.0) return;
+    /* the wheel reference of abs_estimator_step: a driven rear wheel spinning up
+     * at launch is no measure of the car's speed */
+    if (in->p_master > p->est_p_brake) {
+        for (i = 0; i < ABS_NW; i++)
+            if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
+    } else {
+        v = 0.5 * (in->omega[ABS_FL] + in->omega[ABS_FR]) * p->r_wheel;
+    }
+    if (!(v > (p->est_a_max + p->est_a_tol_up) * p->Ts)) return;
+    s->v_hat = s->v_wref = v;
+    for (i = 0; i < ABS_NW; i++) s->w[i].omega_prev = in->omega[i];
+}
+
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
     const double Ts = p->Ts, r = p->r_wheel;
@@ -147,6 +172,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
     double v_wheel = 0.0; /* road speed of the wheel reference */
     int i;
 
+    reseed_after_zeros(p, s, in);
     refer_wheels(p, s, in, 1);
     /* Braked, the fastest wheel is the least braked one. Unbraked, the rear
      * wheels are driven (they spin under traction), and the mean of the two
@@ -175,7 +201,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         k = wc;
         if (braking) {
             /* A wheel in ABS whose controller has asked for (nearly) no pressure,
-             * caliper empty, for est_anchor_tmax is unbraked and spun up: it rolls
+             * caliper empty, for est_free_time is unbraked and spun up: it rolls
              * at the car's speed. An estimate above it is too high (e.g. lifted
              * by a wheel's overshoot on a friction jump) and, left alone, would
              * keep the brakes released, since every wheel then looks slipping. */
@@ -183,7 +209,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
             for (i = 0; i < ABS_NW; i++) {
                 const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
                 s->t_free[i] = empty ? s->t_free[i] + Ts : 0.0;
-                if (s->t_free[i] >= p->est_anchor_tmax && i != s->anc.wheel) {
+                if (s->t_free[i] >= p->est_free_time && i != s->anc.wheel) {
                     const double vf = s->v_cg[i] / (1.0 - free_slip(p, -a));
                     if (vf > v_free) v_free = vf;
                 }
