@@ -1,4 +1,4 @@
-"""Command line: python -m co_sim {default,run,compare,sweep,targets,plot,tune,build-ssp}."""
+"""Command line: python -m co_sim {default,run,compare,sweep,targets,plot,tune,build-ssp,tire}."""
 
 from __future__ import annotations
 
@@ -235,6 +235,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--no-driver", dest="with_driver", action="store_const", const=False,
                    help="plant and controller only")
     p.set_defaults(func=cmd_build_ssp)
+    from .tire.cli import add_parser as add_tire_parser
+
+    add_tire_parser(sub)
     return ap
 
 
@@ -243,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     from .master import SimulationError
     from .scenario import ScenarioError
     from .system import SystemError_
+    from .tire import TireDataError
 
     ap = parser()
     a = ap.parse_args(argv)
@@ -250,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         a = ap.parse_args(["default"])
     try:
         return a.func(a)
-    except ScenarioError as e:
+    except (ScenarioError, TireDataError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except (SimulationError, SystemError_, KpiError, FileNotFoundError) as e:
