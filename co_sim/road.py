@@ -43,7 +43,7 @@ SURFACE_IDS: dict[str, int] = {name: i + 1 for i, name in enumerate(BURCKHARDT)}
 SURFACE_NAMES: dict[int, str] = {i: name for name, i in SURFACE_IDS.items()}
 MF_REFERENCE = "dry_asphalt"
 
-TIRE_MODELS: dict[str, int] = {"mf": 1, "burckhardt": 2}
+TIRE_MODELS: dict[str, int] = {"mf": 1, "burckhardt": 2, "nn": 3}
 
 
 class RoadError(ValueError):

@@ -39,7 +39,7 @@ Example (all keys optional; defaults in brackets)::
     #   mu = 1.5
 
     [road]
-    tire_model = "mf"                    # mf | burckhardt [FMU start]
+    tire_model = "mf"                    # mf | burckhardt | nn [FMU start]
     reference = "dry_asphalt"            # Burckhardt reference surface [grippiest named surface]
     segments = [{start = 0.0, surface = "dry_asphalt"},
                 {start = 30.0, left = "dry_asphalt", right = "ice"}]   # surface: name or friction scale

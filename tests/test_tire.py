@@ -64,6 +64,25 @@ class MfCoeffs(ct.Structure):
     _fields_ = [(n, ct.c_double) for n in MF_FIELDS]
 
 
+NN_MAXW, NN_MAXL = 16, 4  # TIRE_NN_MAXW, TIRE_NN_MAXL of tire.h
+
+
+class TireNN(ct.Structure):
+    _fields_ = [
+        ("n_layers", ct.c_int),
+        ("width", ct.c_int * (NN_MAXL + 1)),
+        ("W", (ct.c_double * (NN_MAXW * NN_MAXW)) * NN_MAXL),
+        ("b", (ct.c_double * NN_MAXW) * NN_MAXL),
+        ("x_off", ct.c_double * 3),
+        ("x_scale", ct.c_double * 3),
+        ("x_lo", ct.c_double * 3),
+        ("x_hi", ct.c_double * 3),
+        ("y_off", ct.c_double * 2),
+        ("y_scale", ct.c_double * 2),
+        ("fnomin", ct.c_double),
+    ]
+
+
 class TireModel(ct.Structure):
     _fields_ = [
         ("model", ct.c_int),
@@ -73,7 +92,16 @@ class TireModel(ct.Structure):
         ("c3", ct.c_double),
         ("surface", ct.c_int),
         ("mu_stiffness_exp", ct.c_double),
+        ("fitted", ct.c_int),
+        ("c4", ct.c_double),
+        ("fnomin", ct.c_double),
+        ("s_max", ct.c_double),
+        ("lmu", ct.c_double),
+        ("nn", TireNN),
     ]
+
+
+TIRE_SOURCES = [SRC / "tire.c", SRC / "tire_nn.c", SRC / "tire_files.c"]
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +114,7 @@ def build(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def lib(build: Path) -> ct.CDLL:
     so = build / "libtire.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", str(SRC / "tire.c"), "-lm", "-o", str(so)], check=True)
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *map(str, TIRE_SOURCES), "-lm", "-o", str(so)], check=True)
     L = ct.CDLL(str(so))
     d, pd = ct.c_double, ct.POINTER(ct.c_double)
     L.tire_load_tir.argtypes = [ct.c_char_p, ct.POINTER(MfCoeffs), ct.c_char_p, ct.c_size_t]
@@ -254,9 +282,10 @@ def burck_mu(c: tuple[float, float, float], s: np.ndarray) -> np.ndarray:
 
 def test_compiles_cleanly_with_project_flags(build: Path) -> None:
     obj = build / "tire_strict.o"
-    cmd = ["gcc", *STRICT, "-fvisibility=hidden", "-fPIC", "-c", str(SRC / "tire.c"), "-o", str(obj)]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    assert r.returncode == 0 and r.stderr == "", r.stderr
+    for src in TIRE_SOURCES:
+        cmd = ["gcc", *STRICT, "-fvisibility=hidden", "-fPIC", "-c", str(src), "-o", str(obj)]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
 
 
 def test_struct_layout_matches_header(build: Path) -> None:
@@ -265,7 +294,8 @@ def test_struct_layout_matches_header(build: Path) -> None:
     lines = ["#include <stdio.h>", "#include <stddef.h>", '#include "tire.h"', "int main(void) {"]
     lines += [f'printf("%zu\\n", offsetof(MfCoeffs, {n}));' for n in MF_FIELDS]
     lines += ['printf("%zu\\n", sizeof(MfCoeffs));']
-    for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp"):
+    for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp", "fitted", "c4", "fnomin", "s_max",
+              "lmu", "nn"):
         lines.append(f'printf("%zu\\n", offsetof(TireModel, {n}));')
     lines += ['printf("%zu\\n", sizeof(TireModel));', "return 0; }"]
     prog.write_text("\n".join(lines))
@@ -273,7 +303,8 @@ def test_struct_layout_matches_header(build: Path) -> None:
     subprocess.run(["gcc", *STRICT, f"-I{SRC}", str(prog), "-o", str(exe)], check=True)
     got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
     want = [getattr(MfCoeffs, n).offset for n in MF_FIELDS] + [ct.sizeof(MfCoeffs)]
-    want += [getattr(TireModel, n).offset for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp")]
+    want += [getattr(TireModel, n).offset for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp",
+                                                    "fitted", "c4", "fnomin", "s_max", "lmu", "nn")]
     want += [ct.sizeof(TireModel)]
     assert got == want
 
@@ -568,11 +599,13 @@ def test_bad_tir_missing_required_key(lib: ct.CDLL, tmp_path: Path) -> None:
 
 
 def test_bad_tir_wrong_fittyp(lib: ct.CDLL, tmp_path: Path) -> None:
+    """An unsupported FITTYP names what it found and every supported format (issue 11)."""
     text = R25B.read_text()
     n = _line_of(text, "FITTYP")
-    p = _write(tmp_path, "mf52.tir", re.sub(r"FITTYP(\s*)= 61", r"FITTYP\1= 6", text))
+    p = _write(tmp_path, "mf4.tir", re.sub(r"FITTYP(\s*)= 61", r"FITTYP\1= 4", text))
     rc, _, err = load(lib, p)
-    assert rc == -1 and f"mf52.tir:{n}:" in err and "FITTYP" in err and "61" in err
+    assert rc == -1 and f"mf4.tir:{n}:" in err and "FITTYP: 4" in err
+    assert all(f in err for f in ("MF 5.2", "PAC2002", "FITTYP 5, 6, 21", "MF 6.1 (FITTYP 61)", "MF 6.2 (FITTYP 62)"))
 
 
 def test_bad_tir_missing_file_and_other_errors(lib: ct.CDLL, tmp_path: Path) -> None:
@@ -607,7 +640,7 @@ def test_timing_report(build: Path) -> None:
             *STRICT,
             f"-I{SRC}",
             str(ROOT / "tests" / "c" / "tire_bench.c"),
-            str(SRC / "tire.c"),
+            *map(str, TIRE_SOURCES),
             "-lm",
             "-o",
             str(exe),

@@ -32,6 +32,7 @@ typedef struct {
     int analytic_jac;
     int fast_kernels;
     char tire_file[FMU_STRLEN];
+    char burckhardt_file[FMU_STRLEN];
     /* outputs */
     double v_x, v_y, yaw_rate, a_x, a_y, x, y, psi, s;
     double heave, pitch, roll;
@@ -125,12 +126,14 @@ static const FmuVar VARS[] = {
 
     /* ---- run parameters ---- */
     PAR("v0", OFF(v0), 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h", "Initial forward speed, wheels rolling freely, ride in equilibrium"),
-    IPAR("tire_model", OFF(tire_model), 1, 1, 2, "Tyre force model: 1 Magic Formula 6.1 (tire_file), 2 Burckhardt (surface)"),
+    IPAR("tire_model", OFF(tire_model), 1, 1, 3, "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, or burckhardt_file), 3 neural network (tire_file: weights from python -m co_sim tire fit --model nn)"),
     IPAR("surface", OFF(surface), 1, 1, 7, "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, 7 ice"),
     {"tire_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(tire_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
-     "MF 6.1 .tir file; a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
+     "Tyre file: a .tir (tire_model 1) or NN weights .toml (tire_model 3); a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
+    {"burckhardt_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(burckhardt_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
+     "tire_model 2: fitted Burckhardt coefficients (.toml from python -m co_sim tire fit --model burckhardt), scaled by mu_scale_tire like the MF; empty: the surface table", ""},
     IPAR("mf_offsets", OFF(mf_offsets), 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
-    PAR("mu_scale_tire", OFF(mu_scale_tire), 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road)"),
+    PAR("mu_scale_tire", OFF(mu_scale_tire), 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road), and in the same way to the fitted NN and Burckhardt-file tyres"),
     PAR("mu_stiffness_exp", OFF(mu_stiffness_exp), 0.44, 0.0, 1.0, "1", NULL, "MF tyre: exponent q of the slip stiffness on a road of friction scale mu, K = K_ref mu^q, so the peak slip scales as mu^(1-q); 0.44 fits Burckhardt's dry/wet asphalt and snow, 0 = friction scaling alone, 1 = Pacejka's similarity"),
     IPAR("max_steps", OFF(max_steps), 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
     IPAR("analytic_jac", OFF(analytic_jac), 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences), 0: CVODE difference quotients"),
@@ -281,34 +284,60 @@ static FmuStatus setup_solver(FmuInstance *inst)
     return FMU_OK;
 }
 
+/* A relative file name is looked up in the FMU's resources. */
+static void resource_path(FmuInstance *inst, const char *name, char *path, size_t n)
+{
+    const char *rd = fmu_view(inst)->resource_dir;
+    if (name[0] == '/' || !rd || !rd[0])
+        snprintf(path, n, "%s", name);
+    else
+        snprintf(path, n, "%s%s", rd, name);
+}
+
 static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
 {
     PlantSys *s = &d->sys;
     char err[1200];
-    if (d->tire_model == TIRE_MF) {
-        char path[2 * FMU_STRLEN];
-        MfCoeffs mf;
-        const char *rd = fmu_view(inst)->resource_dir;
+    char path[2 * FMU_STRLEN];
+    s->tire.lmu = d->mu_scale_tire;
+    s->tire.fitted = 0;
+    s->tire.surface = d->surface;
+    s->tire.mu_stiffness_exp = d->mu_stiffness_exp;
+    if (d->tire_model == TIRE_MF || d->tire_model == TIRE_NN) {
+        const int mf = d->tire_model == TIRE_MF;
         if (d->tire_file[0] == '\0') {
-            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: empty file name (tire_model = 1 needs a .tir file)");
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: empty file name (tire_model = %d needs %s)",
+                    d->tire_model, mf ? "a .tir file" : "an NN weights file");
             return FMU_ERROR;
         }
-        if (d->tire_file[0] == '/' || !rd || !rd[0])
-            snprintf(path, sizeof path, "%s", d->tire_file);
-        else
-            snprintf(path, sizeof path, "%s%s", rd, d->tire_file);
-        tire_mf_defaults(&mf);
-        if (tire_load_tir(path, &mf, err, sizeof err) != 0) {
-            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: %s", err);
+        resource_path(inst, d->tire_file, path, sizeof path);
+        if (mf) {
+            MfCoeffs c;
+            tire_mf_defaults(&c);
+            if (tire_load_tir(path, &c, err, sizeof err) != 0) {
+                fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: %s", err);
+                return FMU_ERROR;
+            }
+            tire_mf_scale_friction(&c, d->mu_scale_tire, d->mu_scale_tire);
+            if (!d->mf_offsets) tire_mf_remove_offsets(&c);
+            tire_set_mf(&s->tire, &c);
+            fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: %s from %s, LMUX = LMUY = %g, slip stiffness x mu^%g",
+                    tire_tir_format_name(c.FITTYP), path, d->mu_scale_tire, d->mu_stiffness_exp);
+        } else {
+            if (tire_load_nn(path, &s->tire, err, sizeof err) != 0) {
+                fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file (tire_model = 3, a neural network): %s", err);
+                return FMU_ERROR;
+            }
+            fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: neural network from %s, friction x %g, slip stiffness x mu^%g",
+                    path, d->mu_scale_tire, d->mu_stiffness_exp);
+        }
+    } else if (d->burckhardt_file[0] != '\0') {
+        resource_path(inst, d->burckhardt_file, path, sizeof path);
+        if (tire_load_burckhardt_file(path, &s->tire, err, sizeof err) != 0) {
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "burckhardt_file: %s", err);
             return FMU_ERROR;
         }
-        tire_mf_scale_friction(&mf, d->mu_scale_tire, d->mu_scale_tire);
-        if (!d->mf_offsets) tire_mf_remove_offsets(&mf);
-        tire_set_mf(&s->tire, &mf);
-        s->tire.surface = d->surface;
-        s->tire.mu_stiffness_exp = d->mu_stiffness_exp;
-        fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: MF 6.1 from %s, LMUX = LMUY = %g, slip stiffness x mu^%g", path,
-                d->mu_scale_tire, d->mu_stiffness_exp);
+        fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: Burckhardt fit from %s, friction x %g", path, d->mu_scale_tire);
     } else {
         if (tire_set_burckhardt(&s->tire, d->surface) != 0) {
             fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "surface: %d is not a Burckhardt surface (allowed 1..7)",
@@ -434,7 +463,7 @@ static FmuStatus plant_state_restored(FmuInstance *inst)
 const FmuModel fmu_model = {
     "VehiclePlant",
     NULL,
-    "FS electric car: body, ride, wheels, MF 6.1 / Burckhardt tyres, ABS brake hydraulics; CVODE inside",
+    "FS electric car: body, ride, wheels, Magic Formula / Burckhardt / neural-network tyres, ABS brake hydraulics; CVODE inside",
     "FS ABS toolchain",
     "1.0",
     VARS,

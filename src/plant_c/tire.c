@@ -82,6 +82,40 @@ static void burckhardt_forces(const TireModel *t, double kappa, double sa, doubl
     *Fy = -f * sa * Fz;
 }
 
+/* Load factor of a fitted curve, on the plant's saturated load increment, floored at 0. */
+static double dfz_used(double dfz);
+static double burckhardt_load_factor(const TireModel *t, double Fz)
+{
+    const double f = 1.0 + t->c4 * dfz_used((Fz - t->fnomin) / t->fnomin);
+    return f > 0.0 ? f : 0.0;
+}
+
+/* mu at slip s of a fitted curve, s saturating beyond s_max (C2 tanh, 5 % of s_max) */
+static double burckhardt_mu_sat(const TireModel *t, double s)
+{
+    const double w = 0.05 * t->s_max;
+    if (s > t->s_max) s = t->s_max + w * tanh((s - t->s_max) / w);
+    return t->c1 * (1.0 - exp(-t->c2 * s)) - t->c3 * s;
+}
+
+/* A fitted curve (tire.h): lam F(kappa / lk); the slip magnitude s scales as kappa does. */
+static void burckhardt_fitted_forces(const TireModel *t, double kappa, double sa, double Fz, double mus, double ks,
+                                     double *Fx, double *Fy)
+{
+    const double lam = t->lmu * mus;
+    double lk, s, f;
+    *Fx = *Fy = 0.0;
+    if (!(lam > 0.0) || !(ks > 0.0)) return;
+    lk = lam / ks;
+    s = sqrt(kappa * kappa + sa * sa) / lk;
+    /* beyond the measured slip: mu(s_sat) / s */
+    f = s <= t->s_max ? burckhardt_mu_over_s(t->c1, t->c2, t->c3, s) : burckhardt_mu_sat(t, s) / s;
+    f *= burckhardt_load_factor(t, Fz);
+    if (f < 0.0) f = 0.0;
+    *Fx = lam * f * kappa / lk * Fz;
+    *Fy = -lam * f * sa / lk * Fz;
+}
+
 static void burckhardt_peak(const TireModel *t, double mus, double *mu_peak, double *slip_peak)
 {
     const double c1 = t->c1, c2 = t->c2, c3 = t->c3;
@@ -369,7 +403,8 @@ double tire_mu_stiffness_factor(const TireModel *t, double mu_scale)
 {
     const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
     const double q = t->mu_stiffness_exp;
-    if (t->model != TIRE_MF || q == 0.0 || mus == 1.0) return 1.0;
+    const int scaled = t->model == TIRE_MF || t->model == TIRE_NN || (t->model == TIRE_BURCKHARDT && t->fitted);
+    if (!scaled || q == 0.0 || mus == 1.0) return 1.0;
     return pow(mus, q);
 }
 
@@ -387,7 +422,13 @@ static void forces_tan_k(const TireModel *t, double kappa, double tan_alpha, dou
     else if (t->model == TIRE_BURCKHARDT) {
         const double sa = fabs(tan_alpha) < 1e150 ? tan_alpha / sqrt(1.0 + tan_alpha * tan_alpha)
                                                   : (tan_alpha > 0.0 ? 1.0 : -1.0);
-        burckhardt_forces(t, kappa, sa, Fz, mus, Fx, Fy);
+        if (t->fitted)
+            burckhardt_fitted_forces(t, kappa, sa, Fz, mus, k_scale, Fx, Fy);
+        else
+            burckhardt_forces(t, kappa, sa, Fz, mus, Fx, Fy);
+    }
+    else if (t->model == TIRE_NN) {
+        tire_nn_forces(t, kappa, tan_alpha, Fz, mus, k_scale, Fx, Fy);
     }
 }
 
@@ -400,7 +441,7 @@ void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double 
 void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
                  double *Fx, double *Fy)
 {
-    if (t->model == TIRE_BURCKHARDT) { /* any alpha: sin(alpha) directly */
+    if (t->model == TIRE_BURCKHARDT && !t->fitted) { /* any alpha: sin(alpha) directly */
         const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
         *Fx = 0.0;
         *Fy = 0.0;
@@ -445,19 +486,54 @@ void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_p
         if (t->mf.FNOMIN * t->mf.LFZO > 0.0)
             mf_peak(&t->mf, Fz, mus, tire_mu_stiffness_factor(t, mus), hint, mu_peak, slip_peak);
     }
-    else if (t->model == TIRE_BURCKHARDT)
+    else if (t->model == TIRE_BURCKHARDT && !t->fitted)
         burckhardt_peak(t, mus, mu_peak, slip_peak);
+    else if (t->model == TIRE_BURCKHARDT) { /* the base curve's peak, scaled (tire.h) */
+        const double ks = tire_mu_stiffness_factor(t, mus), lam = t->lmu * mus;
+        double s0, lk;
+        if (!(lam > 0.0)) return;
+        lk = lam / ks;
+        burckhardt_peak(t, 1.0, mu_peak, &s0);
+        if (s0 > t->s_max || s0 * lk > 1.0) { /* beyond the measured slip or beyond locked: the end */
+            s0 = 1.0 / lk;
+            *mu_peak = burckhardt_mu_sat(t, s0);
+        }
+        *mu_peak = *mu_peak > 0.0 ? lam * *mu_peak * burckhardt_load_factor(t, Fz) : 0.0;
+        *slip_peak = s0 * lk;
+    }
+    else if (t->model == TIRE_NN)
+        tire_nn_peak(t, Fz, mus, tire_mu_stiffness_factor(t, mus), hint, mu_peak, slip_peak);
 }
 
 /* ------------------------------------------------------------------ .tir reader */
 
-enum { SEC_MODEL, SEC_DIMENSION, SEC_VERTICAL, SEC_SCALING, SEC_LONG, SEC_LAT, SEC_N };
+enum { SEC_MODEL, SEC_DIMENSION, SEC_VERTICAL, SEC_SCALING, SEC_LONG, SEC_LAT, SEC_UNITS, SEC_N };
 
 static const char *const section_names[SEC_N] = {
     "MODEL", "DIMENSION", "VERTICAL", "SCALING_COEFFICIENTS", "LONGITUDINAL_COEFFICIENTS",
-    "LATERAL_COEFFICIENTS",
+    "LATERAL_COEFFICIENTS", "UNITS",
 };
-static const int section_required[SEC_N] = {1, 0, 1, 0, 1, 1};
+static const int section_required[SEC_N] = {1, 0, 1, 0, 1, 1, 0};
+
+/* Text keys that decide the format and the units (not coefficients). */
+enum { S_FORMAT, S_LENGTH, S_FORCE, S_ANGLE, S_TIME, S_N };
+static const struct { int sec; const char *key; } str_keys[S_N] = {
+    {SEC_MODEL, "PROPERTY_FILE_FORMAT"}, {SEC_UNITS, "LENGTH"}, {SEC_UNITS, "FORCE"}, {SEC_UNITS, "ANGLE"},
+    {SEC_UNITS, "TIME"},
+};
+#define TIR_STR_LEN 64
+
+#define TIR_SUPPORTED "supported: MF 5.2 and PAC2002 (FITTYP 5, 6, 21, or PROPERTY_FILE_FORMAT 'PAC2002' / " \
+                      "'MF_05'), MF 6.1 (FITTYP 61), MF 6.2 (FITTYP 62)"
+
+const char *tire_tir_format_name(double fittyp)
+{
+    if (fittyp == 5.0) return "MF 5.2";
+    if (fittyp == 6.0 || fittyp == 21.0) return "PAC2002";
+    if (fittyp == 61.0) return "MF 6.1";
+    if (fittyp == 62.0) return "MF 6.2";
+    return "unknown";
+}
 
 enum { K_NUM = 0, K_REQ = 1, K_SIDE = 2 };
 
@@ -466,7 +542,7 @@ typedef struct { int sec; const char *key; size_t off; int flags; } KeyDef;
 #define KD(sec, name, flags) {sec, #name, offsetof(MfCoeffs, name), flags}
 
 static const KeyDef key_table[] = {
-    KD(SEC_MODEL, FITTYP, K_REQ), KD(SEC_MODEL, TYRESIDE, K_SIDE), KD(SEC_MODEL, LONGVL, K_NUM),
+    KD(SEC_MODEL, FITTYP, K_NUM), KD(SEC_MODEL, TYRESIDE, K_SIDE), KD(SEC_MODEL, LONGVL, K_NUM),
     KD(SEC_MODEL, VXLOW, K_NUM),
     KD(SEC_DIMENSION, UNLOADED_RADIUS, K_NUM),
     KD(SEC_VERTICAL, FNOMIN, K_REQ),
@@ -485,7 +561,7 @@ static const KeyDef key_table[] = {
     KD(SEC_LONG, REX2, K_NUM), KD(SEC_LONG, RHX1, K_NUM),
     KD(SEC_LAT, PCY1, K_REQ), KD(SEC_LAT, PDY1, K_REQ), KD(SEC_LAT, PDY2, K_NUM),
     KD(SEC_LAT, PEY1, K_NUM), KD(SEC_LAT, PEY2, K_NUM), KD(SEC_LAT, PEY3, K_NUM),
-    KD(SEC_LAT, PKY1, K_REQ), KD(SEC_LAT, PKY2, K_REQ), KD(SEC_LAT, PKY4, K_REQ),
+    KD(SEC_LAT, PKY1, K_REQ), KD(SEC_LAT, PKY2, K_REQ), KD(SEC_LAT, PKY4, K_NUM),
     KD(SEC_LAT, PHY1, K_NUM), KD(SEC_LAT, PHY2, K_NUM), KD(SEC_LAT, PVY1, K_NUM),
     KD(SEC_LAT, PVY2, K_NUM), KD(SEC_LAT, RBY1, K_NUM), KD(SEC_LAT, RBY2, K_NUM),
     KD(SEC_LAT, RBY3, K_NUM), KD(SEC_LAT, RCY1, K_NUM), KD(SEC_LAT, REY1, K_NUM),
@@ -564,12 +640,93 @@ static int strip_comment(char *s)
 static const char *required_keys_of(int sec)
 {
     switch (sec) {
-    case SEC_MODEL: return "FITTYP";
+    case SEC_MODEL: return "FITTYP or PROPERTY_FILE_FORMAT";
     case SEC_VERTICAL: return "FNOMIN";
     case SEC_LONG: return "PCX1, PDX1, PKX1";
-    case SEC_LAT: return "PCY1, PDY1, PKY1, PKY2, PKY4";
+    case SEC_LAT: return "PCY1, PDY1, PKY1, PKY2 (and PKY4 for MF 6.x)";
     default: return "";
     }
+}
+
+static int key_line_of(const int *key_line, size_t off)
+{
+    size_t i;
+    for (i = 0; i < N_KEYS; i++)
+        if (key_table[i].off == off) return key_line[i];
+    return 0;
+}
+
+/* The format from FITTYP, else from PROPERTY_FILE_FORMAT; PKY4 as the format defines it. */
+static int tir_format(const char *path, MfCoeffs *mf, int fittyp_line, int pky4_line, int lat_line,
+                      const char *pff, int pff_line, char *err, size_t errlen)
+{
+    double ft = mf->FITTYP;
+    if (!fittyp_line) {
+        if (same_name(pff, "PAC2002")) ft = 6.0;
+        else if (same_name(pff, "MF_05") || same_name(pff, "MF_52")) ft = 5.0;
+        else if (same_name(pff, "MF_61")) ft = 61.0;
+        else if (same_name(pff, "MF_62")) ft = 62.0;
+        else if (pff_line && !same_name(pff, "USER")) {
+            set_err(err, errlen, "%s:%d: format '%s' (PROPERTY_FILE_FORMAT) is not supported; " TIR_SUPPORTED, path,
+                    pff_line, pff);
+            return -1;
+        } else {
+            set_err(err, errlen, "%s: missing required key FITTYP in section [MODEL] (no PROPERTY_FILE_FORMAT "
+                    "naming the format either); " TIR_SUPPORTED, path);
+            return -1;
+        }
+    } else if (strcmp(tire_tir_format_name(ft), "unknown") == 0) {
+        set_err(err, errlen, "%s:%d: key FITTYP: %g%s%s%s is not supported; " TIR_SUPPORTED, path, fittyp_line, ft,
+                pff_line ? " (PROPERTY_FILE_FORMAT '" : "", pff_line ? pff : "", pff_line ? "')" : "");
+        return -1;
+    }
+    mf->FITTYP = ft;
+    if (ft < 61.0) {
+        mf->PKY4 = 2.0; /* MF 5.x / PAC2002: Kya = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0))) */
+    } else if (!pky4_line) {
+        set_err(err, errlen, "%s:%d: missing required key PKY4 in section [LATERAL_COEFFICIENTS] (starting here; "
+                "%s needs it)", path, lat_line, tire_tir_format_name(ft));
+        return -1;
+    }
+    return 0;
+}
+
+typedef struct { const char *name; double f; } UnitDef;
+
+static int unit_factor(const char *path, const char *key, const char *v, int line, const UnitDef *u,
+                       const char *allowed, double *f, char *err, size_t errlen)
+{
+    if (!line) { *f = 1.0; return 0; } /* not given: SI */
+    for (; u->name; u++)
+        if (same_name(v, u->name)) { *f = u->f; return 0; }
+    set_err(err, errlen, "%s:%d: key %s: unit '%s' is not supported; allowed: %s", path, line, key, v, allowed);
+    return -1;
+}
+
+/* [UNITS] as tools write them: lengths, forces and times to SI; coefficients are dimensionless. */
+static int tir_units(const char *path, MfCoeffs *mf, const char (*v)[TIR_STR_LEN], const int *line, char *err,
+                     size_t errlen)
+{
+    static const UnitDef len[] = {{"meter", 1.0}, {"metre", 1.0}, {"m", 1.0}, {"mm", 1e-3}, {"millimeter", 1e-3},
+                                  {"cm", 1e-2}, {"centimeter", 1e-2}, {"inch", 0.0254}, {"in", 0.0254},
+                                  {"foot", 0.3048}, {"ft", 0.3048}, {NULL, 0.0}};
+    static const UnitDef force[] = {{"newton", 1.0}, {"n", 1.0}, {"kn", 1e3}, {"kilonewton", 1e3},
+                                    {"lbf", 4.4482216152605}, {"pound_force", 4.4482216152605}, {NULL, 0.0}};
+    static const UnitDef time[] = {{"second", 1.0}, {"s", 1.0}, {"sec", 1.0}, {"millisecond", 1e-3},
+                                   {"ms", 1e-3}, {NULL, 0.0}};
+    static const UnitDef angle[] = {{"radians", 1.0}, {"radian", 1.0}, {"rad", 1.0}, {NULL, 0.0}};
+    double fl, ff, ft, fa;
+    if (unit_factor(path, "LENGTH", v[S_LENGTH], line[S_LENGTH], len, "meter, mm, cm, inch, foot", &fl, err, errlen) ||
+        unit_factor(path, "FORCE", v[S_FORCE], line[S_FORCE], force, "newton, kN, lbf", &ff, err, errlen) ||
+        unit_factor(path, "TIME", v[S_TIME], line[S_TIME], time, "second, millisecond", &ft, err, errlen) ||
+        unit_factor(path, "ANGLE", v[S_ANGLE], line[S_ANGLE], angle,
+                    "radians (the Magic Formula coefficients of angles are per radian)", &fa, err, errlen))
+        return -1;
+    mf->FNOMIN *= ff;
+    mf->UNLOADED_RADIUS *= fl;
+    mf->LONGVL *= fl / ft;
+    mf->VXLOW *= fl / ft;
+    return 0;
 }
 
 int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
@@ -580,7 +737,11 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
     int sec_line[SEC_N];
     int key_line[N_KEYS];
     MfCoeffs mf;
+    char str_val[S_N][TIR_STR_LEN];
+    int str_line[S_N];
 
+    memset(str_val, 0, sizeof str_val);
+    memset(str_line, 0, sizeof str_line);
     if (!path || !*path) {
         set_err(err, errlen, "tyre file: empty path (a TYDEX .tir file, MF 6.1, is required)");
         return -1;
@@ -647,6 +808,13 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
         *eq = '\0';
         key = trim(s);
         val = trim(eq + 1);
+        for (ki = 0; ki < S_N; ki++)
+            if (str_keys[ki].sec == sec && same_name(key, str_keys[ki].key)) break;
+        if (ki < S_N) {
+            snprintf(str_val[ki], TIR_STR_LEN, "%s", unquote(val));
+            str_line[ki] = lineno;
+            continue;
+        }
         for (ki = 0; ki < (int)N_KEYS; ki++)
             if (key_table[ki].sec == sec && same_name(key, key_table[ki].key)) {
                 kd = &key_table[ki];
@@ -683,14 +851,6 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
                 fclose(f);
                 return -1;
             }
-            if (kd->off == offsetof(MfCoeffs, FITTYP) && x != 61.0) {
-                set_err(err, errlen,
-                        "%s:%d: key FITTYP: unsupported value %g (this model implements MF 6.1, "
-                        "FITTYP = 61)",
-                        path, lineno, x);
-                fclose(f);
-                return -1;
-            }
             if ((kd->off == offsetof(MfCoeffs, FNOMIN) || kd->off == offsetof(MfCoeffs, LFZO)) &&
                 !(x > 0.0)) {
                 set_err(err, errlen, "%s:%d: key %s: %g must be > 0", path, lineno, kd->key, x);
@@ -720,6 +880,11 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
                     section_names[key_table[i].sec]);
             return -1;
         }
+    if (tir_format(path, &mf, key_line_of(key_line, offsetof(MfCoeffs, FITTYP)),
+                   key_line_of(key_line, offsetof(MfCoeffs, PKY4)), sec_line[SEC_LAT], str_val[S_FORMAT],
+                   str_line[S_FORMAT], err, errlen) != 0 ||
+        tir_units(path, &mf, (const char(*)[TIR_STR_LEN])str_val, str_line, err, errlen) != 0)
+        return -1;
     *mf_out = mf;
     return 0;
 }

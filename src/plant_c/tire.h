@@ -25,6 +25,8 @@
 
 #define TIRE_MF 1
 #define TIRE_BURCKHARDT 2
+#define TIRE_NN 3
+
 
 /* Burckhardt surfaces, parameter `surface` of the plant */
 enum { SURF_DRY_ASPHALT = 1, SURF_WET_ASPHALT, SURF_DRY_CONCRETE, SURF_DRY_COBBLESTONE,
@@ -57,25 +59,75 @@ typedef struct {
     double RBY1, RBY2, RBY3, RCY1, REY1, REY2, RHY1, RHY2, RVY1, RVY2, RVY4, RVY5, RVY6;
 } MfCoeffs;
 
-/* mu_stiffness_exp (q): MF only, see tire_mu_stiffness_factor; 0 = plain LMUX/LMUY scaling. */
+/* Neural-network tyre (tire_nn.c): inputs kappa, tan(alpha), dfz = (Fz - fnomin) / fnomin, tanh
+ * hidden layers, linear output (Fx/Fz, Fy/Fz). Fixed-size arrays keep TireModel flat. */
+#define TIRE_NN_MAXW 16 /* units per layer */
+#define TIRE_NN_MAXL 4  /* weight layers: up to 3 hidden + the output layer */
+typedef struct {
+    int n_layers;                   /* weight layers */
+    int width[TIRE_NN_MAXL + 1];    /* width[0] = 3 inputs, width[n_layers] = 2 outputs */
+    double W[TIRE_NN_MAXL][TIRE_NN_MAXW * TIRE_NN_MAXW]; /* row-major, width[l+1] x width[l] */
+    double b[TIRE_NN_MAXL][TIRE_NN_MAXW];
+    double x_off[3], x_scale[3], x_lo[3], x_hi[3], y_off[2], y_scale[2];
+    double fnomin;
+} TireNN;
+
+/* mu_stiffness_exp (q): see tire_mu_stiffness_factor; 0 = plain LMUX/LMUY scaling.
+ * Fitted curves (NN, Burckhardt from a file: fitted = 1) are scaled as the MF is by LMUX = lmu and
+ * a road scale mus: F(kappa, tan alpha) = lam F_fit(kappa / lk, tan alpha / lk) with lam = lmu mus,
+ * lk = lam / mus^q, which is exactly what LMUX/LMUY and the mus^q stiffness factor do to an MF
+ * curve without offsets (B = K / (C D)). The Burckhardt table (fitted = 0) keeps its own law. */
 typedef struct {
     int model;
     MfCoeffs mf;
     double c1, c2, c3;
     int surface;
     double mu_stiffness_exp;
+    int fitted;         /* Burckhardt: 1 = c1..c4 from a file (similarity scaling), 0 = table */
+    double c4, fnomin;  /* Burckhardt load factor 1 + c4 (Fz - fnomin) / fnomin (fitted only) */
+    double s_max;       /* fitted Burckhardt: largest measured slip; beyond, s saturates (C2 tanh, 5 %) */
+    double lmu;         /* fitted curves: belt-to-road friction scale (the plant's mu_scale_tire) */
+    TireNN nn;
 } TireModel; /* flat, memcpy-able */
 
 /* All coefficients 0, scaling factors 1, TYRESIDE LEFT, FITTYP 61 (what a .tir leaves unset). */
 void tire_mf_defaults(MfCoeffs *mf);
 
-/* Parse a TYDEX/MDI .tir (MF 6.1, FITTYP 61). Returns 0, or -1 with a message in err naming
- * file, line and key. Required: sections [MODEL], [VERTICAL], [LONGITUDINAL_COEFFICIENTS],
- * [LATERAL_COEFFICIENTS]; keys FITTYP (= 61), FNOMIN (> 0), PCX1, PDX1, PKX1, PCY1, PDY1, PKY1,
- * PKY2, PKY4. Other used keys are optional (0, scaling factors 1, LFZO > 0); keys the model does
+/* Parse a TYDEX/MDI .tir: MF 5.2 / PAC2002 (FITTYP 5, 6 or 21, or PROPERTY_FILE_FORMAT 'PAC2002' or
+ * 'MF_05' without FITTYP) or MF 6.1 / 6.2 (FITTYP 61, 62). At zero camber and nominal pressure the
+ * pure and combined slip equations the plant uses are the same in all of them, with PKY4 = 2 in
+ * MF 5.x / PAC2002 (sin(2 atan(.)) of their Kya; a PKY4 key there is ignored). Anything else
+ * (PAC89, PAC94, other FITTYP) is refused with a message naming the format found and the supported
+ * ones. [UNITS] LENGTH/FORCE/TIME convert FNOMIN, UNLOADED_RADIUS, LONGVL to SI; ANGLE must be
+ * radians. Returns 0, or -1 with a message in err naming file, line and key. Required: sections
+ * [MODEL], [VERTICAL], [LONGITUDINAL_COEFFICIENTS], [LATERAL_COEFFICIENTS]; keys FITTYP (or
+ * PROPERTY_FILE_FORMAT as above), FNOMIN (> 0), PCX1, PDX1, PKX1, PCY1, PDY1, PKY1, PKY2 and, for
+ * MF 6.x, PKY4. Other used keys are optional (0, scaling factors 1, LFZO > 0); keys the model does
  * not use are not looked at. UNLOADED_RADIUS missing -> 0 (the caller uses its own radius).
- * On error *mf is left untouched. */
+ * mf->FITTYP holds the format (5, 6, 21, 61, 62). On error *mf is left untouched. */
 int tire_load_tir(const char *path, MfCoeffs *mf, char *err, size_t errlen);
+
+/* "MF 5.2", "PAC2002", "MF 6.1", "MF 6.2" for a FITTYP tire_load_tir accepts, else "unknown". */
+const char *tire_tir_format_name(double fittyp);
+
+/* Fitted models from the plain TOML files of `python -m co_sim tire fit` (tire_files.c).
+ * NN: format "fsabs-tire-nn", version 1; Burckhardt: format "fsabs-tire-burckhardt", version 1.
+ * On success t->model is set (TIRE_NN, or TIRE_BURCKHARDT with fitted = 1) and the fitted data
+ * loaded; t->lmu, surface and mu_stiffness_exp are left as they are. 0, or -1 with a message
+ * naming the file, line and key (t unchanged). */
+int tire_load_nn(const char *path, TireModel *t, char *err, size_t errlen);
+int tire_load_burckhardt_file(const char *path, TireModel *t, char *err, size_t errlen);
+
+/* NN (tire_nn.c): normalised outputs Fx/Fz, Fy/Fz at (kappa, tan alpha, Fz), no scaling; inputs
+ * beyond the training range [x_lo, x_hi] approach its edge plus 5 % of the range (C2 tanh), as the
+ * Python trainer does (co_sim/tire/nn.py). */
+void tire_nn_eval(const TireNN *nn, double kappa, double tan_alpha, double Fz, double *fxn, double *fyn);
+/* Forces and braking peak of the NN with the scaling of fitted curves (TireModel above); k_scale =
+ * tire_mu_stiffness_factor. Used by tire.c's dispatch. */
+void tire_nn_forces(const TireModel *t, double kappa, double tan_alpha, double Fz, double mus, double k_scale,
+                    double *Fx, double *Fy);
+void tire_nn_peak(const TireModel *t, double Fz, double mus, double k_scale, double slip_hint, double *mu_peak,
+                  double *slip_peak);
 
 /* Sets (replaces) the friction scaling factors LMUX and LMUY (the plant's belt-to-road factor). */
 void tire_mf_scale_friction(MfCoeffs *mf, double lmux, double lmuy);
