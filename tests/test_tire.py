@@ -605,7 +605,7 @@ def test_bad_tir_wrong_fittyp(lib: ct.CDLL, tmp_path: Path) -> None:
     p = _write(tmp_path, "mf4.tir", re.sub(r"FITTYP(\s*)= 61", r"FITTYP\1= 4", text))
     rc, _, err = load(lib, p)
     assert rc == -1 and f"mf4.tir:{n}:" in err and "FITTYP: 4" in err
-    assert all(f in err for f in ("MF 5.2", "PAC2002", "FITTYP 5, 6, 21", "MF 6.1 (FITTYP 61)", "MF 6.2 (FITTYP 62)"))
+    assert all(f in err for f in ("MF 5.2 / PAC2002 (FITTYP 6 or 21", "MF 6.1 (FITTYP 61)", "MF 6.2 (FITTYP 62)"))
 
 
 def test_bad_tir_missing_file_and_other_errors(lib: ct.CDLL, tmp_path: Path) -> None:

@@ -33,7 +33,7 @@ class Burckhardt:
 
     def mu(self, s, fz) -> np.ndarray:
         dfz = (np.asarray(fz, dtype=float) - self.fnomin) / self.fnomin
-        s = saturate(np.asarray(s, dtype=float), np.zeros(1), np.full(1, self.s_max))
+        s = saturate(np.asarray(s, dtype=float), 0.0, self.s_max)
         return (self.c1 * (1 - np.exp(-self.c2 * s)) - self.c3 * s) * (1 + self.c4 * dfz)
 
     def fx(self, kappa, fz) -> np.ndarray:

@@ -58,7 +58,7 @@ class Net:
         return self.normalised(np.zeros_like(a), np.tan(a), f)[:, 1] * f
 
 
-def saturate(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def saturate(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
     """Identity on [lo, hi], beyond it a C2 tanh approach to the edge plus SAT_WIDTH of the range:
     a network extrapolates wildly, a tyre beyond its measured slip or load keeps about the last
     measured force ratio."""
@@ -101,7 +101,7 @@ def _loss(theta: np.ndarray, layers: list[int], X: np.ndarray, T: np.ndarray, la
     return loss, g
 
 
-def train_nn(data: FitData, fnomin: float, hidden: tuple[int, ...] = (12, 12), seed: int = 0,
+def train_nn(data: FitData, fnomin: float, hidden: tuple[int, ...] = (10, 10), seed: int = 0,
              maxiter: int = 2000, max_rel_rms: float = 0.05) -> Net:
     if not 1 <= len(hidden) <= MAX_HIDDEN or any(not 1 <= h <= MAX_WIDTH for h in hidden):
         raise TireDataError(f"hidden layers {list(hidden)}: 1 to {MAX_HIDDEN} layers of 1 to {MAX_WIDTH} units")

@@ -101,11 +101,10 @@ def _unit(source: str, ch: str, unit: str) -> tuple[float, str]:
 
 def _columns_text(path: Path, sep: str | None) -> tuple[list[str], list[str], np.ndarray]:
     lines = path.read_text(encoding="latin-1").splitlines()
-    # the title line is optional in CSV; the names line is the first that holds ET and FZ
-    hdr = next((i for i, ln in enumerate(lines[:3])
-                if {"ET", "FZ"} <= {c.strip().strip('"') for c in ln.split(sep)}), None)
+    # the title line is optional in CSV; the names line is the first that holds ET
+    hdr = next((i for i, ln in enumerate(lines[:3]) if "ET" in {c.strip().strip('"') for c in ln.split(sep)}), None)
     if hdr is None:
-        raise TireDataError(f"{path}: no channel-name line with ET and FZ in the first three lines "
+        raise TireDataError(f"{path}: no channel-name line with ET in the first three lines "
                             "(expected: title, channel names, units, then rows)")
     names = [c.strip().strip('"') for c in lines[hdr].split(sep)]
     if hdr + 1 >= len(lines):

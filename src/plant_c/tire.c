@@ -523,13 +523,12 @@ static const struct { int sec; const char *key; } str_keys[S_N] = {
 };
 #define TIR_STR_LEN 64
 
-#define TIR_SUPPORTED "supported: MF 5.2 and PAC2002 (FITTYP 5, 6, 21, or PROPERTY_FILE_FORMAT 'PAC2002' / " \
-                      "'MF_05'), MF 6.1 (FITTYP 61), MF 6.2 (FITTYP 62)"
+#define TIR_SUPPORTED "supported: MF 5.2 / PAC2002 (FITTYP 6 or 21, or PROPERTY_FILE_FORMAT 'PAC2002'), " \
+                      "MF 6.1 (FITTYP 61), MF 6.2 (FITTYP 62)"
 
 const char *tire_tir_format_name(double fittyp)
 {
-    if (fittyp == 5.0) return "MF 5.2";
-    if (fittyp == 6.0 || fittyp == 21.0) return "PAC2002";
+    if (fittyp == 6.0 || fittyp == 21.0) return "MF 5.2 / PAC2002";
     if (fittyp == 61.0) return "MF 6.1";
     if (fittyp == 62.0) return "MF 6.2";
     return "unknown";
@@ -663,7 +662,6 @@ static int tir_format(const char *path, MfCoeffs *mf, int fittyp_line, int pky4_
     double ft = mf->FITTYP;
     if (!fittyp_line) {
         if (same_name(pff, "PAC2002")) ft = 6.0;
-        else if (same_name(pff, "MF_05") || same_name(pff, "MF_52")) ft = 5.0;
         else if (same_name(pff, "MF_61")) ft = 61.0;
         else if (same_name(pff, "MF_62")) ft = 62.0;
         else if (pff_line && !same_name(pff, "USER")) {

@@ -93,21 +93,21 @@ typedef struct {
 /* All coefficients 0, scaling factors 1, TYRESIDE LEFT, FITTYP 61 (what a .tir leaves unset). */
 void tire_mf_defaults(MfCoeffs *mf);
 
-/* Parse a TYDEX/MDI .tir: MF 5.2 / PAC2002 (FITTYP 5, 6 or 21, or PROPERTY_FILE_FORMAT 'PAC2002' or
- * 'MF_05' without FITTYP) or MF 6.1 / 6.2 (FITTYP 61, 62). At zero camber and nominal pressure the
- * pure and combined slip equations the plant uses are the same in all of them, with PKY4 = 2 in
- * MF 5.x / PAC2002 (sin(2 atan(.)) of their Kya; a PKY4 key there is ignored). Anything else
- * (PAC89, PAC94, other FITTYP) is refused with a message naming the format found and the supported
- * ones. [UNITS] LENGTH/FORCE/TIME convert FNOMIN, UNLOADED_RADIUS, LONGVL to SI; ANGLE must be
- * radians. Returns 0, or -1 with a message in err naming file, line and key. Required: sections
- * [MODEL], [VERTICAL], [LONGITUDINAL_COEFFICIENTS], [LATERAL_COEFFICIENTS]; keys FITTYP (or
+/* Parse a TYDEX/MDI .tir: MF 5.2 / PAC2002 (FITTYP 6 or 21, or PROPERTY_FILE_FORMAT 'PAC2002' without
+ * FITTYP) or MF 6.1 / 6.2 (FITTYP 61, 62). At zero camber and nominal pressure the pure and combined
+ * slip equations the plant uses are the same in all of them, with PKY4 = 2 in MF 5.2 / PAC2002
+ * (sin(2 atan(.)) of their Kya; a PKY4 key there is ignored). Anything else (PAC89, PAC94, other
+ * FITTYP) is refused with a message naming the format found and the supported ones. [UNITS]
+ * LENGTH/FORCE/TIME convert FNOMIN, UNLOADED_RADIUS, LONGVL, VXLOW to SI; ANGLE must be radians.
+ * Returns 0, or -1 with a message in err naming file, line and key. Required: sections [MODEL],
+ * [VERTICAL], [LONGITUDINAL_COEFFICIENTS], [LATERAL_COEFFICIENTS]; keys FITTYP (or
  * PROPERTY_FILE_FORMAT as above), FNOMIN (> 0), PCX1, PDX1, PKX1, PCY1, PDY1, PKY1, PKY2 and, for
  * MF 6.x, PKY4. Other used keys are optional (0, scaling factors 1, LFZO > 0); keys the model does
  * not use are not looked at. UNLOADED_RADIUS missing -> 0 (the caller uses its own radius).
- * mf->FITTYP holds the format (5, 6, 21, 61, 62). On error *mf is left untouched. */
+ * mf->FITTYP holds the format (6, 21, 61, 62). On error *mf is left untouched. */
 int tire_load_tir(const char *path, MfCoeffs *mf, char *err, size_t errlen);
 
-/* "MF 5.2", "PAC2002", "MF 6.1", "MF 6.2" for a FITTYP tire_load_tir accepts, else "unknown". */
+/* "MF 5.2 / PAC2002", "MF 6.1", "MF 6.2" for a FITTYP tire_load_tir accepts, else "unknown". */
 const char *tire_tir_format_name(double fittyp);
 
 /* Fitted models from the plain TOML files of `python -m co_sim tire fit` (tire_files.c).
