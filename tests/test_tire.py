@@ -64,7 +64,7 @@ class MfCoeffs(ct.Structure):
     _fields_ = [(n, ct.c_double) for n in MF_FIELDS]
 
 
-NN_MAXW, NN_MAXL = 16, 4  # TIRE_NN_MAXW, TIRE_NN_MAXL of tire.h
+NN_MAXW, NN_MAXL, NN_PEAK_N = 16, 4, 65  # TIRE_NN_MAXW, TIRE_NN_MAXL, TIRE_NN_PEAK_N of tire.h
 
 
 class TireNN(ct.Structure):
@@ -80,6 +80,10 @@ class TireNN(ct.Structure):
         ("y_off", ct.c_double * 2),
         ("y_scale", ct.c_double * 2),
         ("fnomin", ct.c_double),
+        ("peak_dfz0", ct.c_double),
+        ("peak_ddfz", ct.c_double),
+        ("peak_mu", ct.c_double * NN_PEAK_N),
+        ("peak_u", ct.c_double * NN_PEAK_N),
     ]
 
 

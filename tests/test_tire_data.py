@@ -425,3 +425,23 @@ def test_burckhardt_class_peak_closed_form() -> None:
     s = math.log(1.2801 * 23.99 / 0.52) / 23.99
     assert b.peak(1000.0) == pytest.approx((1.2801 * (1 - math.exp(-23.99 * s)) - 0.52 * s, s))
     assert TIRE_MF == 1
+
+
+def test_nn_peak_matches_a_dense_search(lib: ct.CDLL, net, tmp_path: Path) -> None:
+    """mu_peak/slip_peak of the NN (tabulated base peak, mapped by the scaling) against a dense grid of
+    the scaled forces themselves, on the plant's default scale 0.65, mu^0.44 and a low-friction road."""
+    p = tmp_path / "nn.toml"
+    write_nn(p, net, ["peak"])
+    t, err = TireModel(), ct.create_string_buffer(400)
+    assert lib.tire_load_nn(str(p).encode(), ct.byref(t), err, 400) == 0
+    t.lmu, t.mu_stiffness_exp = 0.65, 0.44
+    fx, fy, mu, s = ct.c_double(), ct.c_double(), ct.c_double(), ct.c_double()
+    k = np.linspace(-1.0, 0.0, 20001)
+    for mus in (1.0, 0.4):
+        for fz in (300.0, 900.0, 1500.0):
+            f = np.array([(lib.tire_forces(ct.byref(t), x, 0.0, fz, mus, ct.byref(fx), ct.byref(fy)), fx.value)[1]
+                          for x in k]) / -fz
+            s.value = 0.0
+            lib.tire_peak_long(ct.byref(t), fz, mus, ct.byref(mu), ct.byref(s))
+            i = int(np.argmax(f))
+            assert mu.value == pytest.approx(f[i], rel=2e-4) and s.value == pytest.approx(-k[i], abs=2e-3)

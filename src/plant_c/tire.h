@@ -63,6 +63,7 @@ typedef struct {
  * hidden layers, linear output (Fx/Fz, Fy/Fz). Fixed-size arrays keep TireModel flat. */
 #define TIRE_NN_MAXW 16 /* units per layer */
 #define TIRE_NN_MAXL 4  /* weight layers: up to 3 hidden + the output layer */
+#define TIRE_NN_PEAK_N 65 /* grid of the tabulated braking peak */
 typedef struct {
     int n_layers;                   /* weight layers */
     int width[TIRE_NN_MAXL + 1];    /* width[0] = 3 inputs, width[n_layers] = 2 outputs */
@@ -70,6 +71,11 @@ typedef struct {
     double b[TIRE_NN_MAXL][TIRE_NN_MAXW];
     double x_off[3], x_scale[3], x_lo[3], x_hi[3], y_off[2], y_scale[2];
     double fnomin;
+    /* braking peak of the unscaled network (lam = lk = 1) on a grid of dfz, filled by tire_load_nn:
+     * the scaling of fitted curves maps it exactly (mu x lam, slip x lk), so the plant's outputs
+     * interpolate instead of searching every time the load moves */
+    double peak_dfz0, peak_ddfz;
+    double peak_mu[TIRE_NN_PEAK_N], peak_u[TIRE_NN_PEAK_N];
 } TireNN;
 
 /* mu_stiffness_exp (q): see tire_mu_stiffness_factor; 0 = plain LMUX/LMUY scaling.
@@ -128,6 +134,8 @@ void tire_nn_forces(const TireModel *t, double kappa, double tan_alpha, double F
                     double *Fx, double *Fy);
 void tire_nn_peak(const TireModel *t, double Fz, double mus, double k_scale, double slip_hint, double *mu_peak,
                   double *slip_peak);
+/* Fills nn->peak_* (tire_load_nn calls it once). */
+void tire_nn_tabulate_peak(TireNN *nn);
 
 /* Sets (replaces) the friction scaling factors LMUX and LMUY (the plant's belt-to-road factor). */
 void tire_mf_scale_friction(MfCoeffs *mf, double lmux, double lmuy);

@@ -277,6 +277,7 @@ int tire_load_nn(const char *path, TireModel *t, char *err, size_t errlen)
         tf_fail(d, tf_get(d, "fnomin")->line, "key fnomin: %g must be > 0 [N]", nn.fnomin);
         goto done;
     }
+    tire_nn_tabulate_peak(&nn);
     t->model = TIRE_NN;
     t->nn = nn;
     rc = 0;
