@@ -22,7 +22,7 @@ LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean
+.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check clean tire-compare
 
 all: fmus ssp default
 
@@ -111,6 +111,13 @@ lint: $(VENV)
 bench: fmus ssp
 	$(PY) -m co_sim.bench
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
+
+# Issue 11: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
+# default stop and a dry->snow jump; table in out/tire_compare/compare.md.
+TIRE_REF := src/plant_c/resources/Hoosier_18x7.5-10_R25B.tir
+tire-compare: fmus ssp
+	$(PY) -m co_sim tire synth --tir $(TIRE_REF) --out out/tire_compare/runs
+	$(PY) -m co_sim tire compare out/tire_compare/runs/*.dat --out out/tire_compare --reference $(TIRE_REF)
 
 # The FMUs in the layout of the fmi-cross-check rules, validated by fmpy.
 cross-check: fmus

@@ -317,6 +317,27 @@ def bench_sweep(n_cases: int) -> dict:
     return out
 
 
+def bench_tire_models(reps: int) -> dict:
+    """Issue 11: the plant alone with the NN tyre (tire_model = 3, trained on synthetic TTC-layout runs
+    of the R25B) against the MF 6.1 R25B, each replaying its own default ABS stop, side by side."""
+    from .tire.compare import overrides_for, plant_step_cost
+    from .tire.dataset import build
+    from .tire.mf import read_tir
+    from .tire.nn import train_nn, write_nn
+    from .tire.synth import synth_run, write_run
+
+    with tempfile.TemporaryDirectory() as d:
+        tir = read_tir(ROOT / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir")
+        runs = [write_run(Path(d) / f"{k}.dat", synth_run(tir, k, seed=i), "si") for i, k in enumerate(("long", "lat"))]
+        nn = Path(d) / "nn.toml"
+        write_nn(nn, train_nn(build(runs), 1080.0, maxiter=800), ["bench"])
+        mf_us = nn_us = math.inf
+        for _ in range(reps):
+            mf_us = min(mf_us, plant_step_cost(overrides_for("mf61", None), 1)[0] * 1e6)
+            nn_us = min(nn_us, plant_step_cost(overrides_for("nn", nn), 1)[0] * 1e6)
+    return {"mf_us": mf_us, "nn_us": nn_us, "ratio": mf_us / nn_us}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m co_sim.bench")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and cases")
@@ -374,6 +395,10 @@ def main(argv: list[str] | None = None) -> int:
                      f"{sw[1]['cases_per_s']:.2f} cases/s"))
         rows.append(("Sweep throughput, 2 workers", f"{sw[2]['cases']} cases in {sw[2]['wall_s']:.2f} s: "
                      f"{sw[2]['cases_per_s']:.2f} cases/s (speed-up {sw['speedup']:.2f})"))
+    tm = bench_tire_models(reps)
+    rows.append(("Plant alone, NN tyre (tire_model 3) vs MF 6.1 R25B, own default ABS stop replayed (fmi2 calls)",
+                 f"{tm['nn_us']:.1f} vs {tm['mf_us']:.1f} us/step (CPU) -> NN speed **{tm['ratio']:.2f}x** the MF's "
+                 "(target >= 0.6)"))
     width = max(len(r[0]) for r in rows)
     print()
     for k, v in rows:

@@ -21,11 +21,12 @@ PLANT_INPUTS = ("p_master", "steer", "u_valve_fl", "u_valve_fr", "u_valve_rl", "
 
 def overrides_for(model: str, path: Path | None) -> dict:
     """Scenario overrides that put a tyre model (and its file) into the plant."""
+    p = str(Path(path).resolve()) if path else None  # scenario paths are relative to the scenario file
     if model == "mf61":
-        return {"road.tire_model": "mf", **({"parameters.plant.tire_file": str(path)} if path else {})}
+        return {"road.tire_model": "mf", **({"parameters.plant.tire_file": p} if p else {})}
     if model == "burckhardt":
-        return {"road.tire_model": "burckhardt", "parameters.plant.burckhardt_file": str(path)}
-    return {"road.tire_model": "nn", "parameters.plant.tire_file": str(path)}
+        return {"road.tire_model": "burckhardt", "parameters.plant.burckhardt_file": p}
+    return {"road.tire_model": "nn", "parameters.plant.tire_file": p}
 
 
 def _run(scenario: Path, ov: dict):
