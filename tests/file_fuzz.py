@@ -22,9 +22,9 @@ SEEDS = {"tir": sorted((PLANT / "resources").glob("*.tir")), "track": sorted((DR
 def build(workdir: Path) -> Path:
     exe = workdir / "file_fuzz"
     subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", *SAN, f"-I{PLANT}", f"-I{DRIVER}", "-o",
-                    str(exe), str(ROOT / "tests" / "c" / "file_fuzz.c"), str(PLANT / "tire.c"), str(PLANT / "tire_nn.c"),
-                    str(PLANT / "tire_files.c"),
-                    str(DRIVER / "track.c"), "-lm"], check=True, capture_output=True, text=True)
+                    str(exe), str(ROOT / "tests" / "c" / "file_fuzz.c"), str(PLANT / "tire.c"),
+                    str(PLANT / "tire_nn.c"), str(PLANT / "tire_files.c"), str(DRIVER / "track.c"), "-lm"],
+                   check=True, capture_output=True, text=True)
     return exe
 
 

@@ -43,7 +43,7 @@ def test_out_of_range_real_parameter(plant: Plant, name: str, value: float) -> N
     assert plant.get(name)[0] == pytest.approx(plant.fmu.start(name))
 
 
-@pytest.mark.parametrize("name, value", [("tire_model", 3), ("surface", 0), ("pwm_mode", 2)])
+@pytest.mark.parametrize("name, value", [("tire_model", 4), ("surface", 0), ("pwm_mode", 2)])
 def test_out_of_range_integer_parameter(plant: Plant, name: str, value: int) -> None:
     plant.slave.setupExperiment(startTime=0.0)
     plant.slave.enterInitializationMode()

@@ -369,10 +369,14 @@ def test_tir_format_variants_and_refusals(lib: ct.CDLL, tmp_path: Path) -> None:
     p.write_text(re.sub(r"ANGLE(\s*)=\s*'radians'", r"ANGLE\1= 'deg'", src))
     rc, _, err = load(lib, p)
     assert rc == -1 and "ANGLE" in err and "'deg'" in err
-    p.write_text(re.sub(r"UNLOADED_RADIUS(\s*)=\s*0.4 ", r"UNLOADED_RADIUS\1= 400 ",
-                        re.sub(r"LENGTH(\s*)=\s*'meter'", r"LENGTH\1= 'mm'", src)))
+    mm = re.sub(r"LENGTH(\s*)=\s*'meter'", r"LENGTH\1= 'mm'", src)
+    p.write_text(re.sub(r"LONGVL(\s*)=\s*15 ", r"LONGVL\1= 15000 ", re.sub(r"UNLOADED_RADIUS(\s*)=\s*0.4 ",
+                                                                            r"UNLOADED_RADIUS\1= 400 ", mm)))
     rc, mf, err = load(lib, p)
-    assert rc == 0 and mf.UNLOADED_RADIUS == pytest.approx(0.4) and mf.LONGVL == pytest.approx(0.015), err
+    assert rc == 0 and mf.UNLOADED_RADIUS == pytest.approx(0.4) and mf.LONGVL == pytest.approx(15.0), err
+    p.write_text(mm)  # 0.4 mm and 15 mm/s: implausible once in SI, refused (issue 15's ranges)
+    rc, _, err = load(lib, p)
+    assert rc == -1 and "plausible range" in err and "SI units" in err
     p.write_text(re.sub(r"FITTYP(\s*)=\s*6 ", "$", src))
     rc, _, err = load(lib, p)
     assert rc == -1 and "missing required key FITTYP" in err and "supported" in err

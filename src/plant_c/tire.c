@@ -908,17 +908,7 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
                 fclose(f);
                 return -1;
             }
-            {
-                double lo, hi;
-                plausible_range(kd->key, &lo, &hi);
-                if (!(x >= lo && x <= hi)) {
-                    set_err(err, errlen, "%s:%d: key %s: %g is outside the plausible range [%g, %g]",
-                            path, lineno, kd->key, x, lo, hi);
-                    fclose(f);
-                    return -1;
-                }
-            }
-            *(double *)((char *)&mf + kd->off) = x;
+            *(double *)((char *)&mf + kd->off) = x; /* plausibility checked in SI units below */
         }
     }
     if (ferror(f)) {
@@ -946,6 +936,17 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
                    str_line[S_FORMAT], err, errlen) != 0 ||
         tir_units(path, &mf, (const char(*)[TIR_STR_LEN])str_val, str_line, err, errlen) != 0)
         return -1;
+    for (i = 0; i < (int)N_KEYS; i++) {
+        const double x = *(const double *)((const char *)&mf + key_table[i].off);
+        double lo, hi;
+        if (!key_line[i] || (key_table[i].flags & K_SIDE)) continue;
+        plausible_range(key_table[i].key, &lo, &hi);
+        if (!(x >= lo && x <= hi)) {
+            set_err(err, errlen, "%s:%d: key %s: %g is outside the plausible range [%g, %g] (SI units)", path,
+                    key_line[i], key_table[i].key, x, lo, hi);
+            return -1;
+        }
+    }
     *mf_out = mf;
     return 0;
 }
