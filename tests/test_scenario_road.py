@@ -33,7 +33,7 @@ def test_published_table_values():
     assert mu == pytest.approx(1.17, abs=0.005)
     assert s == pytest.approx(0.17, abs=0.005)
     assert SURFACE_IDS["dry_asphalt"] == 1 and SURFACE_IDS["ice"] == 7
-    assert TIRE_MODELS == {"mf": 1, "burckhardt": 2}
+    assert TIRE_MODELS == {"mf": 1, "burckhardt": 2, "nn": 3}
 
 
 def test_segments_map_positions_to_scales():

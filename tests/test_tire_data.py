@@ -405,7 +405,7 @@ def test_plant_default_stop_with_fitted_models(mf_fit, net, tmp_path: Path) -> N
     write_nn(nn, net, ["plant"])
     ref = _stop({})
     d_mf = _stop({"parameters.plant.tire_file": str(tir)})
-    d_nn = _stop({"road.tire_model": "nn", "parameters.plant.tire_file": str(nn)})
+    d_nn = _stop({"road.tire_model": "nn", "parameters.plant.nn_file": str(nn)})
     print(f"\ndefault stop: generating {ref:.3f} m, MF 6.1 fit {d_mf:.3f} m, NN {d_nn:.3f} m")
     assert abs(d_mf / ref - 1) < 0.01
     assert abs(d_nn / ref - 1) < 0.02
@@ -419,7 +419,7 @@ def test_plant_refuses_a_bad_weights_file(tmp_path: Path) -> None:
     bad.write_text('format = "fsabs-tire-nn"\nversion = 2\n')
     with pytest.raises(SimulationError) as e:
         run(load_scenario(ROOT / "scenarios" / "default.toml",
-                          overrides={"road.tire_model": "nn", "parameters.plant.tire_file": str(bad)}))
+                          overrides={"road.tire_model": "nn", "parameters.plant.nn_file": str(bad)}))
     assert "version 2" in str(e.value) and "w.toml" in str(e.value)
 
 

@@ -26,7 +26,7 @@ def overrides_for(model: str, path: Path | None) -> dict:
         return {"road.tire_model": "mf", **({"parameters.plant.tire_file": p} if p else {})}
     if model == "burckhardt":
         return {"road.tire_model": "burckhardt", "parameters.plant.burckhardt_file": p}
-    return {"road.tire_model": "nn", "parameters.plant.tire_file": p}
+    return {"road.tire_model": "nn", "parameters.plant.nn_file": p}
 
 
 def _run(scenario: Path, ov: dict):

@@ -33,6 +33,7 @@ typedef struct {
     int fast_kernels;
     char tire_file[FMU_STRLEN];
     char burckhardt_file[FMU_STRLEN];
+    char nn_file[FMU_STRLEN];
     /* outputs */
     double v_x, v_y, yaw_rate, a_x, a_y, x, y, psi, s;
     double heave, pitch, roll;
@@ -126,10 +127,12 @@ static const FmuVar VARS[] = {
 
     /* ---- run parameters ---- */
     PAR("v0", OFF(v0), 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h", "Initial forward speed, wheels rolling freely, ride in equilibrium"),
-    IPAR("tire_model", OFF(tire_model), 1, 1, 3, "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, or burckhardt_file), 3 neural network (tire_file: weights from python -m co_sim tire fit --model nn)"),
+    IPAR("tire_model", OFF(tire_model), 1, 1, 3, "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, or burckhardt_file), 3 neural network (nn_file)"),
     IPAR("surface", OFF(surface), 1, 1, 7, "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, 7 ice"),
     {"tire_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(tire_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
-     "Tyre file: a .tir (tire_model 1) or NN weights .toml (tire_model 3); a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
+     "MF .tir file (tire_model 1: MF 5.2, PAC2002, MF 6.1, MF 6.2); a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
+    {"nn_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(nn_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
+     "tire_model 3: neural-network weights (.toml from python -m co_sim tire fit --model nn); the shipped one is trained on synthetic runs of the R25B", "Hoosier_18x7.5-10_R25B_nn.toml"},
     {"burckhardt_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(burckhardt_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
      "tire_model 2: fitted Burckhardt coefficients (.toml from python -m co_sim tire fit --model burckhardt), scaled by mu_scale_tire like the MF; empty: the surface table", ""},
     IPAR("mf_offsets", OFF(mf_offsets), 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
@@ -305,12 +308,13 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
     s->tire.mu_stiffness_exp = d->mu_stiffness_exp;
     if (d->tire_model == TIRE_MF || d->tire_model == TIRE_NN) {
         const int mf = d->tire_model == TIRE_MF;
-        if (d->tire_file[0] == '\0') {
-            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file: empty file name (tire_model = %d needs %s)",
-                    d->tire_model, mf ? "a .tir file" : "an NN weights file");
+        const char *name = mf ? d->tire_file : d->nn_file;
+        if (name[0] == '\0') {
+            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: empty file name (tire_model = %d needs %s)",
+                    mf ? "tire_file" : "nn_file", d->tire_model, mf ? "a .tir file" : "an NN weights file");
             return FMU_ERROR;
         }
-        resource_path(inst, d->tire_file, path, sizeof path);
+        resource_path(inst, name, path, sizeof path);
         if (mf) {
             MfCoeffs c;
             tire_mf_defaults(&c);
@@ -325,7 +329,7 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
                     tire_tir_format_name(c.FITTYP), path, d->mu_scale_tire, d->mu_stiffness_exp);
         } else {
             if (tire_load_nn(path, &s->tire, err, sizeof err) != 0) {
-                fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "tire_file (tire_model = 3, a neural network): %s", err);
+                fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "nn_file: %s", err);
                 return FMU_ERROR;
             }
             fmu_log(inst, FMU_OK, LOG_EVENTS, "tyre: neural network from %s, friction x %g, slip stiffness x mu^%g",

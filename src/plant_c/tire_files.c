@@ -229,7 +229,7 @@ int tire_load_nn(const char *path, TireModel *t, char *err, size_t errlen)
     double layers[TIRE_NN_MAXL + 1];
     const TfEntry *e;
     int l, i, rc = -1;
-    char key[8];
+    char key[16];
     if (!d) { snprintf(err, errlen, "%s: out of memory", path ? path : ""); return -1; }
     memset(&nn, 0, sizeof nn);
     if (tf_load(d, path, err, errlen) != 0 || tf_format(d, "fsabs-tire-nn", "a tyre network") != 0) goto done;
