@@ -31,7 +31,7 @@ GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp cloop default test lint bench targets fuzz memcheck cross-check importers clean
+.PHONY: all setup venv apt fmus ssp cloop default test lint bench targets fuzz memcheck cross-check importers clean tire-compare
 
 all: $(EDITABLE) fmus ssp cloop default
 
@@ -138,6 +138,13 @@ bench: fmus ssp cloop
 	$(PY) -m co_sim.bench
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
 	$(PY) -m co_sim.bench_master
+
+# Issue 11: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
+# default stop and a dry->snow jump; table in out/tire_compare/compare.md.
+TIRE_REF := src/plant_c/resources/Hoosier_18x7.5-10_R25B.tir
+tire-compare: fmus ssp
+	$(PY) -m co_sim tire synth --tir $(TIRE_REF) --out out/tire_compare/runs
+	$(PY) -m co_sim tire compare out/tire_compare/runs/*.dat --out out/tire_compare --reference $(TIRE_REF)
 
 # The FMUs in the layout of the fmi-cross-check rules, validated by fmpy.
 cross-check: fmus
