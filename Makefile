@@ -33,9 +33,9 @@ GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp default test lint bench targets fuzz memcheck cross-check importers clean
+.PHONY: all setup venv apt fmus ssp cloop default test lint bench targets fuzz memcheck cross-check importers clean tire-compare
 
-all: $(EDITABLE) fmus ssp default
+all: $(EDITABLE) fmus ssp cloop default
 
 setup: venv apt
 
@@ -111,15 +111,23 @@ FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
 
 fmus: $(FMUS)
 
+# co_sim's compiled stepping loop (issue 12), called through ctypes on the FMI functions fmpy loaded;
+# no FP contraction, so that it computes exactly what the Python reference loop computes.
+CLOOP := $(BUILD)/co_sim/libstep_loop.so
+cloop: $(CLOOP)
+$(CLOOP): $(wildcard co_sim/csrc/*.c) $(wildcard co_sim/csrc/*.h) $(VENV)
+	@mkdir -p $(@D)
+	gcc $(CFLAGS_FMU) -ffp-contract=off -o $@ $(filter %.c,$^) $(LDFLAGS_FMU) -lm
+
 ssp: fmus/AbsSystem.ssp
 fmus/AbsSystem.ssp: $(FMUS) $(wildcard co_sim/*.py) $(VENV)
 	@if [ -f co_sim/ssp.py ]; then $(PY) -m co_sim build-ssp --out $@; else echo "co_sim not built yet: no SSP"; fi
 
-default: fmus ssp
+default: fmus ssp cloop
 	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
 	else $(PY) tests/plant_run.py; fi
 
-test: $(EDITABLE) fmus ssp
+test: $(EDITABLE) fmus ssp cloop
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 	$(PY) -m pytest -q tests
 	@if [ -d $(IMPORTERS_SRC) ]; then $(MAKE) --no-print-directory importers; \
@@ -128,9 +136,17 @@ test: $(EDITABLE) fmus ssp
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 
-bench: fmus ssp
+bench: fmus ssp cloop
 	$(PY) -m co_sim.bench
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
+	$(PY) -m co_sim.bench_master
+
+# Issue 11: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
+# default stop and a dry->snow jump; table in out/tire_compare/compare.md.
+TIRE_REF := src/plant_c/resources/Hoosier_18x7.5-10_R25B.tir
+tire-compare: fmus ssp
+	$(PY) -m co_sim tire synth --tir $(TIRE_REF) --out out/tire_compare/runs
+	$(PY) -m co_sim tire compare out/tire_compare/runs/*.dat --out out/tire_compare --reference $(TIRE_REF)
 
 # The FMUs in the layout of the fmi-cross-check rules, validated by fmpy.
 cross-check: fmus
@@ -141,7 +157,7 @@ cross-check: fmus
 # Long checks, not part of `make test`.
 # Issue 10's targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
 # targets)" of BENCHMARKS.md (written also when a target is missed; then make reports the failure).
-targets: fmus ssp
+targets: fmus ssp cloop
 	$(PY) -m co_sim targets --workers 2 --out out/targets --benchmarks BENCHMARKS.md
 
 fuzz: fmus

@@ -12,7 +12,7 @@
 4. Sweep throughput on a local dask cluster with 1 and 2 worker processes
    (cluster started and FMUs loaded before timing).
 Each timing is the best of a few repetitions. The results are printed as a
-table and written to BENCHMARKS.md.
+table and replace this section of BENCHMARKS.md (the other sections stay).
 """
 
 from __future__ import annotations
@@ -25,8 +25,6 @@ import platform
 import tempfile
 import time
 from pathlib import Path
-
-from .results import atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -292,6 +290,27 @@ def bench_sweep(n_cases: int) -> dict:
     return sweep_bench(n_cases)
 
 
+def bench_tire_models(reps: int) -> dict:
+    """Issue 11: the plant alone with the NN tyre (tire_model = 3, trained on synthetic TTC-layout runs
+    of the R25B) against the MF 6.1 R25B, each replaying its own default ABS stop, side by side."""
+    from .tire.compare import overrides_for, plant_step_cost
+    from .tire.dataset import build
+    from .tire.mf import read_tir
+    from .tire.nn import train_nn, write_nn
+    from .tire.synth import synth_run, write_run
+
+    with tempfile.TemporaryDirectory() as d:
+        tir = read_tir(ROOT / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir")
+        runs = [write_run(Path(d) / f"{k}.dat", synth_run(tir, k, seed=i), "si") for i, k in enumerate(("long", "lat"))]
+        nn = Path(d) / "nn.toml"
+        write_nn(nn, train_nn(build(runs), 1080.0, maxiter=800), ["bench"])
+        mf_us = nn_us = math.inf
+        for _ in range(reps):
+            mf_us = min(mf_us, plant_step_cost(overrides_for("mf61", None), 1)[0] * 1e6)
+            nn_us = min(nn_us, plant_step_cost(overrides_for("nn", nn), 1)[0] * 1e6)
+    return {"mf_us": mf_us, "nn_us": nn_us, "ratio": mf_us / nn_us}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m co_sim.bench")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and cases")
@@ -333,7 +352,10 @@ def main(argv: list[str] | None = None) -> int:
             (f"Bare fmpy loop per step, {label} (FMU2Slave methods)", f"{oo['fmpy_us']:.1f} us -> master/bare = "
              f"**{oo['ratio_fmpy']:.3f}** (target < 1.20)"),
             (f"Bare ctypes loop per step, {label} (preallocated buffers)", f"{oo['raw_us']:.1f} us -> master/bare = "
-             f"**{oo['ratio_raw']:.3f}**; master's own cost {oo['master_us'] - oo['raw_us']:.1f} us/step"),
+             f"**{oo['ratio_raw']:.3f}**; " + (f"master's own cost {oo['master_us'] - oo['raw_us']:.1f} us/step"
+                                               if oo['master_us'] > oo['raw_us'] else
+                                               f"the compiled loop saves {oo['raw_us'] - oo['master_us']:.1f} us/step "
+                                               "of Python call overhead")),
         ]
     rows += [
         (f"Same SSP, ABS off, 100 bar from 0.1 s to {lc['t_end']} s: ours vs libcosim",
@@ -348,6 +370,10 @@ def main(argv: list[str] | None = None) -> int:
         from .sweep_bench import rows as sweep_rows
 
         rows += sweep_rows(sw)
+    tm = bench_tire_models(reps)
+    rows.append(("Plant alone, NN tyre (tire_model 3) vs MF 6.1 R25B, own default ABS stop replayed (fmi2 calls)",
+                 f"{tm['nn_us']:.1f} vs {tm['mf_us']:.1f} us/step (CPU) -> NN speed **{tm['ratio']:.2f}x** the MF's "
+                 "(target >= 0.6)"))
     width = max(len(r[0]) for r in rows)
     print()
     for k, v in rows:
@@ -379,8 +405,10 @@ def main(argv: list[str] | None = None) -> int:
            f"execution setup from the .ssp (unpacking, instantiation) took another {lc['off']['lc_create_s']:.3f} s.",
            f"- Default KPIs (ABS): stopping distance {d['kpi']['stopping_distance_m']:.2f} m, adhesion utilisation "
            f"{d['kpi']['adhesion_utilisation']:.3f}."]
-    atomic_write_text(a.out, "\n".join(md) + "\n")
-    print(f"\nwrote {a.out}")
+    from .targets import update_markdown
+
+    update_markdown(a.out, "\n".join(md) + "\n", md[0])  # the other writers' sections stay
+    print(f"\nupdated the section '{md[0]}' in {a.out}")
     return 0
 
 

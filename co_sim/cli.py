@@ -1,4 +1,4 @@
-"""Command line: python -m co_sim {default,run,compare,sweep,targets,plot,tune,build-ssp}."""
+"""Command line: python -m co_sim {default,run,compare,sweep,targets,plot,tune,build-ssp,tire}."""
 
 from __future__ import annotations
 
@@ -42,16 +42,20 @@ def _check_out(out: Path | str) -> None:
         raise UsageError(f"--out {out}: {q} is not writable")
 
 
-def _run_scenario(path: str, overrides: dict | None = None):
+def _run(scn, out: Path | None = None, keep: bool = True, loop: str | None = None):
+    """One run; with `out` its results stream into that folder as it goes (progress bar on a terminal)."""
     from .master import run
 
-    return run(_validate(path, overrides))
+    return run(scn, out_dir=out, keep_data=keep, loop=loop, progress=out is not None)
+
+
+def _run_scenario(path: str, overrides: dict | None = None, out: Path | None = None, keep: bool = True,
+                  loop: str | None = None):
+    return _run(_validate(path, overrides), out, keep, loop)
 
 
 def _write(out: Path, res, plots: bool, title: str) -> None:
-    from .results import write_run
-
-    write_run(out, res.data, res.kpis, res.meta)
+    """Plots of a run whose results are already in `out`."""
     if plots:
         from .plots import plot_run
 
@@ -77,32 +81,30 @@ def cmd_default(a: argparse.Namespace) -> int:
     scn = a.scenario or str(ROOT / "scenarios" / "default.toml")
     out = Path(a.out or ROOT / "out" / "default")
     _check_out(out)
-    from .master import run
-
     scns = {label: _validate(scn, {"abs.enabled": on}) for label, on in (("ABS", True), ("no ABS", False))}
-    runs = {label: run(s) for label, s in scns.items()}
-    for label, res in runs.items():
-        sub = out / ("abs" if label == "ABS" else "no_abs")
-        _write(sub, res, False, label)
+    runs = {label: _run(s, out / ("abs" if label == "ABS" else "no_abs"), loop=a.loop) for label, s in scns.items()}
     plot_run(runs["ABS"].data, out, "ABS", runs["ABS"].meta)
     plot_overlay({k: r.data for k, r in runs.items()}, out, Path(scn).stem)
     meta = runs["ABS"].meta
     print(f"scenario {scn} ({meta['scenario']}: {meta['description']})" if meta["description"] else f"scenario {scn}")
     print(format_table({k: r.kpis for k, r in runs.items()}))
     for k, r in runs.items():
-        print(f"{k}: {r.meta['steps']} steps, real-time factor {r.meta['real_time_factor']:.0f}")
+        print(f"{k}: {r.meta['steps']} steps, real-time factor {r.meta['real_time_factor']:.0f} "
+              f"({r.meta['stepping_real_time_factor']:.0f} stepping alone, {r.meta['record_s']:.2f} s recording)")
     print(f"results and plots in {out}/")
     return 0
 
 
 def cmd_run(a: argparse.Namespace) -> int:
     _check_out(a.out)
-    res = _run_scenario(a.scenario)
     out = Path(a.out)
+    res = _run_scenario(a.scenario, out=out, keep=a.plots, loop=a.loop)
     _write(out, res, a.plots, Path(a.scenario).stem)
     print(format_table({res.meta["scenario"]: res.kpis}))
     print(f"{res.meta['steps']} steps in {res.meta['wall_s']:.2f} s (real-time factor "
-          f"{res.meta['real_time_factor']:.0f}); wrote {out / 'result.csv'}, {out / 'kpi.json'}, {out / 'timing.json'}")
+          f"{res.meta['real_time_factor']:.0f}, {res.meta['stepping_real_time_factor']:.0f} stepping alone); "
+          f"wrote {out / res.meta['output']['file']}, {out / 'kpi.json'}, "
+          f"{out / 'timing.json'}")
     return 0
 
 
@@ -116,18 +118,15 @@ def cmd_compare(a: argparse.Namespace) -> int:
         runs_spec = [(la, a.a, None), (lb, a.b, None)]
     if a.out:
         _check_out(a.out)
-    from .master import run
-
     scns = {label: _validate(path, ov) for label, path, ov in runs_spec}  # both checked before either runs
-    runs = {label: run(scn) for label, scn in scns.items()}
+    out = Path(a.out) if a.out else None
+    runs = {label: _run(scn, out / sub if out else None, loop=a.loop)
+            for (label, scn), sub in zip(scns.items(), ("a", "b"), strict=True)}
     (la, ra), (lb, rb) = runs.items()
     print(format_table({la: ra.kpis, lb: rb.kpis}))
-    if a.out:
+    if out:
         from .plots import plot_overlay
 
-        out = Path(a.out)
-        _write(out / "a", ra, False, la)
-        _write(out / "b", rb, False, lb)
         plot_overlay({la: ra.data, lb: rb.data}, out, f"{la} vs {lb}")
         for p in _lap_plots(runs, out, f"{Path(a.a).stem}"):
             print(f"wrote {p}")
@@ -183,14 +182,18 @@ def cmd_targets(a: argparse.Namespace) -> int:
 
 def cmd_plot(a: argparse.Namespace) -> int:
     from .plots import plot_overlay, plot_run
-    from .results import read_csv
+    from .results import read_result
 
     d = Path(a.dir)
-    runs = sorted(p.parent for p in d.glob("*/result.csv"))
-    if (d / "result.csv").is_file():
+
+    def result_file(r: Path) -> Path | None:
+        return next((r / n for n in ("result.csv", "result.mat") if (r / n).is_file()), None)
+
+    runs = sorted(p for p in d.iterdir() if p.is_dir() and result_file(p)) if d.is_dir() else []
+    if result_file(d):
         runs.insert(0, d)
     if not runs:
-        print(f"error: no result.csv in {d} or its subfolders", file=sys.stderr)
+        print(f"error: no result.csv or result.mat in {d} or its subfolders", file=sys.stderr)
         return 2
     data, track = {}, None
     for r in runs:
@@ -202,7 +205,7 @@ def cmd_plot(a: argparse.Namespace) -> int:
                 raise ResultFileError(f"{r / 'kpi.json'}: not a kpi.json of this toolchain ({e})") from None
             if not isinstance(meta, dict):
                 raise ResultFileError(f"{r / 'kpi.json'}: key 'meta' is not a table")
-        data[r.name] = read_csv(r / "result.csv")
+        data[r.name] = read_result(result_file(r))
         for p in plot_run(data[r.name], r, r.name, meta):
             print(f"wrote {p}")
         if track is None and meta.get("lap") and Path(meta["lap"]["track_file"]).is_file():
@@ -232,22 +235,30 @@ def cmd_build_ssp(a: argparse.Namespace) -> int:
     return 0
 
 
+def _loop_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--loop", choices=("c", "python"), default=None,
+                   help="stepping loop: c (compiled, default) or python (the readable reference, bit-identical)")
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m co_sim", description="ABS co-simulation master (FMI 2.0, SSP)")
     sub = ap.add_subparsers(dest="cmd")
     p = sub.add_parser("default", help="default.toml with and without ABS, KPI table, plots in out/default/")
     p.add_argument("--scenario", default=None)
     p.add_argument("--out", default=None)
+    _loop_option(p)
     p.set_defaults(func=cmd_default)
     p = sub.add_parser("run", help="run one scenario")
     p.add_argument("scenario")
     p.add_argument("--out", required=True)
     p.add_argument("--plots", action="store_true", help="also write the PNG plots")
+    _loop_option(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("compare", help="run two scenarios (or one with and without ABS), KPI table side by side")
     p.add_argument("a")
     p.add_argument("b", nargs="?", default=None, help="second scenario [A with ABS off]")
     p.add_argument("--out", default=None)
+    _loop_option(p)
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("sweep", help="run a sweep on dask.distributed")
     p.add_argument("sweep")
@@ -283,14 +294,19 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--no-driver", dest="with_driver", action="store_const", const=False,
                    help="plant and controller only")
     p.set_defaults(func=cmd_build_ssp)
+    from .tire.cli import add_parser as add_tire_parser
+
+    add_tire_parser(sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     from .kpi import KpiError
     from .master import SimulationError
+    from .recording import RecordingError
     from .scenario import ScenarioError
     from .system import SystemError_
+    from .tire import TireDataError
 
     ap = parser()
     a = ap.parse_args(argv)
@@ -298,10 +314,10 @@ def main(argv: list[str] | None = None) -> int:
         a = ap.parse_args(["default"])
     try:
         return a.func(a)
-    except (ScenarioError, UsageError) as e:
+    except (ScenarioError, UsageError, TireDataError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except (SimulationError, SystemError_, KpiError, ResultFileError, FileNotFoundError) as e:
+    except (SimulationError, SystemError_, KpiError, ResultFileError, RecordingError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
     except OSError as e:  # e.g. an output folder that cannot be written

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import re
 
-from . import master
-from .master import FmuInstance, SimulationError, _changed_params
+from . import fmu
+from .fmu import FmuInstance, SimulationError
+from .layout import changed_params
 from .scenario import SECTION_PARAMS, Scenario, ScenarioError
 
 _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -48,7 +49,7 @@ def check_initialisation(scn: Scenario) -> None:
         try:
             inst.start(reuse=False)
             inst.check("fmi2SetupExperiment", inst.f_setup(inst.c, 0, 0.0, scn.system.start_time, 0, 0.0))
-            inst.set_values(_changed_params(comp, scn.parameters[name]))
+            inst.set_values(changed_params(comp, scn.parameters[name]))
             inst.check("fmi2EnterInitializationMode", inst.f_enter(inst.c))
             inst.check("fmi2ExitInitializationMode", inst.f_exit(inst.c))
             inst.state = "initialized"
@@ -61,4 +62,4 @@ def check_initialisation(scn: Scenario) -> None:
                                 f"parameters at initialisation: {reason}") from None
         finally:
             inst.finish(keep=False)
-            master._ROUTES.pop(inst.env, None)
+            fmu._ROUTES.pop(inst.env, None)

@@ -264,8 +264,9 @@ def _upload_package(client: Any) -> None:
     with tempfile.TemporaryDirectory() as d:
         z = Path(d) / "co_sim.zip"
         with zipfile.ZipFile(z, "w") as zf:
-            for f in sorted(pkg.glob("*.py")):
-                zf.write(f, f"co_sim/{f.name}")
+            for f in sorted(pkg.rglob("*.py")):
+                if "__pycache__" not in f.parts:
+                    zf.write(f, f"co_sim/{f.relative_to(pkg).as_posix()}")
         client.upload_file(str(z))
 
 

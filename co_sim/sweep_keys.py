@@ -60,8 +60,9 @@ def co_sim_fingerprint() -> str:
     import co_sim
 
     h = hashlib.sha256(__version__.encode())
-    names = sorted(m.name for m in pkgutil.iter_modules(co_sim.__path__) if m.name not in PRESENTATION_MODULES)
-    for name in ["co_sim", *(f"co_sim.{n}" for n in names)]:
+    names = sorted(m.name for m in pkgutil.walk_packages(co_sim.__path__, "co_sim.")
+                   if m.name.split(".")[1] not in PRESENTATION_MODULES)
+    for name in ["co_sim", *names]:
         spec = importlib.util.find_spec(name)
         src = spec.loader.get_source(name) if spec and spec.loader and hasattr(spec.loader, "get_source") else None
         h.update(name.encode() + b"\0" + (src or "").encode() + b"\0")

@@ -216,7 +216,12 @@ def _work(job: Job, base: Path, out: dict[str, Any]) -> None:
         t0 = time.perf_counter()
         scn = _prepare(job, base, out)
         out["prep_s"] = time.perf_counter() - t0
-        res = run(scn, reuse_instances=True)
+        from . import cloop
+
+        # the compiled loop where this worker has it (built by make); else the Python loop, bit-identical
+        loop = "c" if cloop.LIBRARY.is_file() else "python"
+        out["loop"] = loop
+        res = run(scn, reuse_instances=True, keep_data=job.save_csv, loop=loop)
         out.update(status="ok", kpi=jsonable(res.kpis), steps=res.meta["steps"],
                    simulated_s=res.meta.get("simulated_s"))
         if job.save_csv:
