@@ -83,8 +83,9 @@ def rows(sw: dict[str, Any]) -> list[tuple[str, str]]:
         ("Sweep throughput, 2 workers", f"{sw[2]['cases']} cases in {sw[2]['wall_s']:.2f} s: "
          f"{sw[2]['cases_per_s']:.2f} cases/s (speed-up {sw['speedup']:.2f})"),
         ("Sweep file shipping per case, default stop (1 worker)",
-         f"{s['bytes'] / 1e3:.0f} kB sent to the worker once in {s['ship_s'] * 1e3:.0f} ms, shared by "
-         f"{s['cases']} cases, plus {s['files_s'] * 1e3:.2f} ms per case finding and checking them: "
-         f"{s['per_case_s'] * 1e3:.2f} ms of a {s['case_s'] * 1e3:.0f} ms case = **{s['fraction']:.1%}** "
-         "(target < 5 %)"),
+         f"{s['files_s'] * 1e3:.2f} ms per case finding and checking the files: "
+         f"**{s['files_s'] / s['case_s']:.1%}** of a {s['case_s'] * 1e3:.0f} ms case (target < 5 %); "
+         f"plus {s['bytes'] / 1e3:.0f} kB sent to each worker once per sweep in {s['ship_s'] * 1e3:.0f} ms: "
+         f"{s['per_case_s'] * 1e3:.2f} ms per case = {s['fraction']:.1%} when shared by this run's {s['cases']} "
+         f"cases, {(s['ship_s'] / 1000 + s['files_s']) / s['case_s']:.1%} by a thousand"),
     ]
