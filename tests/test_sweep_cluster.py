@@ -197,7 +197,8 @@ def sleepy(tmp_path_factory):
     (d / "fast.toml").write_text(base)
     (d / "fast2.toml").write_text(base)
     (d / "hang.toml").write_text(base + '[parameters]\n"sleeper.after" = 0.2\n"sleeper.delay" = 1e5\n')
-    (d / "slow.toml").write_text(base + '[parameters]\n"sleeper.delay" = 5e-4\n')   # about 0.7 s
+    # about 2.8 s: long enough that the interrupt below always lands while a slow case runs
+    (d / "slow.toml").write_text(base + '[parameters]\n"sleeper.delay" = 2e-3\n')
     return d
 
 
