@@ -224,8 +224,10 @@ def test_ctrl_c_writes_the_summary_and_a_rerun_continues(sleepy):
                                            '[sweep.grid]\n"abs.enabled" = [true, false]\n')
     out = sleepy / "out_int"
     cmd = [PY, "-m", "co_sim", "sweep", str(sleepy / "int_sweep.toml"), "--out", str(out), "--workers", "1"]
+    # SIGINT at its default, as under a terminal: a suite started in the background by a shell without job
+    # control (nohup, `make test &`) hands its children SIGINT ignored, and Python then keeps ignoring it
     p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)
+                         start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait_for(lambda: (out / "results.jsonl").is_file() and len(_lines(out)) >= 4, 60, "no cases finished")
         os.killpg(p.pid, signal.SIGINT)          # as a terminal does: the whole process group
