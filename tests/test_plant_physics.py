@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from co_sim.tire import mf as tire_mf
 from plant_run import R25B_TIR, WHEELS, Plant, PlantFmu, simulate
 
 
@@ -123,12 +123,8 @@ def test_locked_wheel_stop(fmu: PlantFmu) -> None:
 # ---- Magic Formula: an independent numpy evaluation of the shipped .tir ----------------
 
 def read_tir(path: Path) -> dict[str, float]:
-    vals: dict[str, float] = {}
-    for line in path.read_text().splitlines():
-        mt = re.match(r"^\s*([A-Z0-9_]+)\s*=\s*([-+0-9.eE]+)\s*(\$.*)?$", line)
-        if mt:
-            vals[mt.group(1)] = float(mt.group(2))
-    return vals
+    """Numeric keys of a .tir file, read by co_sim's own reader (co_sim.tire.mf)."""
+    return {k: v for k, v in tire_mf.read_tir(path).items() if isinstance(v, float)}
 
 
 def mf_fx0(c: dict[str, float], kappa: np.ndarray, fz: float, lmux: float, ks: float = 1.0) -> np.ndarray:

@@ -19,6 +19,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
+from co_sim.tire import mf as tire_mf
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "plant_c"
 RES = SRC / "resources"
@@ -185,18 +187,8 @@ def peak(lib: ct.CDLL, t: TireModel, fz: float, mus: float = 1.0) -> tuple[float
 
 
 def read_tir(path: Path) -> dict[str, float]:
-    """Numeric keys of a .tir file (sections ignored; the used keys are unique in these files)."""
-    out: dict[str, float] = {}
-    for line in path.read_text().splitlines():
-        line = line.split("$")[0].strip()
-        if "=" not in line or line.startswith("["):
-            continue
-        key, val = (s.strip() for s in line.split("=", 1))
-        try:
-            out[key] = float(val.strip("'"))
-        except ValueError:
-            pass
-    return out
+    """Numeric keys of a .tir file, read by co_sim's own reader (co_sim.tire.mf)."""
+    return {k: v for k, v in tire_mf.read_tir(path).items() if isinstance(v, float)}
 
 
 class RefMF:
