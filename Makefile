@@ -12,7 +12,7 @@ APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
 APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
 # what the test suite runs (valgrind, wine64, nm/readelf/objdump, the C compiler, venv), so nothing skips
 APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
-# headless Chromium for the sweep report test (tests/test_sweep_report.py)
+# headless Chromium for the sweep report test (tests/co_sim/test_sweep_report.py)
 APT_PACKAGES += chromium chromium-driver
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
@@ -26,7 +26,7 @@ CFLAGS_FMU = -std=c99 -O2 -g0 -fno-math-errno -Wall -Wextra -Wpedantic -Werror -
              -I$(FMI_HEADERS) -Isrc/fmi
 LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -Wl,-z,defs
 # glibc 2.17 (manylinux2014) is enough to load the Linux binaries: the libm functions newer glibc
-# re-versioned are bound to their old symbols (src/fmi/compat/glibc_compat.c, tests/test_binaries.py).
+# re-versioned are bound to their old symbols (src/fmi/compat/glibc_compat.c, tests/fmu/test_binaries.py).
 GLIBC_COMPAT := src/fmi/compat/glibc_compat.c
 GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 
@@ -125,7 +125,7 @@ fmus/AbsSystem.ssp: $(FMUS) $(wildcard co_sim/*.py) $(VENV)
 
 default: fmus ssp cloop
 	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
-	else $(PY) tests/plant_run.py; fi
+	else $(PY) tests/support/plant_run.py; fi
 
 test: $(EDITABLE) fmus ssp cloop
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
@@ -138,7 +138,7 @@ lint: $(VENV)
 
 bench: fmus ssp cloop
 	$(PY) -m co_sim.bench
-	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
+	$(PY) tests/support/plant_bench.py --append-md BENCHMARKS.md
 	$(PY) -m co_sim.bench_master
 
 # Issue 11: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
@@ -161,11 +161,11 @@ targets: fmus ssp cloop
 	$(PY) -m co_sim targets --workers 2 --out out/targets --benchmarks BENCHMARKS.md
 
 fuzz: fmus
-	$(PY) tests/fuzz_run.py --sequences 10000
-	$(PY) tests/file_fuzz.py --copies 10000
+	$(PY) tests/support/fuzz_run.py --sequences 10000
+	$(PY) tests/support/file_fuzz.py --copies 10000
 
 memcheck: fmus
-	$(PY) tests/lifecycle.py --cycles 1000
+	$(PY) tests/support/lifecycle.py --cycles 1000
 
 clean:
 	rm -rf $(BUILD) fmus/*.fmu fmus/*.ssp out

@@ -1,7 +1,7 @@
 # Independent importers (issue 14, included by the Makefile): `make importers` builds the Modelica
 # Association's fmusim (Reference-FMUs) and the FMU Compliance Checker with the FMI Library from the
 # source archives in $(IMPORTERS_SRC) (see its README.md), once, under build/importers/, and runs both
-# on every FMU (tests/importer_tools.py). `make test` calls it when that folder exists. Third-party
+# on every FMU (tests/support/importer_tools.py). `make test` calls it when that folder exists. Third-party
 # code: unpacked and built under build/, never copied into the project.
 
 IMPORTERS_SRC ?= ../shared/importers
@@ -41,4 +41,4 @@ $(FMUCHECK): $(CHECKER_TGZ) $(FMIL_TGZ) | $(APT_STAMP)
 	cp $(IMP_DIR)/checker/build/fmuCheck.linux64 $@
 
 importers: fmus $(FMUSIM) $(FMUCHECK)
-	$(PY) tests/importer_tools.py --fmusim $(FMUSIM) --fmucheck $(FMUCHECK) --fmus fmus --work $(IMP_DIR)/runs
+	$(PY) tests/support/importer_tools.py --fmusim $(FMUSIM) --fmucheck $(FMUCHECK) --fmus fmus --work $(IMP_DIR)/runs

@@ -386,7 +386,7 @@ int fmu_write_model_description(const char *path) {
      * the getters read stored values and fmi2SetReal stores inputs only. So no output
      * depends on an input at the same instant: an empty list, not the attribute's
      * absence, which FMI 2.0 reads as "depends on every input" (an algebraic loop in
-     * OMSimulator across all FMUs). tests/test_model_structure.py perturbs each input. */
+     * OMSimulator across all FMUs). tests/fmu/test_model_structure.py perturbs each input. */
     fputs("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n", f);
     for (i = 0; i < m->nvars; i++)
         if (m->vars[i].causality == CAUS_OUTPUT)

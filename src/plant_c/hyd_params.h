@@ -3,7 +3,7 @@
  * hyd_param_table, hyd_check_params) and the FMU variable table (model.c).
  *
  * X-macro rows, expanded by the includer, in the declaration order of
- * HydParams (tests/test_hydraulics.py checks order and completeness):
+ * HydParams (tests/c_units/test_hydraulics.py checks order and completeness):
  *   XR(field, name, default, min, max, lower, unit, display_unit, description)  Real (double)
  *   XI(field, name, default, min, max, description, message)                     Integer (int)
  * field: member of HydParams; name: FMU variable name (differs only where the

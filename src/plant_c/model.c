@@ -412,7 +412,7 @@ static FmuStatus plant_init_outputs(FmuInstance *inst) { return prepare_initial_
 
 /* What the initial outputs read of the inputs: the steering the front slips, the road
  * friction each tyre's peak; everything else comes from the initial state
- * (tests/test_model_structure.py perturbs every input in initialization mode). */
+ * (tests/fmu/test_model_structure.py perturbs every input in initialization mode). */
 static const char *const plant_init_dependencies[] = {
     "slip_fl steer", "slip_fr steer",
     "mu_peak_fl mu_fl", "slip_peak_fl mu_fl", "mu_peak_fr mu_fr", "slip_peak_fr mu_fr",

@@ -192,7 +192,7 @@ static void long_shape(const MfCoeffs *m, double dfz, double lmux, double ks, Lo
 
 /* atan for the MF hot path (four calls per tyre evaluation, the plant's largest single
  * cost): Cephes' atan (S. L. Moshier, public domain), range reduction to |x| <= 0.66 and a
- * (4, 5) rational approximation: within 1 ulp of glibc's atan (tests/test_tire.py allows
+ * (4, 5) rational approximation: within 1 ulp of glibc's atan (tests/c_units/test_tire.py allows
  * 2), about 7 % of the plant's step time cheaper, and the same on every platform's libm. */
 static const double ATAN_P[5] = {-8.750608600031904122785e-1, -1.615753718733365076637e1,
                                  -7.500855792314704667340e1, -1.228866684490136173410e2,

@@ -4,7 +4,7 @@
  *   mode 0: valves open (locked-wheel stop)
  *   mode 1: ABS-like valve pattern, the command changes every step
  *   mode 2: pseudo-random commands in [-1, 1] every step (worst case)
- *   mode 3: the per-wheel slip-threshold ABS of tests/plant_run.py --bench (dump above
+ *   mode 3: the per-wheel slip-threshold ABS of tests/support/plant_run.py --bench (dump above
  *           15 % slip, hold above 8 %, apply below, never the same command twice), to
  *           0.5 m/s as there
  *   mode 4: open-loop replay of the valve commands in $PLANT_BENCH_REPLAY (a trace file

@@ -1,4 +1,4 @@
-/* Rough cost of tire_forces and tire_peak_long (run by tests/test_tire.py; no timed asserts).
+/* Rough cost of tire_forces and tire_peak_long (run by tests/c_units/test_tire.py; no timed asserts).
  * usage: tire_bench FILE.tir  -> prints "name ns_per_call checksum" lines */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
