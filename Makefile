@@ -20,10 +20,9 @@ APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 # FMI 2.0 headers come from the installed fmpy wheel, never from the repo.
 FMI_HEADERS = $(shell $(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
 
-# -fno-math-errno: nothing reads errno after a libm call, and without it every sqrt carries
-# a branch to the library for errno's sake (a few per cent of the plant's step time).
-CFLAGS_FMU = -std=c99 -O2 -g0 -fno-math-errno -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden -fPIC \
-             -I$(FMI_HEADERS) -Isrc/fmi
+# CFLAGS_C (standard, optimisation, warnings) is shared with the tests' compile helper.
+include mk/cflags.mk
+CFLAGS_FMU = $(CFLAGS_C) -g0 -fvisibility=hidden -fPIC -I$(FMI_HEADERS) -Isrc/fmi
 LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -Wl,-z,defs
 # glibc 2.17 (manylinux2014) is enough to load the Linux binaries: the libm functions newer glibc
 # re-versioned are bound to their old symbols (src/fmi/compat/glibc_compat.c, tests/fmu/test_binaries.py).

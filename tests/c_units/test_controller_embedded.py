@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller_core import CFLAGS, CORE_SOURCES, ROOT, SRC, Core
+from controller_core import CORE_SOURCES, ROOT, SRC, Core
+from fmu_build import compile_c
 
 R = 0.229
 BAR = 1e5
@@ -20,12 +21,7 @@ ALLOWED_UNDEFINED = {"exp", "log", "floor", "fabs", "strcmp", "snprintf", "memcp
 
 
 def compile_object(src: Path, out: Path) -> None:
-    res = subprocess.run(
-        ["gcc", *CFLAGS, "-fvisibility=hidden", "-c", f"-I{SRC}", str(src), "-o", str(out)],
-        capture_output=True,
-        text=True,
-    )
-    assert res.returncode == 0, res.stderr
+    compile_c([src], out, kind="object", include=[SRC], hidden=True)
 
 
 def symbols(obj: Path) -> list[tuple[str, str, str]]:
@@ -92,14 +88,7 @@ def run_core(core: Core, rows: list[list[float]]) -> list[list[float]]:
 @pytest.mark.parametrize("algorithm", [1, 2, 3, 4])
 def test_standalone_program_matches_library(tmp_path: Path, algorithm: int) -> None:
     exe = tmp_path / "abs_replay"
-    res = subprocess.run(
-        ["gcc", *CFLAGS, f"-I{SRC}", "-o", str(exe), str(ROOT / "tests" / "c" / "abs_replay.c")]
-        + [str(SRC / f) for f in CORE_SOURCES]
-        + ["-lm"],
-        capture_output=True,
-        text=True,
-    )
-    assert res.returncode == 0, res.stderr
+    compile_c([ROOT / "tests" / "c" / "abs_replay.c", *(SRC / f for f in CORE_SOURCES)], exe, include=[SRC])
     rows = abs_sequence(800)
     text = "\n".join(" ".join(repr(x) for x in r) for r in rows) + "\n"
     out = subprocess.run([str(exe), f"algorithm={algorithm}"], input=text, capture_output=True, text=True, check=True)

@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
-import re
+import subprocess
+import tempfile
+from pathlib import Path
 
 import pytest
 
 from controller_core import SRC, TERMS, Core
+from fmu_build import compile_c
 
 
 def param_names() -> list[str]:
-    """Parameter names parsed from the X-macro list (the same list model.c expands)."""
-    text = (SRC / "abs_params.h").read_text()
-    names = [n for n in re.findall(r'X[RIB]\("([A-Za-z0-9_]+)"', text) if not n.endswith("_")]
-    for c in ("r", "p", "q"):
-        names += [f"tsk_{c}_{a}_{b}" for a in TERMS for b in TERMS]
+    """Parameter names as the preprocessor expands the X-macro list (the same list model.c expands)."""
+    with tempfile.TemporaryDirectory() as d:
+        prog = Path(d) / "names.c"
+        prog.write_text('#include <stdio.h>\n#include "abs_params.h"\n#define NAME(name, ...) puts(name);\n'
+                        "int main(void)\n{\n    ABS_PARAM_LIST(NAME, NAME, NAME)\n    return 0;\n}\n")
+        exe = compile_c([prog], Path(d) / "names", include=[SRC])
+        names = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    assert {f"tsk_{c}_{a}_{b}" for c in "rpq" for a in TERMS for b in TERMS} <= set(names)  # the rule tables
     return names
 
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from fmi_helpers import LoggedSlave
+from fmu_build import compile_c
 from scenarios.tracks import convert
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,9 +34,8 @@ WET = dict(DRY, mu=0.75, ClA=1.0, T_max=150.0, k_b=1.6)
 @pytest.fixture(scope="module")
 def harness(tmp_path_factory) -> Path:
     exe = tmp_path_factory.mktemp("profile") / "driver_profile"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{DRV}", "-o", str(exe),
-                    str(ROOT / "tests" / "c" / "driver_profile.c"), str(DRV / "track.c"), str(DRV / "speed_profile.c"),
-                    "-lm"], check=True, capture_output=True, text=True)
+    compile_c([ROOT / "tests" / "c" / "driver_profile.c", DRV / "track.c", DRV / "speed_profile.c"], exe,
+              include=[DRV])
     return exe
 
 

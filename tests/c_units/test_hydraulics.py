@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import re
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
@@ -20,6 +19,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
+
+from fmu_build import compile_c
 
 ROOT = Path(__file__).resolve().parents[2]
 SRC = ROOT / "src" / "plant_c" / "hydraulics.c"
@@ -127,28 +128,27 @@ class Hyd:
 @pytest.fixture(scope="module")
 def hyd(tmp_path_factory: pytest.TempPathFactory) -> Hyd:
     out = tmp_path_factory.mktemp("hyd") / "libhyd.so"
-    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-           str(SRC), "-o", str(out), "-lm"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    return Hyd(ctypes.CDLL(str(out)))
+    return Hyd(ctypes.CDLL(str(compile_c([SRC], out, kind="shared"))))
 
 
 def test_compiles_with_project_flags(tmp_path: Path) -> None:
-    cmd = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
-           "-fPIC", "-c", str(SRC), "-o", str(tmp_path / "h.o")]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    compile_c([SRC], tmp_path / "h.o", kind="object", hidden=True)
 
 
-def test_param_table_matches_struct(hyd: Hyd) -> None:
-    # Every field of the C struct is in the table (so every field is checked), same order and offsets.
-    body = re.search(r"typedef struct \{(.*?)\} HydParams;", HDR.read_text(), re.S)
-    assert body is not None
-    names: list[str] = []
-    for decl in re.findall(r"^\s*(?:double|int)\s+([^;]+);", re.sub(r"/\*.*?\*/", "", body.group(1), flags=re.S),
-                           re.M):
-        names += [n.strip() for n in decl.split(",")]
-    assert [e.name.decode() for e in hyd.table] == names
+def test_param_table_matches_struct(hyd: Hyd, tmp_path: Path) -> None:
+    # Every field of the C struct is in the table (so every field is checked), in declaration order: the rows'
+    # fields tile sizeof(HydParams), as the compiler lays it out, with no gap beyond alignment padding.
+    prog = tmp_path / "size.c"
+    prog.write_text('#include <stdio.h>\n#include "hydraulics.h"\n'
+                    'int main(void)\n{\n    printf("%zu\\n", sizeof(HydParams));\n    return 0;\n}\n')
+    exe = compile_c([prog], tmp_path / "size", include=[HDR.parent])
+    size = int(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)
+    end = 0
+    for e in hyd.table:
+        width = ctypes.sizeof(ctypes.c_int if e.is_int else ctypes.c_double)
+        assert e.offset == -(-end // width) * width, f"{e.name.decode()}: a field before it is not in the table"
+        end = e.offset + width
+    assert -(-end // 8) * 8 == size, "fields after the last row are not in the table"
     for e in hyd.table:
         assert getattr(hyd.Params, e.name.decode()).offset == e.offset
         assert e.unit and e.description

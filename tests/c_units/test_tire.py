@@ -17,17 +17,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
 from scipy.optimize import minimize_scalar
 
 from co_sim.tire import mf as tire_mf
-
-ROOT = Path(__file__).resolve().parents[2]
-SRC = ROOT / "src" / "plant_c"
-RES = SRC / "resources"
-R25B = RES / "Hoosier_18x7.5-10_R25B.tir"
-LC0 = RES / "Hoosier_6.0-18.0-10_LC0.tir"
-TIRE_MF, TIRE_BURCKHARDT = 1, 2
-STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+from fmu_build import ROOT, compile_c
+from tire_lib import (
+    LC0,
+    MF_FIELDS,
+    R25B,
+    SRC,
+    TIRE_BURCKHARDT,
+    TIRE_SOURCES,
+    MfCoeffs,
+    TireModel,
+    forces,
+    load,
+    mf_model,
+    peak,
+    tire_lib,
+)
 
 BURCKHARDT = {  # /work/shared/data/README.md (Kiencke & Nielsen), surface id -> (c1, c2, c3)
     1: (1.2801, 23.99, 0.52),
@@ -43,73 +52,6 @@ BURCKHARDT = {  # /work/shared/data/README.md (Kiencke & Nielsen), surface id ->
 # ----------------------------------------------------------------------------- ctypes binding
 
 
-def _mf_field_names() -> list[str]:
-    """Field names of MfCoeffs in declaration order, read from tire.h (all doubles)."""
-    text = (SRC / "tire.h").read_text()
-    body = re.search(r"typedef struct \{(.*?)\} MfCoeffs;", text, re.S)
-    assert body, "MfCoeffs not found in tire.h"
-    code = re.sub(r"/\*.*?\*/", "", body.group(1), flags=re.S)
-    names: list[str] = []
-    for decl in code.split(";"):
-        decl = decl.strip()
-        if not decl:
-            continue
-        assert decl.startswith("double "), decl
-        names += [n.strip() for n in decl[len("double ") :].split(",")]
-    return names
-
-
-MF_FIELDS = _mf_field_names()
-
-
-class MfCoeffs(ct.Structure):
-    _fields_ = [(n, ct.c_double) for n in MF_FIELDS]
-
-
-NN_MAXW, NN_MAXL, NN_PEAK_N = 16, 4, 65  # TIRE_NN_MAXW, TIRE_NN_MAXL, TIRE_NN_PEAK_N of tire.h
-
-
-class TireNN(ct.Structure):
-    _fields_ = [
-        ("n_layers", ct.c_int),
-        ("width", ct.c_int * (NN_MAXL + 1)),
-        ("W", (ct.c_double * (NN_MAXW * NN_MAXW)) * NN_MAXL),
-        ("b", (ct.c_double * NN_MAXW) * NN_MAXL),
-        ("x_off", ct.c_double * 3),
-        ("x_scale", ct.c_double * 3),
-        ("x_lo", ct.c_double * 3),
-        ("x_hi", ct.c_double * 3),
-        ("y_off", ct.c_double * 2),
-        ("y_scale", ct.c_double * 2),
-        ("fnomin", ct.c_double),
-        ("peak_dfz0", ct.c_double),
-        ("peak_ddfz", ct.c_double),
-        ("peak_mu", ct.c_double * NN_PEAK_N),
-        ("peak_u", ct.c_double * NN_PEAK_N),
-    ]
-
-
-class TireModel(ct.Structure):
-    _fields_ = [
-        ("model", ct.c_int),
-        ("mf", MfCoeffs),
-        ("c1", ct.c_double),
-        ("c2", ct.c_double),
-        ("c3", ct.c_double),
-        ("surface", ct.c_int),
-        ("mu_stiffness_exp", ct.c_double),
-        ("fitted", ct.c_int),
-        ("c4", ct.c_double),
-        ("fnomin", ct.c_double),
-        ("s_max", ct.c_double),
-        ("lmu", ct.c_double),
-        ("nn", TireNN),
-    ]
-
-
-TIRE_SOURCES = [SRC / "tire.c", SRC / "tire_nn.c", SRC / "tire_files.c"]
-
-
 @pytest.fixture(scope="module")
 def build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if shutil.which("gcc") is None:
@@ -119,68 +61,7 @@ def build(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def lib(build: Path) -> ct.CDLL:
-    so = build / "libtire.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *map(str, TIRE_SOURCES), "-lm", "-o", str(so)], check=True)
-    L = ct.CDLL(str(so))
-    d, pd = ct.c_double, ct.POINTER(ct.c_double)
-    L.tire_load_tir.argtypes = [ct.c_char_p, ct.POINTER(MfCoeffs), ct.c_char_p, ct.c_size_t]
-    L.tire_load_tir.restype = ct.c_int
-    L.tire_set_burckhardt.argtypes = [ct.POINTER(TireModel), ct.c_int]
-    L.tire_set_burckhardt.restype = ct.c_int
-    L.tire_set_mf.argtypes = [ct.POINTER(TireModel), ct.POINTER(MfCoeffs)]
-    L.tire_set_mf.restype = None
-    L.tire_mf_defaults.argtypes = [ct.POINTER(MfCoeffs)]
-    L.tire_mf_defaults.restype = None
-    L.tire_mf_scale_friction.argtypes = [ct.POINTER(MfCoeffs), d, d]
-    L.tire_mf_scale_friction.restype = None
-    L.tire_mf_remove_offsets.argtypes = [ct.POINTER(MfCoeffs)]
-    L.tire_mf_remove_offsets.restype = None
-    L.tire_forces.argtypes = [ct.POINTER(TireModel), d, d, d, d, pd, pd]
-    L.tire_forces.restype = None
-    L.tire_forces_side.argtypes = [ct.POINTER(TireModel), ct.c_int, d, d, d, d, pd, pd]
-    L.tire_forces_side.restype = None
-    L.tire_mu_stiffness_factor.argtypes = [ct.POINTER(TireModel), d]
-    L.tire_mu_stiffness_factor.restype = d
-    L.tire_peak_long.argtypes = [ct.POINTER(TireModel), d, d, pd, pd]
-    L.tire_peak_long.restype = None
-    L.tire_atan.argtypes = [d]
-    L.tire_atan.restype = d
-    L.tire_surface_name.argtypes = [ct.c_int]
-    L.tire_surface_name.restype = ct.c_char_p
-    return L
-
-
-def load(lib: ct.CDLL, path: Path) -> tuple[int, MfCoeffs, str]:
-    mf = MfCoeffs()
-    err = ct.create_string_buffer(512)
-    rc = lib.tire_load_tir(str(path).encode(), ct.byref(mf), err, len(err))
-    return rc, mf, err.value.decode()
-
-
-def mf_model(lib: ct.CDLL, path: Path = R25B, lmu: float | None = None, q: float = 0.0,
-             offsets: bool = True) -> TireModel:
-    rc, mf, err = load(lib, path)
-    assert rc == 0, err
-    if lmu is not None:
-        lib.tire_mf_scale_friction(ct.byref(mf), lmu, lmu)
-    if not offsets:
-        lib.tire_mf_remove_offsets(ct.byref(mf))
-    t = TireModel()
-    lib.tire_set_mf(ct.byref(t), ct.byref(mf))
-    t.mu_stiffness_exp = q
-    return t
-
-
-def forces(lib: ct.CDLL, t: TireModel, kappa: float, alpha: float, fz: float, mus: float = 1.0) -> tuple[float, float]:
-    fx, fy = ct.c_double(), ct.c_double()
-    lib.tire_forces(ct.byref(t), kappa, alpha, fz, mus, ct.byref(fx), ct.byref(fy))
-    return fx.value, fy.value
-
-
-def peak(lib: ct.CDLL, t: TireModel, fz: float, mus: float = 1.0) -> tuple[float, float]:
-    mu, s = ct.c_double(), ct.c_double()
-    lib.tire_peak_long(ct.byref(t), fz, mus, ct.byref(mu), ct.byref(s))
-    return mu.value, s.value
+    return tire_lib(build / "libtire.so")
 
 
 # ----------------------------------------------------------------------------- independent reference
@@ -279,9 +160,7 @@ def burck_mu(c: tuple[float, float, float], s: np.ndarray) -> np.ndarray:
 def test_compiles_cleanly_with_project_flags(build: Path) -> None:
     obj = build / "tire_strict.o"
     for src in TIRE_SOURCES:
-        cmd = ["gcc", *STRICT, "-fvisibility=hidden", "-fPIC", "-c", str(src), "-o", str(obj)]
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        assert r.returncode == 0 and r.stderr == "", r.stderr
+        compile_c([src], obj, kind="object", hidden=True)  # raises on any compiler output
 
 
 def test_struct_layout_matches_header(build: Path) -> None:
@@ -296,7 +175,7 @@ def test_struct_layout_matches_header(build: Path) -> None:
     lines += ['printf("%zu\\n", sizeof(TireModel));', "return 0; }"]
     prog.write_text("\n".join(lines))
     exe = build / "layout"
-    subprocess.run(["gcc", *STRICT, f"-I{SRC}", str(prog), "-o", str(exe)], check=True)
+    compile_c([prog], exe, include=[SRC])
     got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
     want = [getattr(MfCoeffs, n).offset for n in MF_FIELDS] + [ct.sizeof(MfCoeffs)]
     want += [getattr(TireModel, n).offset for n in ("model", "mf", "c1", "c2", "c3", "surface", "mu_stiffness_exp",
@@ -630,19 +509,7 @@ def test_bad_tir_missing_file_and_other_errors(lib: ct.CDLL, tmp_path: Path) -> 
 
 def test_timing_report(build: Path) -> None:
     exe = build / "tire_bench"
-    subprocess.run(
-        [
-            "gcc",
-            *STRICT,
-            f"-I{SRC}",
-            str(ROOT / "tests" / "c" / "tire_bench.c"),
-            *map(str, TIRE_SOURCES),
-            "-lm",
-            "-o",
-            str(exe),
-        ],
-        check=True,
-    )
+    compile_c([ROOT / "tests" / "c" / "tire_bench.c", *TIRE_SOURCES], exe, include=[SRC])
     out = subprocess.run([str(exe), str(R25B)], capture_output=True, text=True, check=True).stdout
     rows = {name: (float(ns), float(chk)) for name, ns, chk in (line.split() for line in out.splitlines())}
     assert set(rows) == {"forces_mf", "peak_mf", "forces_burckhardt", "peak_burckhardt"}
@@ -713,9 +580,9 @@ def test_burckhardt_fit_of_the_stiffness_exponent() -> None:
     """Fit by hand: peak slips 0.170 / 0.131 / 0.060 at peak mu 1.170 / 0.801 / 0.190."""
     assert burckhardt_q() == pytest.approx(0.436, abs=1e-3)
     assert road_scale(SURF_SNOW) == pytest.approx(0.1624, abs=1e-4)
-    model_c = (SRC / "model.c").read_text()
-    default = re.search(r'PAR\("mu_stiffness_exp", OFF\(mu_stiffness_exp\), ([0-9.]+),', model_c)
-    assert default and float(default.group(1)) == pytest.approx(burckhardt_q(), abs=5e-3)
+    md = read_model_description(str(ROOT / "fmus" / "VehiclePlant.fmu"))
+    default = next(float(v.start) for v in md.modelVariables if v.name == "mu_stiffness_exp")
+    assert default == pytest.approx(burckhardt_q(), abs=5e-3)
 
 
 def test_stiffness_factor(lib: ct.CDLL) -> None:

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_tire import R25B, TIRE_MF, TIRE_SOURCES, MfCoeffs, TireModel, load, mf_model, peak
 
 from co_sim.tire import TireDataError
 from co_sim.tire.cli import default_fnomin
@@ -29,6 +28,7 @@ from co_sim.tire.nn import read_nn, train_nn, write_nn
 from co_sim.tire.runfile import read_run
 from co_sim.tire.sweeps import split_sweeps
 from co_sim.tire.synth import RATE, synth_run, write_run
+from tire_lib import R25B, TIRE_MF, TireModel, load, mf_model, peak, tire_lib
 
 ROOT = Path(__file__).resolve().parents[2]
 TIR3 = ROOT / "tests" / "data" / "tir"
@@ -40,26 +40,7 @@ TIRE_NN = 3
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory: pytest.TempPathFactory) -> ct.CDLL:
-    so = tmp_path_factory.mktemp("tire_data") / "libtire.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *map(str, TIRE_SOURCES), "-lm", "-o", str(so)], check=True)
-    L = ct.CDLL(str(so))
-    d, pd, pt = ct.c_double, ct.POINTER(ct.c_double), ct.POINTER(TireModel)
-    L.tire_load_tir.argtypes = [ct.c_char_p, ct.POINTER(MfCoeffs), ct.c_char_p, ct.c_size_t]
-    L.tire_set_mf.argtypes = [pt, ct.POINTER(MfCoeffs)]
-    L.tire_load_nn.argtypes = [ct.c_char_p, pt, ct.c_char_p, ct.c_size_t]
-    L.tire_load_burckhardt_file.argtypes = [ct.c_char_p, pt, ct.c_char_p, ct.c_size_t]
-    L.tire_forces.argtypes = [pt, d, d, d, d, pd, pd]
-    L.tire_forces.restype = None
-    L.tire_peak_long.argtypes = [pt, d, d, pd, pd]
-    L.tire_peak_long.restype = None
-    L.tire_nn_eval.argtypes = [ct.c_void_p, d, d, d, pd, pd]
-    L.tire_nn_eval.restype = None
-    L.tire_mf_defaults.argtypes = [ct.POINTER(MfCoeffs)]
-    L.tire_mf_scale_friction.argtypes = [ct.POINTER(MfCoeffs), d, d]
-    L.tire_mf_scale_friction.restype = None
-    L.tire_mf_remove_offsets.argtypes = [ct.POINTER(MfCoeffs)]
-    L.tire_mf_remove_offsets.restype = None
-    return L
+    return tire_lib(tmp_path_factory.mktemp("tire_data") / "libtire.so")
 
 
 @pytest.fixture(scope="module")

@@ -13,15 +13,18 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from fmu_build import ROOT
+from fmu_build import ROOT, compile_c
+from project_fmus import FMUS as PROJECT_FMUS
 
-FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in ("VehiclePlant", "AbsController", "Driver")) if p.exists()]
+FMUS = [f.path for f in PROJECT_FMUS]
 ALLOWED_LIBS = re.compile(r"^(libc\.so\.6|libm\.so\.6|ld-linux-x86-64\.so\.2)$")
 
 
-def test_the_core_fmus_are_built() -> None:
-    names = {p.stem for p in FMUS}
-    assert {"VehiclePlant", "AbsController"} <= names, "run `make fmus` first"
+def test_the_fmu_list_is_the_makefiles() -> None:
+    """tests/support/project_fmus.py lists exactly the FMUs the Makefile builds (make print-FMUS)."""
+    built = subprocess.run(["make", "-s", "--no-print-directory", "print-FMUS"], cwd=ROOT, capture_output=True,
+                           text=True, check=True, env={k: v for k, v in os.environ.items() if k != "MAKEFLAGS"})
+    assert sorted(Path(p).stem for p in built.stdout.split()) == sorted(f.identifier for f in PROJECT_FMUS)
 
 
 @pytest.fixture(params=FMUS, ids=lambda p: p.stem)
@@ -96,7 +99,7 @@ def test_glibc_needs_parser_sees_new_versions(tmp_path: Path) -> None:
     src = tmp_path / "x.c"
     src.write_text("#include <math.h>\ndouble f(double x) { return exp(x) + hypot(x, x); }\n")
     so = tmp_path / "x.so"
-    subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", str(so), str(src), "-lm"], check=True)
+    compile_c([src], so, kind="shared")
     needs = glibc_needs(so)
     host = tuple(int(x) for x in os.confstr("CS_GNU_LIBC_VERSION").split()[1].split(".")[:2])
     if host < (2, 35):

@@ -5,14 +5,12 @@ build of the shipped sources/ alone that must reproduce the shipped binary's res
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-import fmpy
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
@@ -20,10 +18,10 @@ from fmpy.validation import validate_fmu
 
 from controller_core import Core
 from fmi_helpers import LoggedSlave, check_serialized_state
+from fmu_build import compile_c
 
 ROOT = Path(__file__).resolve().parents[2]
 FMU = ROOT / "fmus" / "AbsController.fmu"
-FMI_HEADERS = Path(os.path.dirname(fmpy.__file__)) / "c-code"
 R = 0.229
 BAR = 1e5
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -266,26 +264,7 @@ def test_shipped_sources_compile_alone_and_match(tmp_path: Path) -> None:
         z.extractall(tree)
     src = tree / "sources"
     so = tmp_path / "AbsController.so"
-    cmd = [
-        "gcc",
-        "-std=c99",
-        "-O2",
-        "-Wall",
-        "-Wextra",
-        "-Wpedantic",
-        "-Werror",
-        "-fPIC",
-        "-fvisibility=hidden",
-        "-shared",
-        f"-I{src}",
-        f"-I{FMI_HEADERS}",
-        "-o",
-        str(so),
-        *[str(src / f) for f in listed_sources()],
-        "-lm",
-    ]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    compile_c([src / f for f in listed_sources()], so, kind="shared", include=[src], hidden=True, fmi=True)
     shutil.copy(so, tree / "binaries" / "linux64" / "AbsController.so")
     copy = tmp_path / "AbsController_from_source.fmu"
     with zipfile.ZipFile(copy, "w", zipfile.ZIP_DEFLATED) as z:

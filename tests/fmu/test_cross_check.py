@@ -25,10 +25,10 @@ from fmpy.cross_check.validate_vendor_repo import validate_repo, validate_test_f
 from lxml import etree
 from lxml import html as lhtml
 
+from project_fmus import IDENTIFIERS, fmu_path
+
 ROOT = Path(__file__).resolve().parents[2]
 LS = "extra/org.fmi-standard.fmi-ls-ref"
-PARTS = {"VehiclePlant": "plant_c", "AbsController": "controller_c", "Driver": "driver_c"}
-BUILT = [m for m, part in PARTS.items() if (ROOT / "src" / part / "model.c").is_file()]
 # role pattern of schema/fmi3LayeredStandardReferenceManifest.xsd (modelica/fmi-ls-ref)
 ROLE = re.compile(r"(document|requirement|specification|model|parameter|system|testcase|"
                   r"experiment(/(smoke-test|validation|uncertainty-analysis))?|result|method|rationale|report|"
@@ -43,25 +43,19 @@ def _packager():
     return mod
 
 
-def _fmu(model: str) -> Path:
-    fmu = ROOT / "fmus" / f"{model}.fmu"
-    assert fmu.is_file(), f"{fmu} missing: src/{PARTS[model]}/model.c exists, so `make fmus` must build it"
-    return fmu
-
-
 @pytest.fixture(scope="module")
 def tree(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("xc")
-    for m in BUILT:
-        _fmu(m)
+    for m in IDENTIFIERS:
+        fmu_path(m)
     made = _packager().cross_check_tree(ROOT / "fmus", out)
-    assert {d.name for d in made} == set(BUILT)
+    assert {d.name for d in made} == set(IDENTIFIERS)
     return out
 
 
-@pytest.mark.parametrize("model", BUILT)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_cross_check_tree_validates(tree: Path, model: str):
-    md = read_model_description(str(_fmu(model)))
+    md = read_model_description(str(fmu_path(model)))
     d = tree / "fmus" / "2.0" / "cs" / "linux64" / "fs-abs-fmi" / md.version / model
     for f in (f"{model}.fmu", f"{model}_ref.csv", f"{model}_ref.opt", "README.md"):
         assert (d / f).is_file(), f"{d / f} missing"
@@ -73,12 +67,12 @@ def test_cross_check_tree_validates(tree: Path, model: str):
 def test_whole_tree_validates(tree: Path):
     fmu_count, result_count, problems = validate_repo(str(tree))
     assert problems == []
-    assert fmu_count == len(BUILT) and result_count == 0
+    assert fmu_count == len(IDENTIFIERS) and result_count == 0
 
 
-@pytest.mark.parametrize("model", BUILT)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_zip_entry_names(model: str):
-    with zipfile.ZipFile(_fmu(model)) as zf:
+    with zipfile.ZipFile(fmu_path(model)) as zf:
         names = zf.namelist()
     assert len(names) == len(set(names)), "duplicate ZIP entries"
     for n in names:
@@ -95,9 +89,9 @@ def _resolve(base_entry: str, source: str) -> str:
     return posixpath.normpath(posixpath.join(posixpath.dirname(base_entry), source))
 
 
-@pytest.mark.parametrize("model", BUILT)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_manifest_points_to_files_inside_the_fmu(model: str):
-    with zipfile.ZipFile(_fmu(model)) as zf:
+    with zipfile.ZipFile(fmu_path(model)) as zf:
         names = set(zf.namelist())
         manifest = f"{LS}/fmi-ls-manifest.xml"
         root = etree.fromstring(zf.read(manifest))
@@ -136,9 +130,9 @@ def test_manifest_points_to_files_inside_the_fmu(model: str):
                 assert _resolve(exp_entry, child.get("source")) in names
 
 
-@pytest.mark.parametrize("model", BUILT)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_documentation_lists_every_variable_with_unit(model: str):
-    fmu = _fmu(model)
+    fmu = fmu_path(model)
     md = read_model_description(str(fmu))
     with zipfile.ZipFile(fmu) as zf:
         doc = lhtml.fromstring(zf.read("documentation/index.html"))

@@ -13,9 +13,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
 from fmi_helpers import LoggedSlave
-from fmu_build import ROOT
+from project_fmus import FMUS as PROJECT_FMUS
 
-FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in ("VehiclePlant", "AbsController", "Driver")) if p.exists()]
+FMUS = [f.path for f in PROJECT_FMUS]
 
 
 def bound_cases(fmu: Path) -> list[tuple[str, str, float | int]]:

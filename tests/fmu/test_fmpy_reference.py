@@ -9,8 +9,6 @@ outliers) and, since the same binary sees the same inputs, to rounding.
 
 from __future__ import annotations
 
-import io
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -18,52 +16,15 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
-ROOT = Path(__file__).resolve().parents[2]
-LS = "extra/org.fmi-standard.fmi-ls-ref"
-PARTS = {"VehiclePlant": "plant_c", "AbsController": "controller_c", "Driver": "driver_c"}
-BUILT = [m for m, part in PARTS.items() if (ROOT / "src" / part / "model.c").is_file()]
+from ls_ref import LS, extract_reference, reference_parameters
+from project_fmus import IDENTIFIERS, fmu_path
 
 
-def _fmu(model: str) -> Path:
-    fmu = ROOT / "fmus" / f"{model}.fmu"
-    assert fmu.is_file(), f"{fmu} missing: src/{PARTS[model]}/model.c exists, so `make fmus` must build it"
-    return fmu
-
-
-def _extract(fmu: Path, model: str, tmp: Path) -> dict[str, Path]:
-    out = {}
-    with zipfile.ZipFile(fmu) as zf:
-        for suffix in ("_ref.csv", "_ref.opt", "_in.csv"):
-            name = f"{LS}/{model}{suffix}"
-            if name in zf.namelist():
-                out[suffix] = tmp / f"{model}{suffix}"
-                out[suffix].write_bytes(zf.read(name))
-    return out
-
-
-def _ssv_parameters(fmu: Path, model: str) -> dict[str, object]:
-    """Start values of the experiment's SSV parameter set (parsed here, not by the packager)."""
-    from lxml import etree
-
-    with zipfile.ZipFile(fmu) as zf:
-        name = f"{LS}/{model}_ref.ssv"
-        if name not in zf.namelist():
-            return {}
-        root = etree.parse(io.BytesIO(zf.read(name))).getroot()
-    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
-    values: dict[str, object] = {}
-    for p in root.iterfind("ssv:Parameters/ssv:Parameter", ns):
-        (v,) = list(p)
-        kind, text = etree.QName(v).localname, v.get("value")
-        values[p.get("name")] = {"Real": float, "Integer": int, "Boolean": lambda s: s == "true"}.get(kind, str)(text)
-    return values
-
-
-@pytest.mark.parametrize("model", BUILT)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_fmpy_simulate_fmu_reproduces_reference(model: str, tmp_path: Path):
-    fmu = _fmu(model)
+    fmu = fmu_path(model)
     md = read_model_description(str(fmu))
-    files = _extract(fmu, model, tmp_path)
+    files = extract_reference(fmu, model, tmp_path)
     assert "_ref.csv" in files and "_ref.opt" in files, f"{fmu}: no reference files under {LS}/"
     ref = read_csv(str(files["_ref.csv"]))
     opt = read_ref_opt_file(str(files["_ref.opt"]))
@@ -78,7 +39,7 @@ def test_fmpy_simulate_fmu_reproduces_reference(model: str, tmp_path: Path):
     assert 1 <= len(outputs) <= 10
     res = simulate_fmu(str(fmu), start_time=opt["StartTime"], stop_time=opt["StopTime"],
                        output_interval=opt["StepSize"], relative_tolerance=opt["RelTol"], input=signals,
-                       output=outputs, start_values=_ssv_parameters(fmu, model))
+                       output=outputs, start_values=reference_parameters(fmu, model))
     assert res["time"][-1] == pytest.approx(opt["StopTime"])
     assert ref["time"][0] == pytest.approx(opt["StartTime"]) and ref["time"][-1] == pytest.approx(opt["StopTime"])
     # fmpy's band comparison (cross-check allows 10 % outliers; we require none), on the reference's own
@@ -98,11 +59,11 @@ def test_fmpy_simulate_fmu_reproduces_reference(model: str, tmp_path: Path):
     assert any(np.ptp(ref[n]) > 0 for n in outputs), f"{model}: every reference signal is constant"
 
 
-@pytest.mark.parametrize("model", BUILT)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_reference_input_follows_cross_check_rules(model: str, tmp_path: Path):
-    fmu = _fmu(model)
+    fmu = fmu_path(model)
     md = read_model_description(str(fmu))
-    files = _extract(fmu, model, tmp_path)
+    files = extract_reference(fmu, model, tmp_path)
     opt = read_ref_opt_file(str(files["_ref.opt"]))
     names = {v.name: v for v in md.modelVariables}
     for suffix in ("_ref.csv", "_in.csv"):

@@ -10,10 +10,10 @@ import pytest
 
 from fmu_build import FRAMEWORK, ROOT, build_fmu, compile_shared, framework_sources
 from fuzz_run import SAN, coverage_problems, fuzz
+from project_fmus import FMUS
 
 SEQUENCES = 120
-PROJECT_FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in ("VehiclePlant", "AbsController", "Driver"))
-                if p.exists()]
+PROJECT_FMUS = [f.path for f in FMUS]
 
 
 def check(result, coverage: bool = True) -> None:  # noqa: ANN001

@@ -13,21 +13,20 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.util import read_csv, read_ref_opt_file
-from test_fmpy_reference import _extract, _ssv_parameters
 
 from co_sim.ssp import component_spec, write_ssp
-from fmu_build import ROOT
 from importer_tools import compare, has_solver
 from importers import Stimulus, run_ecos, run_libcosim
+from ls_ref import extract_reference, reference_parameters
+from project_fmus import IDENTIFIERS, fmu_path
 
-MODELS = [m for m in ("VehiclePlant", "AbsController", "Driver") if (ROOT / "fmus" / f"{m}.fmu").is_file()]
 RUNNERS = {"libcosim": run_libcosim, "ecos": run_ecos}
 
 
 def _experiment(model: str, tmp: Path) -> tuple[Path, Stimulus, np.ndarray, dict[str, str]]:
-    fmu = ROOT / "fmus" / f"{model}.fmu"
+    fmu = fmu_path(model)
     md = read_model_description(str(fmu))
-    files = _extract(fmu, model, tmp)
+    files = extract_reference(fmu, model, tmp)
     opt = read_ref_opt_file(str(files["_ref.opt"]))
     ref = read_csv(str(files["_ref.csv"]))
     inputs, initial = {}, {}
@@ -40,7 +39,7 @@ def _experiment(model: str, tmp: Path) -> tuple[Path, Stimulus, np.ndarray, dict
             inputs[(model, n)] = lambda t, x=sig["time"], y=sig[n]: float(np.interp(t, x, y))
             initial[(model, n)] = inputs[(model, n)](opt["StartTime"])  # as the reference: inputs before init
     ssp = tmp / f"{model}.ssp"
-    write_ssp(ssp, model, [component_spec(model, fmu, _ssv_parameters(fmu, model))], [],
+    write_ssp(ssp, model, [component_spec(model, fmu, reference_parameters(fmu, model))], [],
               opt["StartTime"], opt["StopTime"], opt["StepSize"])
     steps = int(round((opt["StopTime"] - opt["StartTime"]) / opt["StepSize"]))
     kinds = {v.name: v.variability for v in md.modelVariables}
@@ -48,7 +47,7 @@ def _experiment(model: str, tmp: Path) -> tuple[Path, Stimulus, np.ndarray, dict
 
 
 @pytest.mark.parametrize("importer", list(RUNNERS))
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", IDENTIFIERS)
 def test_importer_reproduces_reference_experiment(model: str, importer: str, tmp_path: Path) -> None:
     ssp, stim, ref, kinds = _experiment(model, tmp_path)
     rec = RUNNERS[importer](ssp, stim)
@@ -65,6 +64,6 @@ def test_importer_reproduces_reference_experiment(model: str, importer: str, tmp
         keep = t <= ref["time"][-1] + 1e-9
         sub = np.rec.fromarrays([t[keep], res[n][keep]], names=["time", n])
         seen = ref[["time", n]][ref["time"] >= sub["time"][0] - 1e-9]  # the runners observe from t_1 on
-        per_signal += compare(sub, seen, None if has_solver(ROOT / "fmus" / f"{model}.fmu") else 1e-6)
+        per_signal += compare(sub, seen, None if has_solver(fmu_path(model)) else 1e-6)
     assert per_signal == [], f"{model} in {importer}: {per_signal}"
     assert any(np.ptp(ref[n]) > 0 for n in ref.dtype.names[1:])

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from fmu_build import ROOT
 from lifecycle import RUNS, run_cycles
+from project_fmus import FMUS as PROJECT_FMUS
 
-FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in RUNS) if p.exists()]
+FMUS = [f.path for f in PROJECT_FMUS]  # each needs its run in lifecycle.RUNS
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")

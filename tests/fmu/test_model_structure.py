@@ -14,9 +14,9 @@ from fmpy import read_model_description
 from test_controller_fmu import sensors
 
 from fmi_helpers import LoggedSlave
-from fmu_build import ROOT
+from project_fmus import FMUS as PROJECT_FMUS
 
-FMUS = {m: ROOT / "fmus" / f"{m}.fmu" for m in ("AbsController", "VehiclePlant", "Driver")}
+FMUS = {f.identifier: f.path for f in PROJECT_FMUS}
 
 
 def declared(model: str) -> dict[str, set[str]]:

@@ -10,9 +10,9 @@ from fmpy.fmi1 import FMICallException
 from test_controller_fmu import OUTPUTS, sensors
 
 from fmi_helpers import LoggedSlave
-from fmu_build import ROOT
+from project_fmus import FMUS as PROJECT_FMUS
 
-FMUS = {m: ROOT / "fmus" / f"{m}.fmu" for m in ("AbsController", "VehiclePlant", "Driver")}
+FMUS = {f.identifier: f.path for f in PROJECT_FMUS}
 TS = 1e-3
 
 

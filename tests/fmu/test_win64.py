@@ -26,17 +26,16 @@ from urllib.parse import quote
 import pytest
 from fmpy import read_model_description
 
-from fmu_build import FMI_HEADERS, ROOT, build_fmu
+from fmu_build import ROOT, build_fmu, compile_c
+from project_fmus import FMUS as PROJECT_FMUS
 
-MODELS = ("VehiclePlant", "AbsController", "Driver")
-FMUS = [p for p in (ROOT / "fmus" / f"{m}.fmu" for m in MODELS) if p.exists()]
+FMUS = [f.path for f in PROJECT_FMUS]
 MINGW = "x86_64-w64-mingw32-gcc"
 OBJDUMP = "x86_64-w64-mingw32-objdump"
 SYSTEM_DLLS = re.compile(r"^(kernel32|msvcrt|ucrtbase|api-ms-win-[a-z0-9-]+)\.dll$", re.IGNORECASE)
 REL_BAND = 1e-9
 WINE_TIMEOUT = 300  # s; a fresh prefix takes 5-30 s on first start
 HARNESS = ROOT / "tests" / "c" / "win_harness.c"
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{FMI_HEADERS}"]
 
 needs_mingw = pytest.mark.skipif(shutil.which(MINGW) is None, reason=f"{MINGW} missing (make installs mingw-w64)")
 
@@ -165,10 +164,8 @@ def harness(tmp_path_factory: pytest.TempPathFactory, wine: Wine) -> Harness:
     d = tmp_path_factory.mktemp("harness")
     win, linux = d / "win_harness.exe", d / "win_harness"
     # mingw's C99 stdio on the Windows side so %.17g and hex-float parsing match glibc.
-    for cmd in ([MINGW, *CFLAGS, "-D__USE_MINGW_ANSI_STDIO=1", "-static", "-o", str(win), str(HARNESS)],
-                ["gcc", *CFLAGS, "-o", str(linux), str(HARNESS), "-ldl"]):
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
+    compile_c([HARNESS], win, flags=["-D__USE_MINGW_ANSI_STDIO=1", "-static"], fmi=True, compiler=MINGW)
+    compile_c([HARNESS], linux, libs=["-ldl"], fmi=True)
     return Harness(win, linux)
 
 

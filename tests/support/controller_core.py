@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import subprocess
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+from fmu_build import ROOT, compile_c
+
 SRC = ROOT / "src" / "controller_c"
 CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c"]
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
 
 D4 = ctypes.c_double * 4
 I4 = ctypes.c_int * 4
@@ -55,8 +54,8 @@ class InnerState(ctypes.Structure):
 def core_lib() -> ctypes.CDLL:
     """Compile the core alone (plus the size shim) with the project's warning flags."""
     out = Path(tempfile.mkdtemp(prefix="abs_core_")) / "libabscore.so"
-    srcs = [str(SRC / f) for f in CORE_SOURCES] + [str(ROOT / "tests" / "c" / "abs_shim.c")]
-    subprocess.run(["gcc", *CFLAGS, "-shared", f"-I{SRC}", *srcs, "-o", str(out), "-lm"], check=True)
+    compile_c([*(SRC / f for f in CORE_SOURCES), ROOT / "tests" / "c" / "abs_shim.c"], out, kind="shared",
+              include=[SRC])
     lib = ctypes.CDLL(str(out))
     vp, dbl = ctypes.c_void_p, ctypes.c_double
     lib.abs_shim_sizeof.restype = ctypes.c_size_t

@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_build import ROOT  # noqa: E402
+from fmu_build import ROOT, compile_c  # noqa: E402
 from fuzz_run import SAN  # noqa: E402
 
 PLANT, DRIVER = ROOT / "src" / "plant_c", ROOT / "src" / "driver_c"
@@ -21,11 +21,8 @@ SEEDS = {"tir": sorted((PLANT / "resources").glob("*.tir")), "track": sorted((DR
 
 def build(workdir: Path) -> Path:
     exe = workdir / "file_fuzz"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", *SAN, f"-I{PLANT}", f"-I{DRIVER}", "-o",
-                    str(exe), str(ROOT / "tests" / "c" / "file_fuzz.c"), str(PLANT / "tire.c"),
-                    str(PLANT / "tire_nn.c"), str(PLANT / "tire_files.c"), str(DRIVER / "track.c"), "-lm"],
-                   check=True, capture_output=True, text=True)
-    return exe
+    return compile_c([ROOT / "tests" / "c" / "file_fuzz.c", PLANT / "tire.c", PLANT / "tire_nn.c",
+                      PLANT / "tire_files.c", DRIVER / "track.c"], exe, include=[PLANT, DRIVER], flags=SAN)
 
 
 def run(kind: str, seed_file: Path, copies: int, seed: int, workdir: Path,

@@ -1,71 +1,83 @@
-"""Compile an FMU from C sources with the project's framework, for tests that
-need an FMU built differently from `make` (framework fixtures, shipped sources)."""
+"""The tests' one C compile helper: programs, shared libraries and FMUs built with the Makefile's flags
+(mk/cflags.mk), for tests that need C built differently from `make` (C modules alone, harnesses, framework
+fixtures, sanitizer builds, shipped sources)."""
 
 from __future__ import annotations
 
+import functools
 import os
+import shlex
 import subprocess
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
 
 import fmpy
 
-ROOT = Path(__file__).resolve().parents[2]
+from project_fmus import BY_ID, ROOT, SUNDIALS_INCLUDE, SUNDIALS_LIBS
+
 FRAMEWORK = ROOT / "src" / "fmi"
 FMI_HEADERS = Path(os.path.dirname(fmpy.__file__)) / "c-code"
-CFLAGS = ["-std=c99", "-O2", "-fno-math-errno", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
-PROGRAM_CFLAGS = [f for f in CFLAGS if f != "-fPIC"]  # executables
+
+
+@functools.cache
+def make_flags(var: str = "CFLAGS_C") -> tuple[str, ...]:
+    """A flag variable of mk/cflags.mk as make expands it (the file the Makefile includes)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    res = subprocess.run(["make", "-s", "--no-print-directory", "-f", str(ROOT / "mk" / "cflags.mk"), f"print-{var}"],
+                         capture_output=True, text=True, env=env, cwd=ROOT)
+    if res.returncode != 0 or not res.stdout.strip():
+        raise RuntimeError(f"cannot read {var} from mk/cflags.mk: {res.stderr.strip()}")
+    return tuple(shlex.split(res.stdout))
+
+
+PROGRAM_CFLAGS = list(make_flags())  # executables
+CFLAGS = [*PROGRAM_CFLAGS, "-fPIC"]  # shared libraries and their objects
+
+
+def compile_c(sources: Iterable[Path | str], out: Path, *, kind: str = "program", include: Iterable[Path] = (),
+              libs: Iterable[str] = (), flags: Iterable[str] = (), hidden: bool = False, fmi: bool = False,
+              compiler: str = "gcc", timeout: float = 300) -> Path:
+    """Compiles `sources` into `out` (kind: "program", "shared" or "object") with the project's flags, then
+    `flags` (later flags win, e.g. -O1 for sanitizers); hidden: -fvisibility=hidden; fmi: the FMI headers
+    on the include path. Raises RuntimeError with the compiler's messages when it prints anything."""
+    mode = {"program": [], "shared": ["-fPIC", "-shared"], "object": ["-fPIC", "-c"]}[kind]
+    cmd = [compiler, *PROGRAM_CFLAGS, *flags, *mode, *(["-fvisibility=hidden"] if hidden else []),
+           *(f"-I{p}" for p in include), *([f"-I{FMI_HEADERS}"] if fmi else []), "-o", str(out),
+           *map(str, sources), *libs, *([] if kind == "object" else ["-lm"])]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    if res.returncode != 0 or res.stderr.strip():
+        raise RuntimeError(f"compiling {out.name} failed:\n{shlex.join(cmd)}\n{res.stderr}")
+    return out
 
 
 def framework_sources() -> list[Path]:
     return sorted(FRAMEWORK.glob("*.c"))
 
 
-# SUNDIALS as the Makefile builds it (mk/sundials.mk: Debian's source package at -O2).
-SUNDIALS_DIR = ROOT / "build" / "sundials"
-SUNDIALS_INCLUDE = SUNDIALS_DIR / "include"
-SUNDIALS_LIBS = [str(SUNDIALS_DIR / "lib" / f"libsundials_{n}.a")
-                 for n in ("cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "generic")]
-SUNDIALS_CFLAGS = [f"-I{SUNDIALS_INCLUDE}"]
-
-# Source folder, extra link libraries and extra include folders of each FMU, as in the Makefile.
-MODELS: dict[str, tuple[Path, list[str], list[Path]]] = {
-    "VehiclePlant": (ROOT / "src" / "plant_c", SUNDIALS_LIBS, [SUNDIALS_INCLUDE]),
-    "AbsController": (ROOT / "src" / "controller_c", [], []),
-    "Driver": (ROOT / "src" / "driver_c", [], []),
-}
-
-
 def compile_shared(sources: list[Path], out: Path, include: list[Path], libs: list[str] = (),
                    extra_flags: list[str] = ()) -> Path:
-    cmd = ["gcc", *CFLAGS, *extra_flags, "-fvisibility=hidden", "-shared", "-Wl,--exclude-libs,ALL",
-           "-o", str(out), *map(str, sources), *(f"-I{p}" for p in include), f"-I{FMI_HEADERS}", *libs, "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise RuntimeError(f"compiling {out.name} failed:\n{res.stderr}")
-    return out
+    """An FMU binary: hidden visibility, only fmi2* exported, the FMI headers included."""
+    return compile_c(sources, out, kind="shared", include=include, libs=[*libs, "-Wl,--exclude-libs,ALL"],
+                     flags=extra_flags, hidden=True, fmi=True)
 
 
 def compile_plant_program(main: Path, out: Path, plant_sources: list[str] | None = None,
-                          flags: list[str] = PROGRAM_CFLAGS) -> Path:
+                          flags: list[str] = ()) -> Path:
     """A C program (a test or benchmark harness) linked with plant sources (default: all of them and the
     framework) and SUNDIALS as the FMU is; RuntimeError with gcc's messages if it does not compile."""
     src = ROOT / "src" / "plant_c"
     sources = ([*framework_sources(), *sorted(src.glob("*.c"))] if plant_sources is None
                else [src / f for f in plant_sources])
-    cmd = ["gcc", *flags, f"-I{FMI_HEADERS}", *SUNDIALS_CFLAGS, f"-I{FRAMEWORK}", f"-I{src}", "-o", str(out),
-           str(main), *map(str, sources), *SUNDIALS_LIBS, "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    if res.returncode != 0:
-        raise RuntimeError(f"compiling {out.name} failed:\n{res.stderr}")
-    return out
+    return compile_c([main, *sources], out, include=[SUNDIALS_INCLUDE, FRAMEWORK, src], libs=SUNDIALS_LIBS,
+                     flags=flags, fmi=True)
 
 
 def compile_model_variant(identifier: str, out: Path, extra_flags: list[str]) -> Path:
     """The binary of one project FMU built with other flags (sanitizers, profiling)."""
-    src, libs, inc = MODELS[identifier]
-    return compile_shared(framework_sources() + sorted(src.glob("*.c")), out, [FRAMEWORK, src, *inc], libs,
-                          extra_flags)
+    f = BY_ID[identifier]
+    return compile_shared(framework_sources() + sorted(f.src.glob("*.c")), out, [FRAMEWORK, f.src, *f.include],
+                          list(f.libs), extra_flags)
 
 
 def build_fmu(identifier: str, model_sources: list[Path], workdir: Path, include: list[Path] = ()) -> Path:
@@ -75,9 +87,7 @@ def build_fmu(identifier: str, model_sources: list[Path], workdir: Path, include
     tree = workdir / "tree"
     (tree / "binaries" / "linux64").mkdir(parents=True, exist_ok=True)
     compile_shared(sources, tree / "binaries" / "linux64" / f"{identifier}.so", inc)
-    gen = workdir / "gen_md"
-    subprocess.run(["gcc", *CFLAGS, "-o", str(gen), str(FRAMEWORK / "tools" / "gen_md.c"), *map(str, sources),
-                    *(f"-I{p}" for p in inc), f"-I{FMI_HEADERS}", "-lm"], check=True, capture_output=True, text=True)
+    gen = compile_c([FRAMEWORK / "tools" / "gen_md.c", *sources], workdir / "gen_md", include=inc, fmi=True)
     subprocess.run([str(gen), str(tree / "modelDescription.xml")], check=True)
     fmu = workdir / f"{identifier}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:

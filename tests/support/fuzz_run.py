@@ -15,7 +15,8 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_build import FMI_HEADERS, ROOT, compile_model_variant  # noqa: E402
+from fmu_build import ROOT, compile_c, compile_model_variant  # noqa: E402
+from project_fmus import FMUS  # noqa: E402
 
 SAN = ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-fno-omit-frame-pointer", "-g", "-O1"]
 TYPE = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
@@ -24,10 +25,8 @@ CAUS = {"parameter": "p", "input": "i", "output": "o", "local": "l", "calculated
 
 def build_harness(workdir: Path) -> Path:
     exe = workdir / "fuzz_fmi"
-    subprocess.run(["gcc", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Wextra", "-Werror", *SAN,
-                    f"-I{FMI_HEADERS}", "-o", str(exe), str(ROOT / "tests" / "c" / "fuzz_fmi.c"), "-ldl", "-lm"],
-                   check=True, capture_output=True, text=True)
-    return exe
+    return compile_c([ROOT / "tests" / "c" / "fuzz_fmi.c"], exe, libs=["-ldl"], flags=["-D_DEFAULT_SOURCE", *SAN],
+                     fmi=True)
 
 
 def write_vars(fmu: Path, out: Path) -> None:
@@ -86,7 +85,7 @@ def main() -> int:
     ap.add_argument("--sequences", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
-    fmus = a.fmus or sorted((ROOT / "fmus").glob("*.fmu"))
+    fmus = a.fmus or [f.path for f in FMUS]
     bad = 0
     for fmu in fmus:
         with tempfile.TemporaryDirectory() as d:

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
-from test_fmpy_reference import _extract, _ssv_parameters
 
-ROOT = Path(__file__).resolve().parents[2]
-MODELS = ("VehiclePlant", "AbsController", "Driver")
+from ls_ref import extract_reference, reference_parameters
+from project_fmus import IDENTIFIERS, ROOT
+
 SUMMARY = re.compile(r"(\d+)\s+Warning\(s\)\s+(\d+)\s+Error\(s\)")
 
 
@@ -68,14 +68,14 @@ def compare(res: np.ndarray, ref: np.ndarray, rel: float | None = 1e-6) -> list[
 
 
 def run_fmusim(fmusim: Path, fmu: Path, model: str, work: Path) -> list[str]:
-    files = _extract(fmu, model, work)
+    files = extract_reference(fmu, model, work)
     opt = read_ref_opt_file(str(files["_ref.opt"]))
     ref = read_csv(str(files["_ref.csv"]))
     out = work / f"{model}_fmusim.csv"
     cmd = [str(fmusim), "--interface-type", "cs", "--start-time", repr(opt["StartTime"]),
            "--stop-time", repr(opt["StopTime"]), "--output-interval", repr(opt["StepSize"]),
            "--tolerance", repr(opt["RelTol"]), "--output-file", str(out)]
-    for name, value in _ssv_parameters(fmu, model).items():
+    for name, value in reference_parameters(fmu, model).items():
         cmd += ["--start-value", name, _value_text(value)]
     for n in ref.dtype.names[1:]:
         cmd += ["--output-variable", n]
@@ -90,7 +90,7 @@ def run_fmusim(fmusim: Path, fmu: Path, model: str, work: Path) -> list[str]:
 
 
 def run_checker(fmucheck: Path, fmu: Path, model: str, work: Path) -> list[str]:
-    files = _extract(fmu, model, work)
+    files = extract_reference(fmu, model, work)
     opt = read_ref_opt_file(str(files["_ref.opt"]))
     ref = read_csv(str(files["_ref.csv"]))
     out = work / f"{model}_fmucheck.csv"
@@ -110,7 +110,7 @@ def run_checker(fmucheck: Path, fmu: Path, model: str, work: Path) -> list[str]:
         return [f"Compliance Checker stopped at t = {res['time'][-1]}, not {opt['StopTime']}"]
     md = read_model_description(str(fmu))
     start = {v.name: v.start for v in md.modelVariables}
-    ssv = _ssv_parameters(fmu, model)
+    ssv = reference_parameters(fmu, model)
     if all(_value_text(v) == str(start.get(k)) or str(v) == str(start.get(k)) for k, v in ssv.items()):
         return compare(res, ref, None if has_solver(fmu) else 1e-6)
     return []
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"importers: {tool} not found at {exe} (make importers builds it)")
             return 1
     failed = 0
-    for model in MODELS:
+    for model in IDENTIFIERS:
         fmu = (a.fmus / f"{model}.fmu").resolve()
         if not fmu.is_file():
             print(f"{model}: {fmu} not built, skipped")

@@ -14,7 +14,8 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_build import FMI_HEADERS, ROOT  # noqa: E402
+from fmu_build import ROOT, compile_c  # noqa: E402
+from project_fmus import FMUS  # noqa: E402
 
 # A short, representative run of each FMU: values to set and Real outputs to record.
 RUNS: dict[str, tuple[dict[str, float | int | bool | str], list[str]]] = {
@@ -29,10 +30,8 @@ RUNS: dict[str, tuple[dict[str, float | int | bool | str], list[str]]] = {
 
 def build(workdir: Path) -> Path:
     exe = workdir / "cycle_fmi"
-    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", f"-I{FMI_HEADERS}", "-o", str(exe),
-                    str(ROOT / "tests" / "c" / "cycle_fmi.c"), "-ldl", "-lpthread"],
-                   check=True, capture_output=True, text=True)
-    return exe
+    return compile_c([ROOT / "tests" / "c" / "cycle_fmi.c"], exe, libs=["-ldl", "-lpthread"], flags=["-O1", "-g"],
+                     fmi=True)
 
 
 def setup_file(fmu: Path, out: Path) -> list[str]:
@@ -76,9 +75,7 @@ def main() -> int:
         print("valgrind is not installed (apt-get install valgrind)")
         return 1
     bad = 0
-    for fmu in a.fmus or sorted((ROOT / "fmus").glob("*.fmu")):
-        if fmu.stem not in RUNS:
-            continue
+    for fmu in a.fmus or [f.path for f in FMUS]:
         with tempfile.TemporaryDirectory() as d:
             r = run_cycles(fmu, Path(d), a.cycles, a.steps, valgrind=True)
         summary = [line for line in r.stderr.splitlines() if "ERROR SUMMARY" in line or "lost:" in line

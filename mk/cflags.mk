@@ -1,0 +1,10 @@
+# The C flags every build shares: the FMUs, gen_md and the compiled master loop (Makefile) and every
+# program or library the tests compile (tests/support/fmu_build.py reads them with
+# `make -s -f mk/cflags.mk print-CFLAGS_C`).
+# -fno-math-errno: nothing reads errno after a libm call, and without it every sqrt carries
+# a branch to the library for errno's sake (a few per cent of the plant's step time).
+CFLAGS_C = -std=c99 -O2 -fno-math-errno -Wall -Wextra -Wpedantic -Werror
+
+# `make print-VAR` prints a variable's value (the tests read flags this way).
+print-%:
+	@echo '$($*)'
