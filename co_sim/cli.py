@@ -163,7 +163,8 @@ def cmd_targets(a: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     files = a.scenarios or (tg.default_scenarios(a.matrix) if a.matrix else None)
-    results = tg.evaluate_targets(files, algorithms=a.algorithms.split(","), workers=a.workers)
+    algorithms = a.algorithms.split(",") if a.algorithms else tg.ALGORITHMS
+    results = tg.evaluate_targets(files, algorithms=algorithms, workers=a.workers)
     body = tg.section(results, time.perf_counter() - t0)
     print(tg.markdown_table(results), end="")
     if a.md:
@@ -272,7 +273,7 @@ def parser() -> argparse.ArgumentParser:
                                        "algorithm; exit 1 when a target is missed")
     p.add_argument("scenarios", nargs="*", help="scenario files [the stability matrix and the Burckhardt jumps]")
     p.add_argument("--matrix", default=None, help="take the scenarios of this sweep file instead")
-    p.add_argument("--algorithms", default="fuzzy,pid,threshold,sliding_mode", help="comma-separated")
+    p.add_argument("--algorithms", default=None, help="comma-separated [every algorithm abs.algorithm names]")
     p.add_argument("--workers", type=int, default=2, help="processes (1: in this process)")
     p.add_argument("--out", default=None, help="write targets.json and targets.md into this folder")
     p.add_argument("--md", default=None, help="write the section (heading, table, summary) to this file")

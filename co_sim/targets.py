@@ -48,12 +48,13 @@ from typing import Any
 
 from .kpi import jsonable
 from .results import atomic_write_text
+from .scenario import ALGORITHMS as ALGORITHM_IDS
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MATRIX = ROOT / "scenarios" / "stability" / "matrix.toml"
 EXTRA_SCENARIOS = tuple(ROOT / "scenarios" / f for f in ("jump_high_low.toml", "jump_low_high.toml", "lap_fsg.toml",
                                                           "lap_fsg_wet.toml"))
-ALGORITHMS = ("fuzzy", "pid", "threshold", "sliding_mode")
+ALGORITHMS = tuple(ALGORITHM_IDS)  # every algorithm the scenario key abs.algorithm names
 SECTION_HEADING = "## Off the straight line (issue 10 targets)"
 
 UNIFORM, JUMP, SPLIT, TURN, TRAIL, PRESSURE, SENSOR_BIAS, LAP, OTHER = (

@@ -78,8 +78,10 @@ def _warm_up(model: str, inst: LoggedSlave) -> float:
             inst.set(**sensors(k))
         elif model == "VehiclePlant":
             inst.set(p_master=60e5, u_valve_fl=-0.5 if k > 30 else 1.0, steer=0.02)
-        else:
+        elif model == "Driver":
             inst.set(v_x=25.0 - 0.2 * k, x=0.02 * k)
+        else:
+            raise KeyError(f"{model}: no warm-up inputs in _warm_up")
         inst.slave.doStep(t, 1e-3)
         t += 1e-3
     return t
