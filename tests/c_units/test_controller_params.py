@@ -2,24 +2,16 @@
 
 from __future__ import annotations
 
-import subprocess
-import tempfile
-from pathlib import Path
-
 import pytest
 
 from controller_core import SRC, TERMS, Core
-from fmu_build import compile_c
+from fmu_build import expand_names
 
 
 def param_names() -> list[str]:
     """Parameter names as the preprocessor expands the X-macro list (the same list model.c expands)."""
-    with tempfile.TemporaryDirectory() as d:
-        prog = Path(d) / "names.c"
-        prog.write_text('#include <stdio.h>\n#include "abs_params.h"\n#define NAME(name, ...) puts(name);\n'
-                        "int main(void)\n{\n    ABS_PARAM_LIST(NAME, NAME, NAME)\n    return 0;\n}\n")
-        exe = compile_c([prog], Path(d) / "names", include=[SRC])
-        names = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    names = expand_names(SRC / "abs_params.h", "#define NAME(name, ...) puts(name);",
+                         "ABS_PARAM_LIST(NAME, NAME, NAME)")
     assert {f"tsk_{c}_{a}_{b}" for c in "rpq" for a in TERMS for b in TERMS} <= set(names)  # the rule tables
     return names
 

@@ -8,6 +8,7 @@ import functools
 import os
 import shlex
 import subprocess
+import tempfile
 import zipfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -49,6 +50,18 @@ def compile_c(sources: Iterable[Path | str], out: Path, *, kind: str = "program"
     if res.returncode != 0 or res.stderr.strip():
         raise RuntimeError(f"compiling {out.name} failed:\n{shlex.join(cmd)}\n{res.stderr}")
     return out
+
+
+def expand_names(header: Path, row: str, expansion: str) -> list[str]:
+    """The strings an X-macro list yields, as the preprocessor expands it: `row` defines the row macro to
+    print one (e.g. '#define ROW(name, ...) puts(name);'), `expansion` invokes the list with it
+    (e.g. 'ABS_PARAM_LIST(ROW, ROW, ROW)'). No parsing of C here."""
+    with tempfile.TemporaryDirectory() as d:
+        prog = Path(d) / "names.c"
+        prog.write_text(f'#include <stdio.h>\n#include "{header.name}"\n{row}\n'
+                        f"int main(void)\n{{\n    {expansion}\n    return 0;\n}}\n")
+        exe = compile_c([prog], Path(d) / "names", include=[header.parent])
+        return subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
 
 
 def framework_sources() -> list[Path]:
