@@ -140,7 +140,7 @@ def test_algorithm_holds_target_slip(algorithm: int, sensors: str, road: str) ->
     noisy_all_wheels: the braked wheel's signal on all four channels (every wheel slips,
     the estimator must rely on the accelerometer), 0.2 rad/s wheel-speed quantisation,
     0.3 m/s^2 white accelerometer noise."""
-    core = Core(algorithm=algorithm)
+    core = Core(algorithm=algorithm, tgt_peak=0)  # the fixed slip_target (the peak search: test_controller_peak)
     target = core.get("slip_target")
     coeffs, s_star_expected = ROADS[road]
     if sensors == "ideal":

@@ -14,6 +14,12 @@ import pytest
 from test_controller_lib import TERMS, Core, InnerState
 
 
+class PeakWheel(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_double) for n in ("t_f", "s_f", "ms", "mf", "f_ref", "vss", "vsf", "s_pk", "elast",
+                                               "t_on", "t_gap", "t_dith")] + [("fresh", ctypes.c_int),
+                                                                              ("valid", ctypes.c_int)]
+
+
 class WheelState(ctypes.Structure):
     _fields_ = [
         ("omega_prev", ctypes.c_double),
@@ -30,6 +36,7 @@ class WheelState(ctypes.Structure):
         ("p_filt", ctypes.c_double),
         ("p_ref", ctypes.c_double),
         ("inner", InnerState),
+        ("pk", PeakWheel),
     ]
 
 

@@ -18,7 +18,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "src" / "controller_c"
-CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c"]
+CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_peak.c", "abs_slipctl.c"]
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
 
 D4 = ctypes.c_double * 4

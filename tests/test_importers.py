@@ -67,7 +67,9 @@ SHIFT_SAMPLES = 2
 def schedule_tolerances(k_ref: dict, shift: dict[str, float], h: float, v0: float) -> dict[str, float]:
     n = SHIFT_SAMPLES
     t, d = float(k_ref["stopping_time_s"]), float(k_ref["stopping_distance_m"])
-    tol = {"stopping_distance_m": n * v0 * h / d, "stopping_time_s": n * h / t, "wheel_lock_time_s": n * h / 0.1,
+    # the stopping time is a sample instant in both runs: a schedule shift of n samples moves it by up to
+    # n + 1 samples on the grid
+    tol = {"stopping_distance_m": n * v0 * h / d, "stopping_time_s": (n + 1) * h / t, "wheel_lock_time_s": n * h / 0.1,
            "slip_rms_error": n * shift["slip_rms_error"]}
     for k in ("mean_decel_mps2", "adhesion_utilisation", "combined_utilisation"):
         tol[k] = n * h / t

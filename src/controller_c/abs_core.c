@@ -187,6 +187,7 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     for (i = 0; i < ABS_NW; i++) {
         s->w[i].phase = -1;
         s->w[i].s_tgt = p->slip_target;
+        abs_peak_reset(p, &s->w[i].pk, 0);
     }
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
@@ -363,6 +364,11 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
 /* Lateral acceleration above which its sign gives the turn's direction [m/s2] */
 #define STAB_AY_DIR 1.0
 
+/* The peak search is on, and the slip it learns from can be trusted: a re-anchoring release that
+ * could not empty its caliper leaves the estimate unverifiable (the plausibility monitor's case),
+ * and a slip read against a drifting estimate would steer the search anywhere. */
+static int peak_on(const AbsParams *p, const AbsState *s) { return p->tgt_peak && !(p->est_anchor && s->anc.fails > 0); }
+
 static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
 {
     const double v = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
@@ -393,8 +399,28 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
         s_base = clampd(p->slip_target * exp(p->tgt_mu_exp * log(r_mu)), p->tgt_min, p->slip_target);
     }
     for (i = 0; i < ABS_NW; i++)
-        s->w[i].s_tgt = s_base * (i < ABS_RL ? 1.0 : s_rear) +
+        s->w[i].s_tgt = (peak_on(p, s) && s->w[i].active ? abs_peak_target(p, &s->w[i].pk, i, s->v_hat) : s_base) *
+                            (i < ABS_RL ? 1.0 : s_rear) +
                         (i == s->stab_outer ? (s->stab_ds < p->stab_slip_max ? s->stab_ds : p->stab_slip_max) : 0.0);
+}
+
+/* The peak search learns only from a wheel the slip controller modulates: a wheel released for
+ * re-anchoring runs up the linear part of the curve and would blur the slope. A new stop (pedal
+ * released) starts again from slip_target; a wheel leaving ABS keeps what it found. */
+static void peak_search(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
+{
+    int i;
+    for (i = 0; i < ABS_NW; i++) {
+        AbsWheelState *w = &s->w[i];
+        if (!braking || !peak_on(p, s))
+            abs_peak_reset(p, &w->pk, 0);
+        else if (!w->active)
+            abs_peak_reset(p, &w->pk, 1);
+        else if (abs_anchor_released(p, s, i))
+            abs_peak_pause(p, &w->pk);
+        else
+            abs_peak_step(p, &w->pk, i, w->slip, w->a_w, in->p[i]);
+    }
 }
 
 /* Plausibility monitor: a wheel whose controller asks for far less than the
@@ -455,6 +481,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     if (!s->seeded) seed(p, s, in);
     stability(p, s, in, braking);
     abs_estimator_step(p, s, in);
+    peak_search(p, s, in, braking);
     abs_friction_step(p, s, braking);
     v_hb = v_handback(p, s);
 

@@ -11,6 +11,8 @@
 
 #include <stddef.h>
 
+#include "abs_peak.h"
+
 #define ABS_NW 4 /* wheels */
 #define ABS_NT 5 /* linguistic terms per fuzzy input: NB NS ZE PS PB */
 #define ABS_PI 3.14159265358979323846
@@ -22,7 +24,8 @@ enum { ABS_ALG_FUZZY = 1, ABS_ALG_PID = 2, ABS_ALG_THRESHOLD = 3, ABS_ALG_SMC = 
 enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, THR_BUILD_SLOW = 4 };
 
 typedef struct {
-    int abs_enabled, algorithm, select_low_rear, gma, est_anchor, est_anchor_axle, stab, flt, tgt_mu_sched;
+    int abs_enabled, algorithm, select_low_rear, gma, est_anchor, est_anchor_axle, stab, flt, tgt_mu_sched, tgt_peak;
+    double pk_tau, pk_settle, pk_e_ref, pk_rate, pk_ds_min, pk_jump, pk_max, pk_dv, pk_dither, pk_dither_rear, pk_dither_T;
     double gma_dp0, gma_rate;
     double wheelbase, l_front, track_f, track_r, est_vy_tau, est_free_time;
     double stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_turn;
@@ -89,6 +92,7 @@ typedef struct {
     double p_filt;           /* caliper pressure filtered like the slip rate (sliding mode) [Pa] */
     double p_ref;
     AbsInnerState inner;
+    AbsPeakWheel pk;         /* online peak search (tgt_peak) */
 } AbsWheelState;
 
 /* Reference-wheel re-anchoring (one rear wheel released briefly while the
@@ -156,6 +160,11 @@ void abs_memberships(const double c[ABS_NT], double x, double mu[ABS_NT]);
 double abs_tsk(const AbsParams *p, double E, double dE);
 double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master);
 void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas);
+/* Online peak search (abs_peak.c): reset at activation, update each tick in ABS, the target it asks for */
+void abs_peak_reset(const AbsParams *p, AbsPeakWheel *k, int keep_target);
+void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k);
+void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal);
+abs_real abs_peak_target(const AbsParams *p, const AbsPeakWheel *k, int wheel, abs_real v);
 /* v, a_car: the estimator's speed and dv_x/dt (the threshold algorithm's -a is beyond the car's own deceleration) */
 double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double a_car, double p_meas,
                         double p_master);

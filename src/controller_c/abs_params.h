@@ -73,6 +73,19 @@
     XR("tgt_mu_exp", tgt_mu_exp, 0.56, 0.0, 2.0, "1", NULL, "Exponent of the peak slip's friction dependence (0.56: Burckhardt's dry, wet and snow curves)") \
     XR("tgt_mu_tau", tgt_mu_tau, 0.1, 0.0, 10.0, "s", NULL, "Low-pass time constant of the friction estimate") \
     XR("tgt_min", tgt_min, 0.03, 0.005, 0.5, "1", NULL, "Lowest scheduled slip target") \
+    XB("tgt_peak", tgt_peak, 1, 0,                                                                  \
+       "Online peak search: each wheel's slip target follows the peak of the mu-slip curve measured from its spin balance (caliper pressure, wheel deceleration); false: slip_target (or the friction schedule)") \
+    XR("pk_tau", pk_tau, 0.25, 0.01, 5.0, "s", NULL, "Window (exponential weights) of the force-slip regression of the peak search") \
+    XR("pk_settle", pk_settle, 0.1, 0.0, 2.0, "s", NULL, "Time after a wheel enters ABS (or returns from a release) before the peak search's window opens") \
+    XR("pk_e_ref", pk_e_ref, 0.1, -0.5, 0.9, "1", NULL, "Elasticity d ln Fx / d ln slip the peak search holds (1 linear part, 0 peak)") \
+    XR("pk_rate", pk_rate, 4.0, 0.0, 50.0, "1/s", NULL, "Relative rate of the peak search's target per unit elasticity error") \
+    XR("pk_ds_min", pk_ds_min, 0.002, 0.0, 0.1, "1", NULL, "Slip standard deviation in the window below which the slope is not used") \
+    XR("pk_jump", pk_jump, 0.3, 0.05, 10.0, "1", NULL, "Relative change of the tyre force from the window mean that the peak search reads as a new road (window restarts; on a rise the target restarts from slip_target)") \
+    XR("pk_max", pk_max, 0.3, 0.02, 0.6, "1", NULL, "Highest slip target of the peak search") \
+    XR("pk_dv", pk_dv, 0.25, 0.0, 5.0, "m/s", NULL, "Lowest wheel-speed deficit the peak search's target asks for (at low speed a smaller slip is below the estimate's resolution)") \
+    XR("pk_dither", pk_dither, 0.1, 0.0, 0.5, "1", NULL, "Relative amplitude of the square dither on the peak search's target") \
+    XR("pk_dither_rear", pk_dither_rear, 0.0, 0.0, 0.5, "1", NULL, "The same on the rear wheels (their select-low pair answers a target step with a deep dip)") \
+    XR("pk_dither_T", pk_dither_T, 0.2, 0.004, 5.0, "s", NULL, "Period of the peak search's dither") \
     XR("mass", mass, 280.0, 50.0, 2000.0, "kg", NULL, "Car mass with driver (friction estimate: drag and downforce per unit mass)") \
     XR("CdA", CdA, 1.3, 0.0, 10.0, "m2", NULL, "Drag area (friction estimate)") \
     XR("ClA", ClA, 3.2, -5.0, 20.0, "m2", NULL, "Downforce area (friction estimate)") \

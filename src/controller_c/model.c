@@ -92,7 +92,7 @@ static const FmuVar vars[] = {
 
 static const char *const source_files[] = {
     "fmu_core.c", "fmu_md.c", "fmu_state.c",
-    "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c", "model.c",
+    "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_peak.c", "abs_slipctl.c", "model.c",
     NULL,
 };
 

@@ -1,0 +1,110 @@
+/* Online peak search: each wheel's slip target follows the peak of the
+ * mu-slip curve of the road and tyre at hand, whatever the tyre file.
+ *
+ * The wheel's spin balance gives the tyre's braking force from signals the
+ * controller has: J omega' = r Fx - T_b, so Fx = (T_b + J a_w / r) / r with
+ * T_b = kb p (caliper pressure, the brake gains smc_kb_*) and a_w = r omega'
+ * (the estimator's filtered wheel acceleration). Regressing Fx on slip over a
+ * sliding window (exponential weights, pk_tau) gives the local slope of the
+ * curve; its elasticity e = d ln Fx / d ln s is 1 on the linear part, 0 at the
+ * peak and negative beyond it, and does not depend on the brake gain's or the
+ * load's scale. The target moves by pk_rate (e - pk_e_ref) per second
+ * (relative) so that it settles just before the peak. A small square dither
+ * on the target (pk_dither, period pk_dither_T) keeps the slip moving enough
+ * for a slope when the slip controller holds it tight. */
+#include "abs_core.h"
+
+static abs_real clampr(abs_real x, abs_real lo, abs_real hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+void abs_peak_reset(const AbsParams *p, AbsPeakWheel *k, int keep_target)
+{
+    const abs_real s_pk = keep_target ? k->s_pk : p->slip_target;
+    k->t_f = k->s_f = k->ms = k->mf = k->f_ref = k->vss = k->vsf = k->elast = k->t_on = k->t_dith = ABS_R(0.0);
+    k->t_gap = p->pk_settle;
+    k->fresh = 1;
+    k->valid = 0;
+    k->s_pk = s_pk;
+}
+
+/* A wheel released for re-anchoring: its samples stay out of the window until it has been
+ * back under slip control for pk_settle (it runs up the linear part of the curve meanwhile);
+ * the window keeps what it had. */
+void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k)
+{
+    if (k->valid && k->t_gap <= ABS_R(0.0)) k->f_ref = k->mf;
+    k->t_gap = p->pk_settle;
+    k->fresh = 1;
+}
+
+void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal)
+{
+    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real a_f = p->est_wacc_tau > ABS_R(0.0) ? p->Ts / (p->est_wacc_tau + p->Ts) : ABS_R(1.0);
+    const abs_real a = p->Ts / (p->pk_tau + p->Ts);
+    abs_real fx, ds, df;
+    /* torque and slip through the same lag as a_w, so the three line up in time; the filters
+     * start at the first sample (a start from zero would be a step of the whole slip and force
+     * that outweighs the window's real variation for seconds) */
+    if (k->fresh) {
+        k->t_f = kb * p_cal;
+        k->s_f = slip;
+        k->fresh = 0;
+    }
+    k->t_f += a_f * (kb * p_cal - k->t_f);
+    k->s_f += a_f * (slip - k->s_f);
+    fx = (k->t_f + p->smc_J * a_w / p->r_wheel) / p->r_wheel;
+    k->t_dith += p->Ts;
+    /* the wheel's entry into ABS (or its return from a release) runs up the linear part of the
+     * curve: samples enter the window after pk_settle */
+    if (k->t_gap > ABS_R(0.0)) {
+        k->t_gap -= p->Ts;
+        return;
+    }
+    if (k->t_on == ABS_R(0.0)) {
+        /* more friction than before the restart (the force may have dipped first: load moves
+         * off the rear when the fronts reach the grippier road) */
+        if (k->f_ref > ABS_R(0.0) && fx > (ABS_R(1.0) + p->pk_jump) * k->f_ref && k->s_pk < p->slip_target)
+            k->s_pk = p->slip_target;
+        k->ms = k->s_f;
+        k->mf = fx;
+        k->vss = k->vsf = ABS_R(0.0);
+    }
+    /* a force far from the window's: the road has changed. The jump itself reads as a falling
+     * curve either way (more friction: the wheel spins up while the force rises; less: it
+     * slips deeper while the force falls), so the window restarts after it. More friction may
+     * put the peak far above the slip the search had settled at: restart from slip_target or
+     * higher */
+    if (k->valid && (fx > (ABS_R(1.0) + p->pk_jump) * k->mf || fx < (ABS_R(1.0) - p->pk_jump) * k->mf)) {
+        if (fx > k->mf && k->s_pk < p->slip_target) k->s_pk = p->slip_target;
+        k->f_ref = k->mf;
+        k->t_on = ABS_R(0.0);
+        k->t_gap = p->pk_settle;
+        k->valid = 0;
+        return;
+    }
+    ds = k->s_f - k->ms;
+    df = fx - k->mf;
+    k->ms += a * ds;
+    k->mf += a * df;
+    k->vss = (ABS_R(1.0) - a) * (k->vss + a * ds * ds);
+    k->vsf = (ABS_R(1.0) - a) * (k->vsf + a * ds * df);
+    k->t_on += p->Ts;
+    k->valid = k->t_on >= ABS_R(0.5) * p->pk_tau && k->vss > p->pk_ds_min * p->pk_ds_min && k->mf > ABS_R(0.0) &&
+               k->ms > p->tgt_min;
+    if (!k->valid) return;
+    k->elast = k->vsf / k->vss * k->ms / k->mf;
+    k->s_pk *= ABS_R(1.0) + p->pk_rate * p->Ts * clampr(k->elast - p->pk_e_ref, ABS_R(-1.0), ABS_R(1.0));
+    k->s_pk = clampr(k->s_pk, p->tgt_min, p->pk_max);
+}
+
+abs_real abs_peak_target(const AbsParams *p, const AbsPeakWheel *k, int wheel, abs_real v)
+{
+    /* at low speed a small slip is a speed difference below what the estimate resolves */
+    const abs_real s_lo = v > p->pk_dv / p->pk_max ? p->pk_dv / v : p->pk_max;
+    const abs_real s_pk = k->s_pk > s_lo ? k->s_pk : s_lo;
+    /* square dither, in phase on every wheel */
+    const abs_real amp = wheel < ABS_RL ? p->pk_dither : p->pk_dither_rear;
+    const abs_real half = ABS_R(0.5) * p->pk_dither_T;
+    const abs_real ph = k->t_dith - p->pk_dither_T * (abs_real)(int)(k->t_dith / p->pk_dither_T);
+    return s_pk * (ABS_R(1.0) + (ph < half ? amp : -amp));
+}
