@@ -15,7 +15,7 @@ from pathlib import Path
 from fmu_build import ROOT, compile_c
 
 SRC = ROOT / "src" / "controller_c"
-CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c"]
+CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_peak.c", "abs_slipctl.c"]
 
 D4 = ctypes.c_double * 4
 I4 = ctypes.c_int * 4
