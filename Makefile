@@ -79,11 +79,11 @@ $(1)_DIR := $(BUILD)/$(1)/fmu
 
 $(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(GLIBC_COMPAT) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
+	gcc $$(CFLAGS_FMU) $$(CFLAGS_$(1)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
 
 $(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
+	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $$(CFLAGS_$(1)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
 
 $(BUILD)/$(1)/$(1).dll: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call win64_deps,$(3))
 	@mkdir -p $$(@D)
@@ -101,6 +101,9 @@ fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md
 	@echo "built $$@"
 endef
 
+# the controller core compiles for a single-precision ECU too (make ecu): no silent float/double mixing
+# (Linux build; mingw-w64's isfinite macro trips -Wfloat-conversion in the framework)
+CFLAGS_AbsController := -Wdouble-promotion -Wfloat-conversion
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
 $(eval $(call FMU_template,Driver,src/driver_c,,no))

@@ -10,12 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_controller_lib import CFLAGS, CORE_SOURCES, ROOT, SRC, Core
+from test_controller_lib import CFLAGS, CORE_SOURCES, MSG_SOURCES, ROOT, SRC, Core
 
 R = 0.229
 BAR = 1e5
-# exp/floor/fabs: filters and rounding; strcmp/snprintf: parameter lookup and messages only.
-ALLOWED_UNDEFINED = {"exp", "log", "floor", "fabs", "strcmp", "snprintf", "memcpy", "memset"}
+# exp: the filters' coefficients when parameters change (abs_derive_params) and, with tgt_mu_sched, the
+# slip target's power law (with log); floor/fabs: rounding; strcmp: parameter lookup. No formatted output:
+# parameter errors are codes (the messages are abs_param_msg.c's, outside the core).
+ALLOWED_UNDEFINED = {"exp", "log", "floor", "fabs", "strcmp", "memcpy", "memset"}
 
 
 def compile_object(src: Path, out: Path) -> None:
@@ -93,7 +95,7 @@ def test_standalone_program_matches_library(tmp_path: Path, algorithm: int) -> N
     exe = tmp_path / "abs_replay"
     res = subprocess.run(
         ["gcc", *CFLAGS, f"-I{SRC}", "-o", str(exe), str(ROOT / "tests" / "c" / "abs_replay.c")]
-        + [str(SRC / f) for f in CORE_SOURCES]
+        + [str(SRC / f) for f in CORE_SOURCES + MSG_SOURCES]
         + ["-lm"],
         capture_output=True,
         text=True,

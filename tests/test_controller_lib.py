@@ -19,7 +19,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "src" / "controller_c"
 CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c"]
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC"]
+# the parameter error messages (PC side: the FMU, tests; the ECU build reports codes)
+MSG_SOURCES = ["abs_param_msg.c"]
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wdouble-promotion", "-Wfloat-conversion",
+          "-fPIC"]
 
 D4 = ctypes.c_double * 4
 I4 = ctypes.c_int * 4
@@ -58,7 +61,7 @@ class InnerState(ctypes.Structure):
 def core_lib() -> ctypes.CDLL:
     """Compile the core alone (plus the size shim) with the project's warning flags."""
     out = Path(tempfile.mkdtemp(prefix="abs_core_")) / "libabscore.so"
-    srcs = [str(SRC / f) for f in CORE_SOURCES] + [str(ROOT / "tests" / "c" / "abs_shim.c")]
+    srcs = [str(SRC / f) for f in CORE_SOURCES + MSG_SOURCES] + [str(ROOT / "tests" / "c" / "abs_shim.c")]
     subprocess.run(["gcc", *CFLAGS, "-shared", f"-I{SRC}", *srcs, "-o", str(out), "-lm"], check=True)
     lib = ctypes.CDLL(str(out))
     vp, dbl = ctypes.c_void_p, ctypes.c_double

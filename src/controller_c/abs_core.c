@@ -1,48 +1,48 @@
 /* ABS core: parameter table, activation logic, inner pressure loop and the
  * per-tick sequence estimator -> slip controller -> pressure PD -> valve.
  */
-#include <math.h>
-#include <stdio.h>
 #include <string.h>
 
 #include "abs_core.h"
 #include "abs_params.h"
 
-enum { K_REAL, K_INT, K_BOOL };
+/* Rows in the order of ABS_PARAM_LIST. The casts make the float build's table exact compile-time
+ * constants (no conversion at run time, no -Wfloat-conversion on the literals). */
+#define ROW_R(n, f, d, lo, hi, u, du, desc) \
+    {n, offsetof(AbsParams, f), ABS_PARAM_REAL, (abs_real)(d), (abs_real)(lo), (abs_real)(hi), u},
+#define ROW_I(n, f, d, lo, hi, desc) \
+    {n, offsetof(AbsParams, f), ABS_PARAM_INT, (abs_real)(d), (abs_real)(lo), (abs_real)(hi), NULL},
+#define ROW_B(n, f, d, tun, desc) \
+    {n, offsetof(AbsParams, f), ABS_PARAM_BOOL, (abs_real)(d), ABS_R(0.0), ABS_R(1.0), NULL},
+static const AbsParamRow param_rows[] = {ABS_PARAM_LIST(ROW_R, ROW_I, ROW_B)};
+#define NROWS ((int)(sizeof param_rows / sizeof param_rows[0]))
 
-typedef struct {
-    const char *name;
-    size_t offset;
-    int kind;
-    double dflt, min, max;
-} ParamRow;
+static abs_real clampd(abs_real x, abs_real lo, abs_real hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
-#define ROW_R(n, f, d, lo, hi, u, du, desc) {n, offsetof(AbsParams, f), K_REAL, d, lo, hi},
-#define ROW_I(n, f, d, lo, hi, desc) {n, offsetof(AbsParams, f), K_INT, d, lo, hi},
-#define ROW_B(n, f, d, tun, desc) {n, offsetof(AbsParams, f), K_BOOL, d, 0, 1},
-static const ParamRow param_rows[] = {ABS_PARAM_LIST(ROW_R, ROW_I, ROW_B)};
-#define NROWS (sizeof param_rows / sizeof param_rows[0])
+int abs_param_count(void) { return NROWS; }
 
-static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+const AbsParamRow *abs_param_row(int k) { return k >= 0 && k < NROWS ? &param_rows[k] : NULL; }
 
-static double row_get(const AbsParams *p, const ParamRow *r)
+static abs_real row_get(const AbsParams *p, const AbsParamRow *r)
 {
     const char *base = (const char *)p + r->offset;
-    if (r->kind == K_REAL) {
-        double v;
+    if (r->kind == ABS_PARAM_REAL) {
+        abs_real v;
         memcpy(&v, base, sizeof v);
         return v;
     } else {
         int v;
         memcpy(&v, base, sizeof v);
-        return (double)v;
+        return (abs_real)v;
     }
 }
 
-static void row_set(AbsParams *p, const ParamRow *r, double v)
+abs_real abs_param_value(const AbsParams *p, int k) { return row_get(p, &param_rows[k]); }
+
+static void row_set(AbsParams *p, const AbsParamRow *r, abs_real v)
 {
     char *base = (char *)p + r->offset;
-    if (r->kind == K_REAL) {
+    if (r->kind == ABS_PARAM_REAL) {
         memcpy(base, &v, sizeof v);
     } else {
         const int iv = (int)v;
@@ -50,105 +50,125 @@ static void row_set(AbsParams *p, const ParamRow *r, double v)
     }
 }
 
-void abs_default_params(AbsParams *p)
+/* 1 - exp(-Ts / tau): the gain of a first-order low-pass exact for an input constant over the tick
+ * (1 without a lag, where the filters pass their input through) */
+static abs_real lag_gain(abs_real Ts, abs_real tau) { return tau > ABS_R(0.0) ? ABS_R(1.0) - abs_exp(-Ts / tau) : ABS_R(1.0); }
+
+void abs_derive_params(AbsParams *p)
 {
-    size_t k;
-    memset(p, 0, sizeof *p);
-    for (k = 0; k < NROWS; k++) row_set(p, &param_rows[k], param_rows[k].dflt);
+    AbsDerived *k = &p->k;
+    const abs_real wc = ABS_R(2.0) * ABS_PI * p->est_fc;
+    const abs_real gains[ABS_CF_N] = {ABS_R(1.0), p->est_up_gain, p->est_down_gain, p->est_down_gain_abs};
+    int i;
+    k->a_pd = lag_gain(p->Ts, p->pd_tau_d);
+    k->a_wacc = lag_gain(p->Ts, p->est_wacc_tau);
+    k->a_srate = lag_gain(p->Ts, p->est_srate_tau);
+    k->a_mu = lag_gain(p->Ts, p->tgt_mu_tau);
+    /* the same expression the estimator evaluated per tick before: (1 - exp(-(wc g) Ts)) */
+    for (i = 0; i < ABS_CF_N; i++) {
+        const abs_real kk = wc * gains[i];
+        k->a_cf[i] = ABS_R(1.0) - abs_exp(-kk * p->Ts);
+    }
+    k->d_stab = p->stab_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->stab_tau) : ABS_R(0.0);
+    k->d_vy = p->est_vy_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->est_vy_tau) : ABS_R(0.0);
+    k->d_learn = p->est_bias_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->est_bias_tau) : ABS_R(0.0);
 }
 
-static const ParamRow *find_row(const char *name)
+void abs_default_params(AbsParams *p)
 {
-    size_t k;
+    int k;
+    memset(p, 0, sizeof *p);
+    for (k = 0; k < NROWS; k++) row_set(p, &param_rows[k], param_rows[k].dflt);
+    abs_derive_params(p);
+}
+
+/* Name lookup: a linear search of the table, at parameter-setting time only (not in the tick). */
+static const AbsParamRow *find_row(const char *name)
+{
+    int k;
     for (k = 0; k < NROWS; k++)
         if (strcmp(param_rows[k].name, name) == 0) return &param_rows[k];
     return NULL;
 }
 
-static int in_range(const ParamRow *r, double v)
+static int in_range(const AbsParamRow *r, abs_real v)
 {
     if (!(v >= r->min && v <= r->max)) return 0; /* NaN fails too */
-    return r->kind == K_REAL || v == floor(v);
+    return r->kind == ABS_PARAM_REAL || v == abs_floor(v);
 }
 
-int abs_param_set(AbsParams *p, const char *name, double value)
+int abs_param_set(AbsParams *p, const char *name, abs_real value)
 {
-    const ParamRow *r = find_row(name);
+    const AbsParamRow *r = find_row(name);
     if (!r) return -1;
     if (!in_range(r, value)) return -2;
     row_set(p, r, value);
+    abs_derive_params(p);
     return 0;
 }
 
-int abs_param_get(const AbsParams *p, const char *name, double *value)
+int abs_param_get(const AbsParams *p, const char *name, abs_real *value)
 {
-    const ParamRow *r = find_row(name);
+    const AbsParamRow *r = find_row(name);
     if (!r) return -1;
     *value = row_get(p, r);
     return 0;
 }
 
-static int check_mf(const double c[ABS_NT], const char *input, char *msg, size_t n)
+/* Row of a field (by its offset): names the parameters of a failed cross-check. */
+static int row_of(const AbsParams *p, const void *field)
 {
-    static const char *const term[ABS_NT] = {"NB", "NS", "ZE", "PS", "PB"};
+    const size_t off = (size_t)((const char *)field - (const char *)p);
     int k;
-    for (k = 1; k < ABS_NT; k++) {
-        if (!(c[k] > c[k - 1])) {
-            snprintf(msg, n,
-                     "fz_%s_%s = %g must be greater than fz_%s_%s = %g (membership peaks must increase NB < NS < ZE < PS < PB)",
-                     input, term[k], c[k], input, term[k - 1], c[k - 1]);
-            return 1;
-        }
-    }
-    return 0;
+    for (k = 0; k < NROWS; k++)
+        if (param_rows[k].offset == off) return k;
+    return -1;
 }
 
-int abs_check_params(const AbsParams *p, char *msg, size_t n)
+static AbsParamErrorCode fail(AbsParamError *err, AbsParamErrorCode code, int row, int other)
 {
-    size_t k;
-    for (k = 0; k < NROWS; k++) {
-        const ParamRow *r = &param_rows[k];
-        const double v = row_get(p, r);
-        if (!in_range(r, v)) {
-            snprintf(msg, n, "%s = %g is out of range: allowed %s[%g, %g]", r->name, v,
-                     r->kind == K_REAL ? "" : "integers in ", r->min, r->max);
-            return 1;
-        }
+    if (err) {
+        err->code = code;
+        err->row = row;
+        err->other = other;
     }
-    if (check_mf(p->fz_e_c, "e", msg, n) || check_mf(p->fz_de_c, "de", msg, n)) return 1;
-    if (p->act_p_off > p->act_p_on) {
-        snprintf(msg, n, "act_p_off = %g Pa must not exceed act_p_on = %g Pa (release below entry pressure)",
-                 p->act_p_off, p->act_p_on);
-        return 1;
+    return code;
+}
+
+AbsParamErrorCode abs_params_validate(const AbsParams *p, AbsParamError *err)
+{
+    int k;
+    for (k = 0; k < NROWS; k++)
+        if (!in_range(&param_rows[k], row_get(p, &param_rows[k]))) return fail(err, ABS_PERR_RANGE, k, -1);
+    for (k = 1; k < ABS_NT; k++) {
+        if (!(p->fz_e_c[k] > p->fz_e_c[k - 1]))
+            return fail(err, ABS_PERR_MF_ORDER, row_of(p, &p->fz_e_c[k]), row_of(p, &p->fz_e_c[k - 1]));
     }
-    if (p->thr_acc > p->thr_acc_high) {
-        snprintf(msg, n, "thr_acc = %g m/s2 must not exceed thr_acc_high = %g m/s2", p->thr_acc, p->thr_acc_high);
-        return 1;
+    for (k = 1; k < ABS_NT; k++) {
+        if (!(p->fz_de_c[k] > p->fz_de_c[k - 1]))
+            return fail(err, ABS_PERR_MF_ORDER, row_of(p, &p->fz_de_c[k]), row_of(p, &p->fz_de_c[k - 1]));
     }
-    if (p->slip_target + p->thr_slip_offset <= 0.0) {
-        snprintf(msg, n, "thr_slip_offset = %g makes the dump slip slip_target + thr_slip_offset = %g non-positive",
-                 p->thr_slip_offset, p->slip_target + p->thr_slip_offset);
-        return 1;
-    }
-    if (p->est_bias_floor > p->est_bias_unc) {
-        snprintf(msg, n, "est_bias_floor = %g m/s2 must not exceed est_bias_unc = %g m/s2", p->est_bias_floor,
-                 p->est_bias_unc);
-        return 1;
-    }
-    if (msg && n) msg[0] = '\0';
-    return 0;
+    if (p->act_p_off > p->act_p_on)
+        return fail(err, ABS_PERR_ACT_P_ORDER, row_of(p, &p->act_p_off), row_of(p, &p->act_p_on));
+    if (p->thr_acc > p->thr_acc_high)
+        return fail(err, ABS_PERR_THR_ACC_ORDER, row_of(p, &p->thr_acc), row_of(p, &p->thr_acc_high));
+    if (p->slip_target + p->thr_slip_offset <= ABS_R(0.0))
+        return fail(err, ABS_PERR_THR_DUMP_SLIP, row_of(p, &p->thr_slip_offset), row_of(p, &p->slip_target));
+    if (p->est_bias_floor > p->est_bias_unc)
+        return fail(err, ABS_PERR_BIAS_FLOOR, row_of(p, &p->est_bias_floor), row_of(p, &p->est_bias_unc));
+    return fail(err, ABS_PERR_NONE, -1, -1);
 }
 
 static void seed(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
-    double v = 0.0;
+    abs_real v = ABS_R(0.0);
     int i;
     for (i = 0; i < ABS_NW; i++) {
-        const double om = isfinite(in->omega[i]) ? in->omega[i] : 0.0;
-        const double vw = om * p->r_wheel;
+        const abs_real om = abs_isfinite(in->omega[i]) ? in->omega[i] : ABS_R(0.0);
+        const abs_real vw = om * p->r_wheel;
         if (vw > v) v = vw;
         s->w[i].omega_prev = om;
-        s->w[i].slip = 0.0;
+        s->w[i].slip = ABS_R(0.0);
         s->w[i].s_tgt = p->slip_target;
         s->w[i].e_prev = p->slip_target;
     }
@@ -156,7 +176,7 @@ static void seed(const AbsParams *p, AbsState *s, const AbsInputs *in)
     s->seeded = 1;
 }
 
-static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs *in, const double *u,
+static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs *in, const abs_real *u,
                           AbsOutputs *out)
 {
     int i;
@@ -170,10 +190,10 @@ static void write_outputs(const AbsParams *p, const AbsState *s, const AbsInputs
     out->mu_hat = s->mu_hat;
     for (i = 0; i < ABS_NW; i++) {
         const AbsWheelState *w = &s->w[i];
-        out->u_valve[i] = u ? u[i] : 1.0;
+        out->u_valve[i] = u ? u[i] : ABS_R(1.0);
         out->slip[i] = w->slip;
         out->s_tgt[i] = w->s_tgt;
-        out->p_ref[i] = w->active ? w->p_ref : (in ? in->p_master : 0.0);
+        out->p_ref[i] = w->active ? w->p_ref : (in ? in->p_master : ABS_R(0.0));
         out->active[i] = w->active;
         out->a_wheel[i] = w->a_w;
         out->phase[i] = w->active && p->algorithm == ABS_ALG_THRESHOLD ? w->phase : -1;
@@ -192,38 +212,39 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
     s->anc.next = ABS_RL;
     s->anc.sig_b = p->est_bias_unc;
     s->gma_dp = p->gma_dp0;
-    s->mu_hat = -1.0;
+    s->mu_hat = -ABS_R(1.0);
+    s->learn_f = ABS_R(1.0);
     /* Importers that initialise all FMUs at once show the controller zero wheel
      * speeds here; seeding then would start the estimate at 0 and rate-limit it
      * up. Without a wheel signal, abs_step seeds on the first real sample. */
     if (in) {
         for (i = 0; i < ABS_NW; i++)
-            if (isfinite(in->omega[i]) && in->omega[i] > 0.0) break;
+            if (abs_isfinite(in->omega[i]) && in->omega[i] > ABS_R(0.0)) break;
         if (i < ABS_NW) seed(p, s, in);
     }
     if (out) write_outputs(p, s, in, NULL, out);
 }
 
-double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double p_meas, double p_master)
+abs_real abs_inner_step(const AbsParams *p, AbsInnerState *s, abs_real p_ref, abs_real p_meas, abs_real p_master)
 {
-    const double e = p_ref - p_meas;
-    double u, d_raw;
+    const abs_real e = p_ref - p_meas;
+    abs_real u, d_raw;
     /* A reference at driver pressure means "no modulation": pass through. */
     if (p_ref >= p_master) {
         s->e_prev = e;
-        s->d_filt = 0.0;
-        return 1.0;
+        s->d_filt = ABS_R(0.0);
+        return ABS_R(1.0);
     }
-    d_raw = s->fresh ? 0.0 : (e - s->e_prev) / p->Ts; /* no derivative kick at entry */
+    d_raw = s->fresh ? ABS_R(0.0) : (e - s->e_prev) / p->Ts; /* no derivative kick at entry */
     s->fresh = 0;
     s->e_prev = e;
-    s->d_filt = p->pd_tau_d > 0.0 ? s->d_filt + (d_raw - s->d_filt) * (1.0 - exp(-p->Ts / p->pd_tau_d)) : d_raw;
+    s->d_filt = p->pd_tau_d > ABS_R(0.0) ? s->d_filt + (d_raw - s->d_filt) * p->k.a_pd : d_raw;
     u = p->pd_kp * (e + p->pd_td * s->d_filt);
-    if (fabs(e) < p->pd_hold_band || !(u == u)) return 0.0;
+    if (abs_fabs(e) < p->pd_hold_band || !(u == u)) return ABS_R(0.0);
     /* Skip the valve dead-band so small corrections still move fluid. */
-    if (u > 0.0) u = p->pd_deadband + (1.0 - p->pd_deadband) * (u < 1.0 ? u : 1.0);
-    else if (u < 0.0) u = -(p->pd_deadband + (1.0 - p->pd_deadband) * (u > -1.0 ? -u : 1.0));
-    return clampd(u, -1.0, 1.0);
+    if (u > ABS_R(0.0)) u = p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u < ABS_R(1.0) ? u : ABS_R(1.0));
+    else if (u < ABS_R(0.0)) u = -(p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u > -ABS_R(1.0) ? -u : ABS_R(1.0)));
+    return clampd(u, -ABS_R(1.0), ABS_R(1.0));
 }
 
 /* Speed the hand-back decides on: an upper bound of the car's speed, so a
@@ -231,9 +252,9 @@ double abs_inner_step(const AbsParams *p, AbsInnerState *s, double p_ref, double
  * would lock the wheels above v_min): the largest of v_ref (1 + v_min_margin),
  * v_ref plus the drift the bias uncertainty allows since the estimate was
  * last anchored, and the fastest wheel. */
-static double v_handback(const AbsParams *p, const AbsState *s)
+static abs_real v_handback(const AbsParams *p, const AbsState *s)
 {
-    double v = s->v_hat * (1.0 + p->v_min_margin);
+    abs_real v = s->v_hat * (ABS_R(1.0) + p->v_min_margin);
     int i, any_free = 0;
     for (i = 0; i < ABS_NW; i++) any_free |= s->t_free[i] >= p->est_free_time;
     /* The drift the bias uncertainty allows since the last re-anchoring covers an
@@ -245,18 +266,18 @@ static double v_handback(const AbsParams *p, const AbsState *s)
     return v;
 }
 
-static int wants_entry(const AbsParams *p, double v_hb, const AbsWheelState *w, double p_master)
+static int wants_entry(const AbsParams *p, abs_real v_hb, const AbsWheelState *w, abs_real p_master)
 {
     if (!(p_master > p->act_p_on) || !(v_hb > p->v_min)) return 0;
     return w->slip > p->act_slip || (w->a_w < -p->act_decel && w->slip > p->act_slip_decel);
 }
 
-static void enter(const AbsParams *p, AbsWheelState *w, double p_meas)
+static void enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
 {
     w->active = 1;
     abs_slip_enter(p, w, p_meas);
-    w->inner.e_prev = 0.0;
-    w->inner.d_filt = 0.0;
+    w->inner.e_prev = ABS_R(0.0);
+    w->inner.d_filt = ABS_R(0.0);
     w->inner.fresh = 1;
 }
 
@@ -267,14 +288,14 @@ static void sanitize(const AbsState *s, const AbsInputs *raw, AbsInputs *in)
 {
     int i;
     *in = *raw;
-    if (!isfinite(in->p_master)) in->p_master = 0.0;
-    if (!isfinite(in->a_x)) in->a_x = 0.0;
-    if (!isfinite(in->a_y)) in->a_y = 0.0;
-    if (!isfinite(in->yaw_rate)) in->yaw_rate = 0.0;
-    if (!isfinite(in->steer)) in->steer = 0.0;
+    if (!abs_isfinite(in->p_master)) in->p_master = ABS_R(0.0);
+    if (!abs_isfinite(in->a_x)) in->a_x = ABS_R(0.0);
+    if (!abs_isfinite(in->a_y)) in->a_y = ABS_R(0.0);
+    if (!abs_isfinite(in->yaw_rate)) in->yaw_rate = ABS_R(0.0);
+    if (!abs_isfinite(in->steer)) in->steer = ABS_R(0.0);
     for (i = 0; i < ABS_NW; i++) {
-        if (!isfinite(in->omega[i])) in->omega[i] = s->seeded ? s->w[i].omega_prev : 0.0;
-        if (!isfinite(in->p[i])) in->p[i] = in->p_master;
+        if (!abs_isfinite(in->omega[i])) in->omega[i] = s->seeded ? s->w[i].omega_prev : ABS_R(0.0);
+        if (!abs_isfinite(in->p[i])) in->p[i] = in->p_master;
     }
 }
 
@@ -287,7 +308,7 @@ static void gma_limit(const AbsParams *p, AbsState *s)
 {
     AbsWheelState *fl = &s->w[ABS_FL], *fr = &s->w[ABS_FR];
     AbsWheelState *lo, *hi;
-    double allow;
+    abs_real allow;
     if (!(fl->active && fr->active)) {
         s->gma_dp = p->gma_dp0;
         return;
@@ -318,10 +339,10 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
     int k;
     if (!braking) {
         a->wheel = -1;
-        a->t_since = 0.0;
+        a->t_since = ABS_R(0.0);
         a->fails = 0;
         /* the bias observer converges with est_bias_tau while cruising */
-        a->sig_b = p->est_bias_tau > 0.0 ? p->est_bias_unc * exp(-s->t_learn / p->est_bias_tau) : p->est_bias_unc;
+        a->sig_b = p->est_bias_tau > ABS_R(0.0) ? p->est_bias_unc * s->learn_f : p->est_bias_unc;
         if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
         return;
     }
@@ -340,10 +361,10 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
             a->next = w == ABS_RL ? ABS_RR : ABS_RL; /* alternate: no steady yaw moment */
             a->p_hold = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
             /* a wheel already unbraked cannot gain speed: no rise expected */
-            a->gap0 = in->p[w] < p->est_anchor_p ? 0.0 : s->v_hat - s->v_cg[w];
+            a->gap0 = in->p[w] < p->est_anchor_p ? ABS_R(0.0) : s->v_hat - s->v_cg[w];
             a->have = 0;
             a->emptied = 0;
-            a->t_run = a->t_flat = a->best = a->m_ref = 0.0;
+            a->t_run = a->t_flat = a->best = a->m_ref = ABS_R(0.0);
             return;
         }
     }
@@ -359,42 +380,42 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
  * modulated: a locked wheel would steer nothing), and the rear a lower one at high lateral acceleration (more
  * lateral force at the rear). Fast attack, decay with stab_tau. */
 /* Share of stab_ay_turn the steering alone must ask for (v^2 steer / wheelbase) to count as a turn */
-#define STAB_STEER_AY_FRAC 0.5
+#define STAB_STEER_AY_FRAC ABS_R(0.5)
 /* Lateral acceleration above which its sign gives the turn's direction [m/s2] */
-#define STAB_AY_DIR 1.0
+#define STAB_AY_DIR ABS_R(1.0)
 
 static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
 {
-    const double v = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
-    const double r = in->yaw_rate;
+    const abs_real v = s->v_hat > p->est_v_eps ? s->v_hat : p->est_v_eps;
+    const abs_real r = in->yaw_rate;
     /* the turn's direction is the path's (a_y), not the body's: a car swinging back
      * from oversteer yaws against its turn, and is recovering, not oversteering the other way */
-    const double c = fabs(in->a_y) > STAB_AY_DIR ? (in->a_y > 0.0 ? 1.0 : -1.0) : (r > 0.0 ? 1.0 : (r < 0.0 ? -1.0 : 0.0));
-    const double e_path = c * (r - in->a_y / v); /* > 0: rotating faster than the path */
-    double ds = 0.0, e_b, s_rear, s_base = p->slip_target;
+    const abs_real c = abs_fabs(in->a_y) > STAB_AY_DIR ? (in->a_y > ABS_R(0.0) ? ABS_R(1.0) : -ABS_R(1.0)) : (r > ABS_R(0.0) ? ABS_R(1.0) : (r < ABS_R(0.0) ? -ABS_R(1.0) : ABS_R(0.0)));
+    const abs_real e_path = c * (r - in->a_y / v); /* > 0: rotating faster than the path */
+    abs_real ds = ABS_R(0.0), e_b, s_rear, s_base = p->slip_target;
     int i;
-    if (p->stab && braking && c != 0.0) {
+    if (p->stab && braking && c != ABS_R(0.0)) {
         e_b = -c * s->v_y / v - p->stab_beta0; /* sideslip on the oversteer side */
         if (e_path > p->stab_r0) ds += p->stab_k_r * (e_path - p->stab_r0);
-        if (e_b > 0.0) ds += p->stab_k_beta * e_b;
+        if (e_b > ABS_R(0.0)) ds += p->stab_k_beta * e_b;
     }
     {
-        const double decay = p->stab_tau > 0.0 ? exp(-p->Ts / p->stab_tau) : 0.0;
+        const abs_real decay = p->k.d_stab;
         s->stab_ds = ds > s->stab_ds * decay ? ds : s->stab_ds * decay;
         /* rotating slower than the path: the yaw moment back has done its work; holding it on
          * (decaying) would swing the car past straight into the other direction */
-        if (!braking || !p->stab || (e_path < 0.0 && ds == 0.0)) s->stab_ds = 0.0;
+        if (!braking || !p->stab || (e_path < ABS_R(0.0) && ds == ABS_R(0.0))) s->stab_ds = ABS_R(0.0);
     }
     /* the outer front of the turn: braking it harder turns the car back */
-    if (c != 0.0) s->stab_outer = c > 0.0 ? ABS_FR : ABS_FL;
-    s_rear = p->stab ? 1.0 - p->stab_ay_rear * clampd(fabs(in->a_y) / p->stab_ay_ref, 0.0, 1.0) : 1.0;
-    if (p->tgt_mu_sched && s->mu_hat >= 0.0 && s->mu_hat < p->tgt_mu_ref) {
-        const double r_mu = s->mu_hat > 0.01 * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : 0.01;
-        s_base = clampd(p->slip_target * exp(p->tgt_mu_exp * log(r_mu)), p->tgt_min, p->slip_target);
+    if (c != ABS_R(0.0)) s->stab_outer = c > ABS_R(0.0) ? ABS_FR : ABS_FL;
+    s_rear = p->stab ? ABS_R(1.0) - p->stab_ay_rear * clampd(abs_fabs(in->a_y) / p->stab_ay_ref, ABS_R(0.0), ABS_R(1.0)) : ABS_R(1.0);
+    if (p->tgt_mu_sched && s->mu_hat >= ABS_R(0.0) && s->mu_hat < p->tgt_mu_ref) {
+        const abs_real r_mu = s->mu_hat > ABS_R(0.01) * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : ABS_R(0.01);
+        s_base = clampd(p->slip_target * abs_exp(p->tgt_mu_exp * abs_log(r_mu)), p->tgt_min, p->slip_target);
     }
     for (i = 0; i < ABS_NW; i++)
-        s->w[i].s_tgt = s_base * (i < ABS_RL ? 1.0 : s_rear) +
-                        (i == s->stab_outer ? (s->stab_ds < p->stab_slip_max ? s->stab_ds : p->stab_slip_max) : 0.0);
+        s->w[i].s_tgt = s_base * (i < ABS_RL ? ABS_R(1.0) : s_rear) +
+                        (i == s->stab_outer ? (s->stab_ds < p->stab_slip_max ? s->stab_ds : p->stab_slip_max) : ABS_R(0.0));
 }
 
 /* Plausibility monitor: a wheel whose controller asks for far less than the
@@ -406,11 +427,11 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
  * driver releases the pedal. */
 static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int released)
 {
-    const double p_low = p->flt_p * in->p_master;
+    const abs_real p_low = p->flt_p * in->p_master;
     int i, n = 0, bad = 0;
     if (released) {
         s->fault = 0;
-        s->t_flt = 0.0;
+        s->t_flt = ABS_R(0.0);
         return;
     }
     if (!p->flt || !p->abs_enabled || s->fault) return;
@@ -418,7 +439,7 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
      * a release has failed to empty its caliper is the estimate unverifiable (a plant or rig that
      * cannot release a rear wheel; on ice a released wheel that never comes free is no such case) */
     if (p->est_anchor && s->anc.fails == 0) {
-        s->t_flt = 0.0;
+        s->t_flt = ABS_R(0.0);
         return;
     }
     for (i = 0; i < ABS_NW; i++) {
@@ -429,13 +450,13 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
          * reads slipping against a drifting estimate does not */
         bad += w->p_ref < p_low && in->p[i] < p_low && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
     }
-    s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : 0.0;
+    s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : ABS_R(0.0);
     if (s->t_flt >= p->flt_time) s->fault = 1;
 }
 
 void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
 {
-    double u[ABS_NW], v_hb;
+    abs_real u[ABS_NW], v_hb;
     AbsInputs in_ok;
     const AbsInputs *in = &in_ok;
     int released, braking, turning, any_active = 0, i;
@@ -445,9 +466,9 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
      * no proof: on split friction with the wheel held straight, the brake forces yaw the car,
      * and GMA must stay on then */
     {
-        const double ay_steer = s->v_hat * s->v_hat * in->steer / p->wheelbase; /* neutral steer */
-        turning = p->stab && fabs(in->a_y) > p->stab_ay_turn && ay_steer * in->a_y > 0.0 &&
-                  fabs(ay_steer) > STAB_STEER_AY_FRAC * p->stab_ay_turn;
+        const abs_real ay_steer = s->v_hat * s->v_hat * in->steer / p->wheelbase; /* neutral steer */
+        turning = p->stab && abs_fabs(in->a_y) > p->stab_ay_turn && ay_steer * in->a_y > ABS_R(0.0) &&
+                  abs_fabs(ay_steer) > STAB_STEER_AY_FRAC * p->stab_ay_turn;
     }
     released = in->p_master < p->act_p_off;
     braking = in->p_master > p->est_p_brake;
@@ -463,7 +484,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         if (!p->abs_enabled || s->fault) {
             w->active = 0;
         } else if (w->active) {
-            if (released || v_hb < p->v_min || (p->act_exit_time > 0.0 && w->t_full >= p->act_exit_time &&
+            if (released || v_hb < p->v_min || (p->act_exit_time > ABS_R(0.0) && w->t_full >= p->act_exit_time &&
                                                  s->anc.wheel != i))
                 w->active = 0;
         } else if (wants_entry(p, v_hb, w, in->p_master)) {
@@ -498,10 +519,10 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         if (abs_anchor_released(p, s, i)) {
             /* Released for re-anchoring: its controller holds its memory and
              * picks up where it was afterwards. */
-            w->p_ref = 0.0;
+            w->p_ref = ABS_R(0.0);
         } else if (w->active) {
             w->p_ref = abs_slip_control(p, w, i, s->v_hat, s->a_cg, in->p[i], in->p_master);
-            w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : 0.0;
+            w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : ABS_R(0.0);
         } else {
             w->p_ref = in->p_master;
             w->phase = -1;
@@ -519,7 +540,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && !turning && s->anc.wheel < 0) {
         /* in a turn the inner rear wheel is nearly unloaded: select-low would leave the
          * loaded outer wheel unbraked; each rear wheel then runs at its own, lowered target */
-        const double lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
+        const abs_real lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
         /* anti-windup: the high-mu wheel's memory must not climb above what it gets */
         for (i = ABS_RL; i <= ABS_RR; i++)
@@ -533,14 +554,14 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
         if (abs_anchor_released(p, s, i)) {
-            u[i] = -1.0; /* empty the caliper as fast as the valve can */
+            u[i] = -ABS_R(1.0); /* empty the caliper as fast as the valve can */
             w->inner.fresh = 1;
         } else if (w->active) {
             u[i] = abs_inner_step(p, &w->inner, w->p_ref, in->p[i], in->p_master);
         } else {
-            u[i] = 1.0;
-            w->inner.e_prev = 0.0;
-            w->inner.d_filt = 0.0;
+            u[i] = ABS_R(1.0);
+            w->inner.e_prev = ABS_R(0.0);
+            w->inner.d_filt = ABS_R(0.0);
         }
     }
     write_outputs(p, s, in, u, out);

@@ -16,14 +16,14 @@
 
 #include "abs_core.h"
 
-static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+static abs_real clampd(abs_real x, abs_real lo, abs_real hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 /* Contact point of wheel i relative to the CG: x ahead, y to the left. */
-static void wheel_pos(const AbsParams *p, int i, double *x, double *y)
+static void wheel_pos(const AbsParams *p, int i, abs_real *x, abs_real *y)
 {
-    const double t = i < ABS_RL ? p->track_f : p->track_r;
+    const abs_real t = i < ABS_RL ? p->track_f : p->track_r;
     *x = i < ABS_RL ? p->l_front : p->l_front - p->wheelbase;
-    *y = (i == ABS_FL || i == ABS_RL) ? 0.5 * t : -0.5 * t;
+    *y = (i == ABS_FL || i == ABS_RL) ? ABS_R(0.5) * t : -ABS_R(0.5) * t;
 }
 
 /* A wheel hub moves at (v_x - r y, v_y + r x) in the body frame; a front wheel
@@ -33,16 +33,16 @@ static void wheel_pos(const AbsParams *p, int i, double *x, double *y)
  * estimator, and the estimate is referred back to each hub for its slip. */
 static void refer_wheels(const AbsParams *p, AbsState *s, const AbsInputs *in, int to_cg)
 {
-    const double r = in->yaw_rate;
+    const abs_real r = in->yaw_rate;
     /* cos and sin of the road-wheel angle by their Taylor series (|d| <= 0.7 rad: errors
      * below 2e-6): no libm trigonometry in the tick */
-    const double d = clampd(in->steer, -0.7, 0.7), d2 = d * d;
-    const double c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
-    const double sn = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+    const abs_real d = clampd(in->steer, -ABS_R(0.7), ABS_R(0.7)), d2 = d * d;
+    const abs_real c = ABS_R(1.0) - d2 / ABS_R(2.0) * (ABS_R(1.0) - d2 / ABS_R(12.0) * (ABS_R(1.0) - d2 / ABS_R(30.0) * (ABS_R(1.0) - d2 / ABS_R(56.0))));
+    const abs_real sn = d * (ABS_R(1.0) - d2 / ABS_R(6.0) * (ABS_R(1.0) - d2 / ABS_R(20.0) * (ABS_R(1.0) - d2 / ABS_R(42.0) * (ABS_R(1.0) - d2 / ABS_R(72.0)))));
     int i;
     for (i = 0; i < ABS_NW; i++) {
-        const double ci = i < ABS_RL ? c : 1.0, si = i < ABS_RL ? sn : 0.0;
-        double x, y;
+        const abs_real ci = i < ABS_RL ? c : ABS_R(1.0), si = i < ABS_RL ? sn : ABS_R(0.0);
+        abs_real x, y;
         wheel_pos(p, i, &x, &y);
         if (to_cg)
             s->v_cg[i] = (in->omega[i] * p->r_wheel - (s->v_y + r * x) * si) / ci + r * y;
@@ -51,19 +51,20 @@ static void refer_wheels(const AbsParams *p, AbsState *s, const AbsInputs *in, i
     }
 }
 
-/* First-order low-pass step, exact for a constant input over the tick. */
-static double lowpass(double y, double x, double tau, double Ts)
+/* First-order low-pass step, exact for a constant input over the tick: gain a = 1 - exp(-Ts / tau)
+ * (abs_derive_params); no lag (tau 0) passes x through. */
+static abs_real lowpass(abs_real y, abs_real x, abs_real tau, abs_real a)
 {
-    if (tau <= 0.0) return x;
-    return y + (x - y) * (1.0 - exp(-Ts / tau));
+    if (tau <= ABS_R(0.0)) return x;
+    return y + (x - y) * a;
 }
 
 /* Slip of an unbraked wheel while the car decelerates at `decel` (> 0): the
  * tyre must decelerate the wheel's inertia, i.e. push it like a driven wheel,
  * so the wheel runs slightly faster than the car (negative slip). */
-static double free_slip(const AbsParams *p, double decel)
+static abs_real free_slip(const AbsParams *p, abs_real decel)
 {
-    const double d = decel > 0.0 ? decel : 0.0;
+    const abs_real d = decel > ABS_R(0.0) ? decel : ABS_R(0.0);
     return p->est_anchor_slip - p->smc_J * d / (p->r_wheel * p->r_wheel * p->est_anchor_cx);
 }
 
@@ -71,21 +72,21 @@ static double free_slip(const AbsParams *p, double decel)
  * reads above the estimate; when it has settled (spun up), it is the car's
  * speed. The correction also says how wrong the integrated accelerometer was
  * since the last anchor, i.e. the bias. */
-static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in, double decel)
+static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in, abs_real decel)
 {
     AbsAnchor *a = &s->anc;
     const int w = a->wheel;
     if (w < 0) return;
     a->t_run += p->Ts;
     if (in->p[w] < p->est_anchor_p) {
-        const double m = s->v_cg[w] / (1.0 - free_slip(p, decel)) - s->v_hat;
+        const abs_real m = s->v_cg[w] / (ABS_R(1.0) - free_slip(p, decel)) - s->v_hat;
         a->emptied = 1;
         /* Settled: within est_anchor_eps of where the window began for
          * est_anchor_settle (spin-up and the tyre's overshoot are over). */
-        if (!a->have || fabs(m - a->m_ref) > p->est_anchor_eps) {
+        if (!a->have || abs_fabs(m - a->m_ref) > p->est_anchor_eps) {
             a->m_ref = a->best = m;
             a->n = 1;
-            a->t_flat = 0.0;
+            a->t_flat = ABS_R(0.0);
             a->have = 1;
         } else {
             a->n++;
@@ -103,39 +104,39 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
              * about s v over the estimate's trajectory, less the estimate's
              * error; gaining much less means it never came free (residual
              * caliper torque on ice), not that the estimate is that far off. */
-            if (a->gap0 > 0.0 && a->best < -(1.0 - p->est_anchor_rise) * a->gap0) plausible = 0;
+            if (a->gap0 > ABS_R(0.0) && a->best < -(ABS_R(1.0) - p->est_anchor_rise) * a->gap0) plausible = 0;
             if (!plausible) {
                 a->wheel = -1;
-                a->t_try = 0.0;
+                a->t_try = ABS_R(0.0);
                 return;
             }
             {
-                const double T = a->t_since > p->est_anchor_period_min ? a->t_since : p->est_anchor_period_min;
-                const double dv = a->best;
+                const abs_real T = a->t_since > p->est_anchor_period_min ? a->t_since : p->est_anchor_period_min;
+                const abs_real dv = a->best;
                 s->v_hat += dv;
-                if (s->v_hat < 0.0) s->v_hat = 0.0;
+                if (s->v_hat < ABS_R(0.0)) s->v_hat = ABS_R(0.0);
                 /* A drift well beyond any bias we allow for (twice the bound,
                  * to leave room for noise) is not a bias (yaw, wheel not free
                  * after all): correct the speed, do not learn. */
-                if (fabs(a->best) <= 2.0 * p->est_bias_unc * T) {
+                if (abs_fabs(a->best) <= ABS_R(2.0) * p->est_bias_unc * T) {
                     /* within the measurement band the correction is noise, not bias */
-                    const double dv_b = dv > 0.0 ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : 0.0)
-                                                 : (dv < -p->est_anchor_eps ? dv + p->est_anchor_eps : 0.0);
+                    const abs_real dv_b = dv > ABS_R(0.0) ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : ABS_R(0.0))
+                                                 : (dv < -p->est_anchor_eps ? dv + p->est_anchor_eps : ABS_R(0.0));
                     s->b_hat -= clampd(p->est_anchor_gain * dv_b / T, -a->sig_b, a->sig_b);
-                    a->sig_b *= 1.0 - p->est_anchor_gain;
+                    a->sig_b *= ABS_R(1.0) - p->est_anchor_gain;
                     if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
                 }
             }
             a->wheel = -1;
-            a->t_since = 0.0;
-            a->t_try = 0.0;
+            a->t_since = ABS_R(0.0);
+            a->t_try = ABS_R(0.0);
             a->fails = 0;
             return;
         }
     }
     if (a->t_run >= p->est_anchor_tmax) { /* never spun up (or caliper never emptied): no measurement */
         a->wheel = -1;
-        a->t_try = 0.0;
+        a->t_try = ABS_R(0.0);
         if (!a->emptied) a->fails++; /* dumped for est_anchor_tmax and still braked: no release possible */
     }
 }
@@ -147,18 +148,18 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
  * at a true 27.8 m/s. A car pulling away from rest stays below the bound. */
 static void reseed_after_zeros(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
-    double v = 0.0;
+    abs_real v = ABS_R(0.0);
     int i;
-    if (s->v_hat != 0.0 || s->v_wref != 0.0) return;
+    if (s->v_hat != ABS_R(0.0) || s->v_wref != ABS_R(0.0)) return;
     for (i = 0; i < ABS_NW; i++)
-        if (s->w[i].omega_prev != 0.0) return;
+        if (s->w[i].omega_prev != ABS_R(0.0)) return;
     /* the wheel reference of abs_estimator_step: a driven rear wheel spinning up
      * at launch is no measure of the car's speed */
     if (in->p_master > p->est_p_brake) {
         for (i = 0; i < ABS_NW; i++)
             if (in->omega[i] * p->r_wheel > v) v = in->omega[i] * p->r_wheel;
     } else {
-        v = 0.5 * (in->omega[ABS_FL] + in->omega[ABS_FR]) * p->r_wheel;
+        v = ABS_R(0.5) * (in->omega[ABS_FL] + in->omega[ABS_FR]) * p->r_wheel;
     }
     if (!(v > (p->est_a_max + p->est_a_tol_up) * p->Ts)) return;
     s->v_hat = s->v_wref = v;
@@ -167,9 +168,9 @@ static void reseed_after_zeros(const AbsParams *p, AbsState *s, const AbsInputs 
 
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
-    const double Ts = p->Ts, r = p->r_wheel;
+    const abs_real Ts = p->Ts, r = p->r_wheel;
     const int braking = in->p_master > p->est_p_brake;
-    double v_wheel = 0.0; /* road speed of the wheel reference */
+    abs_real v_wheel = ABS_R(0.0); /* road speed of the wheel reference */
     int i;
 
     reseed_after_zeros(p, s, in);
@@ -181,41 +182,41 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         /* The released reference wheel is measured on its own (anchor_measure):
          * chasing it here while it spins up would blur that measurement. */
         for (i = 0; i < ABS_NW; i++) {
-            const double vw = s->v_cg[i];
+            const abs_real vw = s->v_cg[i];
             if (vw > v_wheel && i != s->anc.wheel) v_wheel = vw;
         }
     } else {
-        v_wheel = 0.5 * (s->v_cg[ABS_FL] + s->v_cg[ABS_FR]);
+        v_wheel = ABS_R(0.5) * (s->v_cg[ABS_FL] + s->v_cg[ABS_FR]);
     }
 
     {
         /* Plausibility: no tyre decelerates the car beyond mu_max g, and a
          * braked car does not speed up. */
-        const double a = clampd(in->a_x - s->b_hat + in->yaw_rate * s->v_y, -p->est_a_max,
-                                braking ? 0.0 : p->est_a_max); /* dv_x/dt = a_x + r v_y */
-        const double wc = 2.0 * ABS_PI * p->est_fc;
-        double e, k;
+        const abs_real a = clampd(in->a_x - s->b_hat + in->yaw_rate * s->v_y, -p->est_a_max,
+                                braking ? ABS_R(0.0) : p->est_a_max); /* dv_x/dt = a_x + r v_y */
+        const abs_real wc = ABS_R(2.0) * ABS_PI * p->est_fc;
+        abs_real e;
+        int cf = ABS_CF_BASE; /* the correction gain factor, in the coefficient table */
         s->v_wref = clampd(v_wheel, s->v_wref + (a - p->est_a_tol_down) * Ts, s->v_wref + (a + p->est_a_tol_up) * Ts);
-        if (s->v_wref < 0.0) s->v_wref = 0.0;
+        if (s->v_wref < ABS_R(0.0)) s->v_wref = ABS_R(0.0);
         e = s->v_wref - s->v_hat;
-        k = wc;
         if (braking) {
             /* A wheel in ABS whose controller has asked for (nearly) no pressure,
              * caliper empty, for est_free_time is unbraked and spun up: it rolls
              * at the car's speed. An estimate above it is too high (e.g. lifted
              * by a wheel's overshoot on a friction jump) and, left alone, would
              * keep the brakes released, since every wheel then looks slipping. */
-            double v_free = -1.0;
+            abs_real v_free = -ABS_R(1.0);
             for (i = 0; i < ABS_NW; i++) {
                 const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
-                s->t_free[i] = empty ? s->t_free[i] + Ts : 0.0;
+                s->t_free[i] = empty ? s->t_free[i] + Ts : ABS_R(0.0);
                 if (s->t_free[i] >= p->est_free_time && i != s->anc.wheel) {
-                    const double vf = s->v_cg[i] / (1.0 - free_slip(p, -a));
+                    const abs_real vf = s->v_cg[i] / (ABS_R(1.0) - free_slip(p, -a));
                     if (vf > v_free) v_free = vf;
                 }
             }
-            if (v_free >= 0.0 && v_free < s->v_hat) {
-                s->v_hat += (1.0 - exp(-wc * p->est_up_gain * Ts)) * (v_free - s->v_hat);
+            if (v_free >= ABS_R(0.0) && v_free < s->v_hat) {
+                s->v_hat += p->k.a_cf[ABS_CF_UP] * (v_free - s->v_hat);
                 e = s->v_wref - s->v_hat;
             }
         }
@@ -225,42 +226,45 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
              * (recovering in a dump) may correct the integrated accelerometer. */
             int any_abs = 0;
             for (i = 0; i < ABS_NW; i++) any_abs |= s->w[i].active;
-            k *= e > 0.0 ? p->est_up_gain : (any_abs ? p->est_down_gain_abs : p->est_down_gain);
+            cf = e > ABS_R(0.0) ? ABS_CF_UP : (any_abs ? ABS_CF_DOWN_ABS : ABS_CF_DOWN);
         }
         /* Correction discretised exactly (pole exp(-k Ts)) so the measured
          * cut-off equals est_fc even when est_fc Ts is not small. */
         s->a_cg = a;
-        s->v_hat += Ts * a + (1.0 - exp(-k * Ts)) * e;
-        if (s->v_hat < 0.0) s->v_hat = 0.0;
+        s->v_hat += Ts * a + p->k.a_cf[cf] * e;
+        if (s->v_hat < ABS_R(0.0)) s->v_hat = ABS_R(0.0);
         /* Lateral speed from the kinematics v_y' = a_y - r v_x, with a leak
          * against sensor drift; it couples into dv_x/dt above. */
-        if (p->est_vy_tau > 0.0) {
-            s->v_y = (s->v_y + Ts * (in->a_y - in->yaw_rate * s->v_hat)) * exp(-Ts / p->est_vy_tau);
+        if (p->est_vy_tau > ABS_R(0.0)) {
+            s->v_y = (s->v_y + Ts * (in->a_y - in->yaw_rate * s->v_hat)) * p->k.d_vy;
             s->v_y = clampd(s->v_y, -s->v_hat, s->v_hat);
         } else {
-            s->v_y = 0.0;
+            s->v_y = ABS_R(0.0);
         }
         /* Bias learning (PI observer) only while wheel speeds are trustworthy. */
-        if (!braking && p->est_bias_tau > 0.0) {
+        if (!braking && p->est_bias_tau > ABS_R(0.0)) {
             s->b_hat -= Ts * (wc / p->est_bias_tau) * e;
-            if (s->t_learn < 100.0 * p->est_bias_tau) s->t_learn += Ts;
+            if (s->t_learn < ABS_R(100.0) * p->est_bias_tau) {
+                s->t_learn += Ts;
+                s->learn_f *= p->k.d_learn; /* exp(-t_learn / est_bias_tau) */
+            }
         }
     }
-    anchor_measure(p, s, in, -clampd(in->a_x - s->b_hat, -p->est_a_max, 0.0));
+    anchor_measure(p, s, in, -clampd(in->a_x - s->b_hat, -p->est_a_max, ABS_R(0.0)));
 
     refer_wheels(p, s, in, 0);
     {
         for (i = 0; i < ABS_NW; i++) {
             AbsWheelState *w = &s->w[i];
-            const double vd = s->v_hub[i] > p->est_v_eps ? s->v_hub[i] : p->est_v_eps;
-            const double a_raw = r * (in->omega[i] - w->omega_prev) / Ts;
-            double e, de_raw;
-            w->a_w = lowpass(w->a_w, a_raw, p->est_wacc_tau, Ts);
+            const abs_real vd = s->v_hub[i] > p->est_v_eps ? s->v_hub[i] : p->est_v_eps;
+            const abs_real a_raw = r * (in->omega[i] - w->omega_prev) / Ts;
+            abs_real e, de_raw;
+            w->a_w = lowpass(w->a_w, a_raw, p->est_wacc_tau, p->k.a_wacc);
             w->omega_prev = in->omega[i];
-            w->slip = clampd((s->v_hub[i] - in->omega[i] * r) / vd, -1.0, 1.0);
+            w->slip = clampd((s->v_hub[i] - in->omega[i] * r) / vd, -ABS_R(1.0), ABS_R(1.0));
             e = w->s_tgt - w->slip;
             de_raw = (e - w->e_prev) / Ts;
-            w->de = lowpass(w->de, de_raw, p->est_srate_tau, Ts);
+            w->de = lowpass(w->de, de_raw, p->est_srate_tau, p->k.a_srate);
             w->e_prev = e;
         }
     }
@@ -280,11 +284,11 @@ void abs_friction_step(const AbsParams *p, AbsState *s, int braking)
     int i, any = 0;
     for (i = 0; i < ABS_NW; i++) any |= s->w[i].active;
     if (!braking || !p->tgt_mu_sched) {
-        s->mu_hat = -1.0;
+        s->mu_hat = -ABS_R(1.0);
     } else if (any && s->v_hat > p->est_v_eps) {
-        const double v2 = s->v_hat * s->v_hat, k = 0.5 * p->rho_air / p->mass;
-        const double mu = (-s->a_cg - k * p->CdA * v2) / (9.81 + k * p->ClA * v2);
-        const double a = p->tgt_mu_tau > 0.0 ? 1.0 - exp(-p->Ts / p->tgt_mu_tau) : 1.0;
-        s->mu_hat = s->mu_hat < 0.0 ? p->tgt_mu_ref : s->mu_hat + a * (clampd(mu, 0.0, 3.0) - s->mu_hat);
+        const abs_real v2 = s->v_hat * s->v_hat, k = ABS_R(0.5) * p->rho_air / p->mass;
+        const abs_real mu = (-s->a_cg - k * p->CdA * v2) / (ABS_R(9.81) + k * p->ClA * v2);
+        const abs_real a = p->tgt_mu_tau > ABS_R(0.0) ? p->k.a_mu : ABS_R(1.0);
+        s->mu_hat = s->mu_hat < ABS_R(0.0) ? p->tgt_mu_ref : s->mu_hat + a * (clampd(mu, ABS_R(0.0), ABS_R(3.0)) - s->mu_hat);
     }
 }

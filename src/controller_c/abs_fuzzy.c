@@ -5,42 +5,42 @@
  */
 #include "abs_core.h"
 
-void abs_memberships(const double c[ABS_NT], double x, double mu[ABS_NT])
+void abs_memberships(const abs_real c[ABS_NT], abs_real x, abs_real mu[ABS_NT])
 {
     int k;
-    for (k = 0; k < ABS_NT; k++) mu[k] = 0.0;
+    for (k = 0; k < ABS_NT; k++) mu[k] = ABS_R(0.0);
     if (!(x > c[0])) { /* also catches NaN: falls on the left shoulder */
-        mu[0] = 1.0;
+        mu[0] = ABS_R(1.0);
         return;
     }
     if (x >= c[ABS_NT - 1]) {
-        mu[ABS_NT - 1] = 1.0;
+        mu[ABS_NT - 1] = ABS_R(1.0);
         return;
     }
     for (k = 0; k < ABS_NT - 1; k++) {
         if (x < c[k + 1]) {
-            const double t = (x - c[k]) / (c[k + 1] - c[k]);
-            mu[k] = 1.0 - t;
+            const abs_real t = (x - c[k]) / (c[k + 1] - c[k]);
+            mu[k] = ABS_R(1.0) - t;
             mu[k + 1] = t;
             return;
         }
     }
 }
 
-double abs_tsk(const AbsParams *p, double E, double dE)
+abs_real abs_tsk(const AbsParams *p, abs_real E, abs_real dE)
 {
-    double me[ABS_NT], md[ABS_NT], num = 0.0, den = 0.0;
+    abs_real me[ABS_NT], md[ABS_NT], num = ABS_R(0.0), den = ABS_R(0.0);
     int i, j;
     abs_memberships(p->fz_e_c, E, me);
     abs_memberships(p->fz_de_c, dE, md);
     for (i = 0; i < ABS_NT; i++) {
-        if (me[i] == 0.0) continue;
+        if (me[i] == ABS_R(0.0)) continue;
         for (j = 0; j < ABS_NT; j++) {
-            const double w = me[i] * md[j];
-            if (w == 0.0) continue;
+            const abs_real w = me[i] * md[j];
+            if (w == ABS_R(0.0)) continue;
             num += w * (p->tsk_r[i][j] + p->tsk_p[i][j] * E + p->tsk_q[i][j] * dE);
             den += w;
         }
     }
-    return den > 0.0 ? num / den : 0.0;
+    return den > ABS_R(0.0) ? num / den : ABS_R(0.0);
 }

@@ -12,6 +12,7 @@ typedef float abs_real;
 #define ABS_R(x) (x##f)
 #define abs_fabs fabsf
 #define abs_exp expf
+#define abs_log logf
 #define abs_sqrt sqrtf
 #define abs_floor floorf
 #else
@@ -19,8 +20,17 @@ typedef double abs_real;
 #define ABS_R(x) (x)
 #define abs_fabs fabs
 #define abs_exp exp
+#define abs_log log
 #define abs_sqrt sqrt
 #define abs_floor floor
+#endif
+
+/* isfinite for either type: mingw-w64's macro dispatches by sizeof through calls that -Wfloat-conversion
+ * flags even where they are dead; GCC's builtin is type-generic. */
+#ifdef __GNUC__
+#define abs_isfinite(x) __builtin_isfinite(x)
+#else
+#define abs_isfinite(x) isfinite(x)
 #endif
 
 #endif

@@ -6,65 +6,65 @@
 
 #include "abs_core.h"
 
-static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+static abs_real clampd(abs_real x, abs_real lo, abs_real hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 /* Slip dynamics scale with 1/v, so fixed gains would get too aggressive at
  * low speed; scaling them with v keeps the loop gain roughly constant. */
-static double speed_scale(const AbsParams *p, double v)
+static abs_real speed_scale(const AbsParams *p, abs_real v)
 {
-    if (p->sched_v <= 0.0 || v >= p->sched_v) return 1.0;
-    return clampd(v / p->sched_v, p->sched_min, 1.0);
+    if (p->sched_v <= ABS_R(0.0) || v >= p->sched_v) return ABS_R(1.0);
+    return clampd(v / p->sched_v, p->sched_min, ABS_R(1.0));
 }
 
-void abs_slip_enter(const AbsParams *p, AbsWheelState *w, double p_meas)
+void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
 {
-    w->smc_int = 0.0;
+    w->smc_int = ABS_R(0.0);
     w->p_filt = p_meas;
-    w->t_full = 0.0;
+    w->t_full = ABS_R(0.0);
     if (p->algorithm == ABS_ALG_THRESHOLD) {
         /* Entry means the wheel is already running into lock or about to. */
         w->p_int = p_meas;
         w->phase = w->slip > w->s_tgt + p->thr_slip_offset ? THR_DUMP : THR_HOLD_DEC;
     } else {
-        w->p_int = p_meas * (1.0 - p->act_p_drop);
+        w->p_int = p_meas * (ABS_R(1.0) - p->act_p_drop);
         w->phase = -1;
     }
 }
 
-static double fuzzy_pid(const AbsParams *p, AbsWheelState *w, double sc, double p_master)
+static abs_real fuzzy_pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real p_master)
 {
-    const double e = w->s_tgt - w->slip;
-    const double E = clampd(p->fz_ke * e, -1.0, 1.0);
-    const double dE = clampd(p->fz_kde * w->de, -1.0, 1.0);
-    const double y = abs_tsk(p, E, dE);
+    const abs_real e = w->s_tgt - w->slip;
+    const abs_real E = clampd(p->fz_ke * e, -ABS_R(1.0), ABS_R(1.0));
+    const abs_real dE = clampd(p->fz_kde * w->de, -ABS_R(1.0), ABS_R(1.0));
+    const abs_real y = abs_tsk(p, E, dE);
     /* Incremental output integrates to a PI-like action, direct output adds PD-like action. */
-    w->p_int = clampd(w->p_int + sc * p->fz_k_pi * y * p->Ts, 0.0, p_master);
+    w->p_int = clampd(w->p_int + sc * p->fz_k_pi * y * p->Ts, ABS_R(0.0), p_master);
     return w->p_int + sc * p->fz_k_pd * y;
 }
 
-static double pid(const AbsParams *p, AbsWheelState *w, double sc, double p_master)
+static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real p_master)
 {
-    const double e = w->s_tgt - w->slip;
-    w->p_int = clampd(w->p_int + sc * p->pid_ki * e * p->Ts, 0.0, p_master);
+    const abs_real e = w->s_tgt - w->slip;
+    w->p_int = clampd(w->p_int + sc * p->pid_ki * e * p->Ts, ABS_R(0.0), p_master);
     return w->p_int + sc * (p->pid_kp * e + p->pid_kd * w->de);
 }
 
-#define THR_DEEP_DUMP 4.0 /* dump-rate factor beyond twice the dump threshold */
+#define THR_DEEP_DUMP ABS_R(4.0) /* dump-rate factor beyond twice the dump threshold */
 
-static double threshold(const AbsParams *p, AbsWheelState *w, double a_car, double p_master)
+static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, abs_real p_master)
 {
-    const double s_dump = w->s_tgt + p->thr_slip_offset;
-    const double a = w->a_w;
+    const abs_real s_dump = w->s_tgt + p->thr_slip_offset;
+    const abs_real a = w->a_w;
     /* -a must lie beyond the car's own deceleration: on a high-grip road (an FS car stops at
      * about 2 g) a wheel rolling with the car would otherwise read as running into lock, and
      * its pressure would be held where it is instead of built up */
-    const double dec = p->thr_dec > p->thr_dec_margin - a_car ? p->thr_dec : p->thr_dec_margin - a_car;
+    const abs_real dec = p->thr_dec > p->thr_dec_margin - a_car ? p->thr_dec : p->thr_dec_margin - a_car;
     const int far = w->slip < p->thr_far * w->s_tgt;
     switch (w->phase) {
     case THR_DUMP:
         /* a wheel already twice past the dump threshold (a friction drop) is heading for lock:
          * dump several times faster, as an outlet valve held open would */
-        w->p_int -= (w->slip > 2.0 * s_dump ? THR_DEEP_DUMP : 1.0) * p->thr_rate_dump * p->Ts;
+        w->p_int -= (w->slip > ABS_R(2.0) * s_dump ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts;
         /* Stop dumping once the wheel recovers: no longer decelerating hard and
          * back under the slip threshold, or clearly re-accelerating. */
         if ((a > -dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
@@ -84,14 +84,14 @@ static double threshold(const AbsParams *p, AbsWheelState *w, double a_car, doub
          * decelerating that hard is running into lock on a low-friction road whatever its slip) */
         w->p_int += (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts;
         if (w->slip > s_dump) w->phase = THR_DUMP;
-        else if (a < (far ? -2.0 * dec : -dec)) w->phase = THR_HOLD_DEC;
+        else if (a < (far ? -ABS_R(2.0) * dec : -dec)) w->phase = THR_HOLD_DEC;
         break;
     default: /* THR_HOLD_DEC */
         if (w->slip > s_dump) w->phase = THR_DUMP;
-        else if (a > (far ? -2.0 * dec : -dec)) w->phase = THR_BUILD_SLOW;
+        else if (a > (far ? -ABS_R(2.0) * dec : -dec)) w->phase = THR_BUILD_SLOW;
         break;
     }
-    w->p_int = clampd(w->p_int, 0.0, p_master);
+    w->p_int = clampd(w->p_int, ABS_R(0.0), p_master);
     return w->p_int;
 }
 
@@ -100,35 +100,35 @@ static double threshold(const AbsParams *p, AbsWheelState *w, double a_car, doub
  * reaching law sigma' = -k sat(sigma / phi), and the equivalent control taken
  * incrementally from the measured slip rate: ds/dt grows by r kb / (J v) per
  * Pa of caliper pressure, so no tyre force model is needed. */
-static double smc(const AbsParams *p, AbsWheelState *w, int wheel, double v, double p_meas)
+static abs_real smc(const AbsParams *p, AbsWheelState *w, int wheel, abs_real v, abs_real p_meas)
 {
-    const double err = w->slip - w->s_tgt;
-    const double kb = wheel < 2 ? p->smc_kb_front : p->smc_kb_rear;
-    const double sdot = -w->de; /* e = s* - s */
-    double sigma, sdot_des, lim;
+    const abs_real err = w->slip - w->s_tgt;
+    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real sdot = -w->de; /* e = s* - s */
+    abs_real sigma, sdot_des, lim;
     w->smc_int += err * p->Ts;
-    lim = p->smc_lambda > 0.0 ? p->smc_phi / p->smc_lambda : 0.0; /* anti-windup */
+    lim = p->smc_lambda > ABS_R(0.0) ? p->smc_phi / p->smc_lambda : ABS_R(0.0); /* anti-windup */
     w->smc_int = clampd(w->smc_int, -lim, lim);
     sigma = err + p->smc_lambda * w->smc_int;
-    sdot_des = -p->smc_k * clampd(sigma / p->smc_phi, -1.0, 1.0) - p->smc_lambda * err;
+    sdot_des = -p->smc_k * clampd(sigma / p->smc_phi, -ABS_R(1.0), ABS_R(1.0)) - p->smc_lambda * err;
     /* The slip rate is low-pass filtered; the pressure it responds to must be
      * filtered alike, or the increment chases a stale rate and limit-cycles. */
-    w->p_filt = p->est_srate_tau > 0.0 ? w->p_filt + (p_meas - w->p_filt) * (1.0 - exp(-p->Ts / p->est_srate_tau))
+    w->p_filt = p->est_srate_tau > ABS_R(0.0) ? w->p_filt + (p_meas - w->p_filt) * p->k.a_srate
                                        : p_meas;
     return w->p_filt + (sdot_des - sdot) * p->smc_J * v / (p->r_wheel * kb);
 }
 
-double abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, double v, double a_car, double p_meas,
-                        double p_master)
+abs_real abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, abs_real v, abs_real a_car, abs_real p_meas,
+                        abs_real p_master)
 {
-    const double sc = speed_scale(p, v);
-    double pr;
+    const abs_real sc = speed_scale(p, v);
+    abs_real pr;
     switch (p->algorithm) {
     case ABS_ALG_PID: pr = pid(p, w, sc, p_master); break;
     case ABS_ALG_THRESHOLD: pr = threshold(p, w, a_car, p_master); break;
     case ABS_ALG_SMC: pr = smc(p, w, wheel, v, p_meas); break;
     default: pr = fuzzy_pid(p, w, sc, p_master); break;
     }
-    if (!(pr > 0.0)) pr = 0.0; /* NaN-safe */
+    if (!(pr > ABS_R(0.0))) pr = ABS_R(0.0); /* NaN-safe */
     return pr < p_master ? pr : p_master;
 }

@@ -11,13 +11,79 @@
 #include "abs_params.h"
 #include "fmu.h"
 
+/* The FMU's variables are doubles (FMI Real). A double core works on them in place; a float core
+ * (ABS_REAL_FLOAT, the ECU's arithmetic, built to compare with the double one) gets copies. */
+#ifdef ABS_REAL_FLOAT
 typedef struct {
-    AbsParams par;
-    AbsInputs in;
-    AbsOutputs out;
+    ABS_PARAMS_FIELDS(double)
+} WireParams;
+typedef struct {
+    ABS_INPUTS_FIELDS(double)
+} WireInputs;
+typedef struct {
+    ABS_OUTPUTS_FIELDS(double)
+} WireOutputs;
+#else
+typedef AbsParams WireParams;
+typedef AbsInputs WireInputs;
+typedef AbsOutputs WireOutputs;
+#endif
+
+typedef struct {
+    WireParams par;
+    WireInputs in;
+    WireOutputs out;
     AbsState st;
     double t_carry; /* communication time not yet run as ticks: the master's round-off, |t_carry| << Ts */
+#ifdef ABS_REAL_FLOAT
+    AbsParams cpar;
+    AbsInputs cin;
+    AbsOutputs cout;
+#endif
 } ControllerData;
+
+#ifdef ABS_REAL_FLOAT
+/* Every field converted: the copies are generated from the lists that define the structs, and the
+ * sizes below fail to compile when a field is added to a struct but not to its list. */
+#define CP_R(n, f, d, lo, hi, u, du, desc) c->f = (abs_real)w->f;
+#define CP_I(n, f, d, lo, hi, desc) c->f = w->f;
+#define CP_B(n, f, d, tun, desc) c->f = w->f;
+#define CNT(...) +1
+typedef char params_listed[sizeof(AbsParams) - sizeof(AbsDerived) == (0 ABS_PARAM_LIST(CNT, CNT, CNT)) * 4 ? 1 : -1];
+static void params_in(const WireParams *w, AbsParams *c) { ABS_PARAM_LIST(CP_R, CP_I, CP_B) }
+
+#define IN_FIELDS(A, S) A(omega) S(a_x) A(p) S(p_master) S(yaw_rate) S(a_y) S(steer)
+#define OUT_FIELDS(A, S, AI, SI) \
+    A(u_valve) S(v_ref) A(slip) A(p_ref) AI(active) A(a_wheel) S(ax_bias) AI(phase) SI(anchor_wheel) S(gma_dp) \
+    S(v_y) S(stab_ds) A(s_tgt) S(mu_hat) SI(fault)
+#define N_A(f) +ABS_NW
+#define N_S(f) +1
+typedef char inputs_listed[sizeof(AbsInputs) == (0 IN_FIELDS(N_A, N_S)) * 4 ? 1 : -1];
+typedef char outputs_listed[sizeof(AbsOutputs) == (0 OUT_FIELDS(N_A, N_S, N_A, N_S)) * 4 ? 1 : -1];
+#define IN_A(f) for (i = 0; i < ABS_NW; i++) c->f[i] = (abs_real)w->f[i];
+#define IN_S(f) c->f = (abs_real)w->f;
+#define OUT_A(f) for (i = 0; i < ABS_NW; i++) w->f[i] = (double)c->f[i];
+#define OUT_S(f) w->f = (double)c->f;
+#define OUT_AI(f) for (i = 0; i < ABS_NW; i++) w->f[i] = c->f[i];
+#define OUT_SI(f) w->f = c->f;
+static void inputs_in(const WireInputs *w, AbsInputs *c)
+{
+    int i;
+    IN_FIELDS(IN_A, IN_S)
+}
+static void outputs_out(const AbsOutputs *c, WireOutputs *w)
+{
+    int i;
+    OUT_FIELDS(OUT_A, OUT_S, OUT_AI, OUT_SI)
+}
+#define CORE_PAR(d) (&(d)->cpar)
+#define CORE_IN(d) (&(d)->cin)
+#define CORE_OUT(d) (&(d)->cout)
+#else
+#define CORE_PAR(d) (&(d)->par)
+#define CORE_IN(d) (&(d)->in)
+#define CORE_OUT(d) (&(d)->out)
+#endif
 
 #define OFF(f) offsetof(ControllerData, f)
 #define NOB FMU_NO_MIN, FMU_NO_MAX
@@ -92,7 +158,7 @@ static const FmuVar vars[] = {
 
 static const char *const source_files[] = {
     "fmu_core.c", "fmu_md.c", "fmu_state.c",
-    "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c", "model.c",
+    "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c", "abs_param_msg.c", "model.c",
     NULL,
 };
 
@@ -102,11 +168,20 @@ static FmuStatus exit_init(FmuInstance *inst)
 {
     ControllerData *d = fmu_data(inst);
     char msg[512];
-    if (abs_check_params(&d->par, msg, sizeof msg) != 0) {
+#ifdef ABS_REAL_FLOAT
+    params_in(&d->par, &d->cpar);
+    inputs_in(&d->in, &d->cin);
+#endif
+    if (abs_check_params(CORE_PAR(d), msg, sizeof msg) != 0) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "AbsController: invalid parameter: %s", msg);
         return FMU_ERROR;
     }
-    abs_init(&d->par, &d->st, &d->in, &d->out);
+    /* the filters' coefficients for these parameters (no tunable parameter enters them) */
+    abs_derive_params(CORE_PAR(d));
+    abs_init(CORE_PAR(d), &d->st, CORE_IN(d), CORE_OUT(d));
+#ifdef ABS_REAL_FLOAT
+    outputs_out(&d->cout, &d->out);
+#endif
     d->t_carry = 0.0;
     return FMU_OK;
 }
@@ -153,7 +228,14 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h)
     n = (long)ticks;
     d->t_carry = total - ticks * Ts;
     for (i = 0; i < ABS_NW; i++) was[i] = d->out.active[i];
-    for (k = 0; k < n; k++) abs_step(&d->par, &d->st, &d->in, &d->out);
+#ifdef ABS_REAL_FLOAT
+    params_in(&d->par, &d->cpar); /* tunable parameters (abs_enabled) may have changed */
+    inputs_in(&d->in, &d->cin);
+#endif
+    for (k = 0; k < n; k++) abs_step(CORE_PAR(d), &d->st, CORE_IN(d), CORE_OUT(d));
+#ifdef ABS_REAL_FLOAT
+    outputs_out(&d->cout, &d->out);
+#endif
     for (i = 0; i < ABS_NW; i++)
         if (d->out.active[i] != was[i])
             fmu_log(inst, FMU_OK, LOG_EVENTS, "t = %.6f s: ABS %s on wheel %s (v_ref %.2f m/s, slip %.3f)", t + h,
