@@ -14,6 +14,8 @@ APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
 APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
 # headless Chromium for the sweep report test (tests/test_sweep_report.py)
 APT_PACKAGES += chromium chromium-driver
+# the controller core cross-compiled for a Cortex-M4F and run under QEMU (make ecu, tests/test_ecu.py)
+APT_PACKAGES += gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -138,6 +140,11 @@ test: $(EDITABLE) fmus ssp cloop
 
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
+
+# issue 17: the float core for a Cortex-M4F: no double helpers, size, RAM, stack, QEMU replay against double
+.PHONY: ecu
+ecu: $(EDITABLE) fmus ssp cloop
+	$(PY) tests/ecu_target.py --out $(BUILD)/ecu
 
 bench: fmus ssp cloop
 	$(PY) -m co_sim.bench

@@ -54,6 +54,15 @@ static void row_set(AbsParams *p, const AbsParamRow *r, abs_real v)
  * (1 without a lag, where the filters pass their input through) */
 static abs_real lag_gain(abs_real Ts, abs_real tau) { return tau > ABS_R(0.0) ? ABS_R(1.0) - abs_exp(-Ts / tau) : ABS_R(1.0); }
 
+/* Whole ticks of a duration, rounded up; within 1e-3 of a tick counts as reached (as the sum of
+ * ticks in double did) */
+static long ticks(abs_real T, abs_real Ts)
+{
+    const abs_real n = T / Ts - ABS_R(1e-3);
+    const long k = (long)n;
+    return n > (abs_real)k ? k + 1 : (k > 0 ? k : 0);
+}
+
 void abs_derive_params(AbsParams *p)
 {
     AbsDerived *k = &p->k;
@@ -72,6 +81,12 @@ void abs_derive_params(AbsParams *p)
     k->d_stab = p->stab_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->stab_tau) : ABS_R(0.0);
     k->d_vy = p->est_vy_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->est_vy_tau) : ABS_R(0.0);
     k->d_learn = p->est_bias_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->est_bias_tau) : ABS_R(0.0);
+    k->n_settle = ticks(p->est_anchor_settle, p->Ts);
+    k->n_tmax = ticks(p->est_anchor_tmax, p->Ts);
+    k->n_period_min = ticks(p->est_anchor_period_min, p->Ts);
+    k->n_free = ticks(p->est_free_time, p->Ts);
+    k->n_flt = ticks(p->flt_time, p->Ts);
+    k->n_exit = ticks(p->act_exit_time, p->Ts);
 }
 
 void abs_default_params(AbsParams *p)
@@ -256,7 +271,7 @@ static abs_real v_handback(const AbsParams *p, const AbsState *s)
 {
     abs_real v = s->v_hat * (ABS_R(1.0) + p->v_min_margin);
     int i, any_free = 0;
-    for (i = 0; i < ABS_NW; i++) any_free |= s->t_free[i] >= p->est_free_time;
+    for (i = 0; i < ABS_NW; i++) any_free |= s->n_free[i] >= p->k.n_free;
     /* The drift the bias uncertainty allows since the last re-anchoring covers an
      * estimate reading low. An unbraked wheel in ABS says it reads high instead;
      * keeping ABS on for the drift then would keep the brakes off for good. */
@@ -318,7 +333,10 @@ static void gma_limit(const AbsParams *p, AbsState *s)
     allow = s->gma_dp + p->gma_rate * p->Ts;
     if (hi->p_ref > lo->p_ref + allow) {
         hi->p_ref = lo->p_ref + allow;
-        if (hi->p_int > hi->p_ref) hi->p_int = hi->p_ref; /* anti-windup */
+        if (hi->p_int > hi->p_ref) { /* anti-windup */
+            hi->p_int = hi->p_ref;
+            hi->p_lo = ABS_R(0.0);
+        }
     }
     s->gma_dp = hi->p_ref - lo->p_ref > p->gma_dp0 ? hi->p_ref - lo->p_ref : p->gma_dp0;
 }
@@ -351,9 +369,9 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
         if (!s->w[a->wheel].active) a->wheel = -1; /* its ABS ended (hand-back, release) */
         return;
     }
-    a->t_try += p->Ts;
+    a->n_try++;
     if (!p->est_anchor || !p->abs_enabled || !any_active || s->v_hat < p->est_anchor_vmin) return;
-    if (a->t_try < p->est_anchor_period_min || a->sig_b * a->t_since < p->est_anchor_dv * s->v_hat) return;
+    if (a->n_try < p->k.n_period_min || a->sig_b * a->t_since < p->est_anchor_dv * s->v_hat) return;
     for (k = 0; k < 2; k++) {
         const int w = k == 0 ? a->next : (a->next == ABS_RL ? ABS_RR : ABS_RL);
         if (s->w[w].active) {
@@ -364,7 +382,8 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
             a->gap0 = in->p[w] < p->est_anchor_p ? ABS_R(0.0) : s->v_hat - s->v_cg[w];
             a->have = 0;
             a->emptied = 0;
-            a->t_run = a->t_flat = a->best = a->m_ref = ABS_R(0.0);
+            a->n_run = a->n = 0;
+            a->best = a->m_ref = ABS_R(0.0);
             return;
         }
     }
@@ -431,7 +450,7 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
     int i, n = 0, bad = 0;
     if (released) {
         s->fault = 0;
-        s->t_flt = ABS_R(0.0);
+        s->n_flt = 0;
         return;
     }
     if (!p->flt || !p->abs_enabled || s->fault) return;
@@ -439,7 +458,7 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
      * a release has failed to empty its caliper is the estimate unverifiable (a plant or rig that
      * cannot release a rear wheel; on ice a released wheel that never comes free is no such case) */
     if (p->est_anchor && s->anc.fails == 0) {
-        s->t_flt = ABS_R(0.0);
+        s->n_flt = 0;
         return;
     }
     for (i = 0; i < ABS_NW; i++) {
@@ -450,8 +469,8 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
          * reads slipping against a drifting estimate does not */
         bad += w->p_ref < p_low && in->p[i] < p_low && w->slip > p->flt_slip * w->s_tgt && w->de < p->flt_rate;
     }
-    s->t_flt = n > 0 && bad == n ? s->t_flt + p->Ts : ABS_R(0.0);
-    if (s->t_flt >= p->flt_time) s->fault = 1;
+    s->n_flt = n > 0 && bad == n ? s->n_flt + 1 : 0;
+    if (s->n_flt >= p->k.n_flt) s->fault = 1;
 }
 
 void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
@@ -484,7 +503,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         if (!p->abs_enabled || s->fault) {
             w->active = 0;
         } else if (w->active) {
-            if (released || v_hb < p->v_min || (p->act_exit_time > ABS_R(0.0) && w->t_full >= p->act_exit_time &&
+            if (released || v_hb < p->v_min || (p->act_exit_time > ABS_R(0.0) && w->n_full >= p->k.n_exit &&
                                                  s->anc.wheel != i))
                 w->active = 0;
         } else if (wants_entry(p, v_hb, w, in->p_master)) {
@@ -522,7 +541,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             w->p_ref = ABS_R(0.0);
         } else if (w->active) {
             w->p_ref = abs_slip_control(p, w, i, s->v_hat, s->a_cg, in->p[i], in->p_master);
-            w->t_full = w->p_ref >= in->p_master ? w->t_full + p->Ts : ABS_R(0.0);
+            w->n_full = w->p_ref >= in->p_master ? w->n_full + 1 : 0;
         } else {
             w->p_ref = in->p_master;
             w->phase = -1;
@@ -535,7 +554,10 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         AbsWheelState *o = &s->w[s->anc.wheel ^ 1];
         if (o->active && o->p_ref > s->anc.p_hold) {
             o->p_ref = s->anc.p_hold;
-            if (o->p_int > o->p_ref) o->p_int = o->p_ref;
+            if (o->p_int > o->p_ref) {
+                o->p_int = o->p_ref;
+                o->p_lo = ABS_R(0.0);
+            }
         }
     } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && !turning && s->anc.wheel < 0) {
         /* in a turn the inner rear wheel is nearly unloaded: select-low would leave the
@@ -544,7 +566,10 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
         /* anti-windup: the high-mu wheel's memory must not climb above what it gets */
         for (i = ABS_RL; i <= ABS_RR; i++)
-            if (s->w[i].p_int > lo) s->w[i].p_int = lo;
+            if (s->w[i].p_int > lo) {
+                s->w[i].p_int = lo;
+                s->w[i].p_lo = ABS_R(0.0);
+            }
     }
     /* GMA is for split friction; in a turn the load difference is why the fronts differ */
     if (p->gma && !turning) gma_limit(p, s);

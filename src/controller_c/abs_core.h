@@ -61,6 +61,10 @@ typedef struct {
     abs_real d_stab;     /* stability slip-target decay per tick: exp(-Ts / stab_tau), 0 without */
     abs_real d_vy;       /* lateral speed leak per tick: exp(-Ts / est_vy_tau) */
     abs_real d_learn;    /* bias uncertainty decay per learning tick: exp(-Ts / est_bias_tau) */
+    /* Durations in whole ticks: timers count ticks, so that they expire at the same tick in the float
+     * and the double build (a float sum of 15 x 0.001 is below 0.015) */
+    long n_settle, n_tmax, n_period_min, n_free, n_flt, n_exit; /* est_anchor_settle, est_anchor_tmax,
+                                                                  est_anchor_period_min, est_free_time, flt_time, act_exit_time */
 } AbsDerived;
 
 typedef struct {
@@ -115,8 +119,9 @@ typedef struct {
     abs_real slip, e_prev, de; /* slip, slip error, its filtered rate */
     abs_real s_tgt;            /* this wheel's slip target now (slip_target after the stability logic) */
     int active, phase;
-    abs_real t_full;           /* time the reference has asked for full driver pressure */
+    long n_full;               /* ticks the reference has asked for full driver pressure */
     abs_real p_int;            /* integrator / pressure memory of the slip controller [Pa] */
+    abs_real p_lo;             /* what the compensated sum of p_int's increments has not added yet [Pa] */
     abs_real smc_int;          /* integral of slip error (sliding surface) [s] */
     abs_real p_filt;           /* caliper pressure filtered like the slip rate (sliding mode) [Pa] */
     abs_real p_ref;
@@ -129,13 +134,12 @@ typedef struct {
     int wheel;         /* released wheel, -1 when none */
     int next;          /* rear wheel to release next (alternates) */
     int have;          /* a candidate measurement exists */
-    int n;             /* samples in the settled window */
+    long n;            /* samples in the settled window (it has lasted n - 1 ticks) */
     abs_real t_since;    /* time since the estimate was last anchored (or ABS began) [s] */
-    abs_real t_run;      /* time into the current release [s] */
-    abs_real t_try;      /* time since the last release ended [s] */
+    long n_run;          /* ticks into the current release */
+    long n_try;          /* ticks since the last release ended */
     abs_real m_ref;      /* released wheel's speed over the estimate where the flat window began [m/s] */
     abs_real best;       /* its mean over the settled window [m/s] */
-    abs_real t_flat;     /* time the released wheel has stayed inside the settling band [s] */
     abs_real sig_b;      /* accelerometer bias uncertainty [m/s2] */
     abs_real p_hold;     /* rear select-low reference when the release began [Pa] */
     abs_real gap0;       /* how far the wheel read below the estimate when released, 0 if unbraked then [m/s] */
@@ -146,20 +150,21 @@ typedef struct {
 typedef struct {
     AbsWheelState w[ABS_NW];
     abs_real v_hat, v_wref, b_hat;
+    abs_real v_lo;     /* what the compensated sum of v_hat's increments has not added yet [m/s] */
     int seeded;
     int was_braking;
     AbsAnchor anc;
     abs_real gma_dp;     /* front pressure-reference difference allowed now [Pa] */
     abs_real t_learn;    /* time the bias observer has been learning (not braking) [s] */
     abs_real learn_f;    /* exp(-t_learn / est_bias_tau), kept by multiplication (no exp() in the tick) */
-    abs_real t_free[ABS_NW]; /* time each caliper has been empty (unbraked wheel) [s] */
+    long n_free[ABS_NW]; /* ticks each caliper has been empty (unbraked wheel) */
     int partner[ABS_NW]; /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
     abs_real v_y;        /* lateral speed estimate at the CG [m/s] */
     abs_real v_cg[ABS_NW]; /* each wheel's speed referred to the CG's longitudinal speed [m/s] */
     abs_real v_hub[ABS_NW]; /* the estimate referred to each wheel hub's rolling direction [m/s] */
     abs_real stab_ds;    /* outer-front slip-target increase of the stability logic [1] */
     int stab_outer;    /* the outer front wheel (opposite the rotation) */
-    abs_real t_flt;      /* time the plausibility monitor's condition has held [s] */
+    long n_flt;          /* ticks the plausibility monitor's condition has held */
     abs_real mu_hat;     /* friction in use estimated from the deceleration while in ABS, -1 before [1] */
     abs_real a_cg;       /* the estimator's dv_x/dt [m/s2] */
     int fault;         /* monitor tripped: plain braking until the driver releases */

@@ -77,7 +77,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     AbsAnchor *a = &s->anc;
     const int w = a->wheel;
     if (w < 0) return;
-    a->t_run += p->Ts;
+    a->n_run++;
     if (in->p[w] < p->est_anchor_p) {
         const abs_real m = s->v_cg[w] / (ABS_R(1.0) - free_slip(p, decel)) - s->v_hat;
         a->emptied = 1;
@@ -86,14 +86,12 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
         if (!a->have || abs_fabs(m - a->m_ref) > p->est_anchor_eps) {
             a->m_ref = a->best = m;
             a->n = 1;
-            a->t_flat = ABS_R(0.0);
             a->have = 1;
         } else {
             a->n++;
-            a->best += (m - a->best) / a->n; /* running mean over the window */
-            a->t_flat += p->Ts;
+            a->best += (m - a->best) / (abs_real)a->n; /* running mean over the window */
         }
-        if (a->t_flat >= p->est_anchor_settle) {
+        if (a->n - 1 >= p->k.n_settle) {
             /* An unbraked wheel is the fastest one; if a braked wheel reads
              * higher, the released one has not recovered (e.g. residual
              * caliper pressure on ice): no measurement. */
@@ -107,7 +105,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             if (a->gap0 > ABS_R(0.0) && a->best < -(ABS_R(1.0) - p->est_anchor_rise) * a->gap0) plausible = 0;
             if (!plausible) {
                 a->wheel = -1;
-                a->t_try = ABS_R(0.0);
+                a->n_try = 0;
                 return;
             }
             {
@@ -129,14 +127,14 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             }
             a->wheel = -1;
             a->t_since = ABS_R(0.0);
-            a->t_try = ABS_R(0.0);
+            a->n_try = 0;
             a->fails = 0;
             return;
         }
     }
-    if (a->t_run >= p->est_anchor_tmax) { /* never spun up (or caliper never emptied): no measurement */
+    if (a->n_run >= p->k.n_tmax) { /* never spun up (or caliper never emptied): no measurement */
         a->wheel = -1;
-        a->t_try = ABS_R(0.0);
+        a->n_try = 0;
         if (!a->emptied) a->fails++; /* dumped for est_anchor_tmax and still braked: no release possible */
     }
 }
@@ -163,6 +161,7 @@ static void reseed_after_zeros(const AbsParams *p, AbsState *s, const AbsInputs 
     }
     if (!(v > (p->est_a_max + p->est_a_tol_up) * p->Ts)) return;
     s->v_hat = s->v_wref = v;
+    s->v_lo = ABS_R(0.0);
     for (i = 0; i < ABS_NW; i++) s->w[i].omega_prev = in->omega[i];
 }
 
@@ -209,8 +208,8 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
             abs_real v_free = -ABS_R(1.0);
             for (i = 0; i < ABS_NW; i++) {
                 const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
-                s->t_free[i] = empty ? s->t_free[i] + Ts : ABS_R(0.0);
-                if (s->t_free[i] >= p->est_free_time && i != s->anc.wheel) {
+                s->n_free[i] = empty ? s->n_free[i] + 1 : 0;
+                if (s->n_free[i] >= p->k.n_free && i != s->anc.wheel) {
                     const abs_real vf = s->v_cg[i] / (ABS_R(1.0) - free_slip(p, -a));
                     if (vf > v_free) v_free = vf;
                 }
@@ -231,8 +230,15 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         /* Correction discretised exactly (pole exp(-k Ts)) so the measured
          * cut-off equals est_fc even when est_fc Ts is not small. */
         s->a_cg = a;
-        s->v_hat += Ts * a + p->k.a_cf[cf] * e;
-        if (s->v_hat < ABS_R(0.0)) s->v_hat = ABS_R(0.0);
+        {
+            /* Compensated (Kahan) sum: in float each 1 ms increment (1e-3 of v) loses up to half an
+             * ulp of v, and over a stop that adds up to mm/s; v_lo carries what the sum dropped. */
+            const abs_real y = Ts * a + p->k.a_cf[cf] * e - s->v_lo;
+            const abs_real t = s->v_hat + y;
+            s->v_lo = (t - s->v_hat) - y;
+            s->v_hat = t;
+        }
+        if (s->v_hat < ABS_R(0.0)) s->v_hat = s->v_lo = ABS_R(0.0);
         /* Lateral speed from the kinematics v_y' = a_y - r v_x, with a leak
          * against sensor drift; it couples into dv_x/dt above. */
         if (p->est_vy_tau > ABS_R(0.0)) {

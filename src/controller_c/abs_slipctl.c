@@ -8,6 +8,21 @@
 
 static abs_real clampd(abs_real x, abs_real lo, abs_real hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
+/* The pressure memory's increment, as a compensated (Kahan) sum, clamped to [0, p_master]: in float
+ * the increments of a few kPa per tick lose up to half an ulp of p_int (0.5 Pa at 80 bar) each, and in
+ * an integrator that drifts by a few hundred Pa per second */
+static void p_int_add(AbsWheelState *w, abs_real dp, abs_real p_master)
+{
+    const abs_real y = dp - w->p_lo;
+    const abs_real t = w->p_int + y;
+    w->p_lo = (t - w->p_int) - y;
+    w->p_int = t;
+    if (w->p_int < ABS_R(0.0) || w->p_int > p_master) {
+        w->p_int = clampd(w->p_int, ABS_R(0.0), p_master);
+        w->p_lo = ABS_R(0.0);
+    }
+}
+
 /* Slip dynamics scale with 1/v, so fixed gains would get too aggressive at
  * low speed; scaling them with v keeps the loop gain roughly constant. */
 static abs_real speed_scale(const AbsParams *p, abs_real v)
@@ -19,8 +34,9 @@ static abs_real speed_scale(const AbsParams *p, abs_real v)
 void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
 {
     w->smc_int = ABS_R(0.0);
+    w->p_lo = ABS_R(0.0);
     w->p_filt = p_meas;
-    w->t_full = ABS_R(0.0);
+    w->n_full = 0;
     if (p->algorithm == ABS_ALG_THRESHOLD) {
         /* Entry means the wheel is already running into lock or about to. */
         w->p_int = p_meas;
@@ -38,14 +54,14 @@ static abs_real fuzzy_pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs
     const abs_real dE = clampd(p->fz_kde * w->de, -ABS_R(1.0), ABS_R(1.0));
     const abs_real y = abs_tsk(p, E, dE);
     /* Incremental output integrates to a PI-like action, direct output adds PD-like action. */
-    w->p_int = clampd(w->p_int + sc * p->fz_k_pi * y * p->Ts, ABS_R(0.0), p_master);
+    p_int_add(w, sc * p->fz_k_pi * y * p->Ts, p_master);
     return w->p_int + sc * p->fz_k_pd * y;
 }
 
 static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real p_master)
 {
     const abs_real e = w->s_tgt - w->slip;
-    w->p_int = clampd(w->p_int + sc * p->pid_ki * e * p->Ts, ABS_R(0.0), p_master);
+    p_int_add(w, sc * p->pid_ki * e * p->Ts, p_master);
     return w->p_int + sc * (p->pid_kp * e + p->pid_kd * w->de);
 }
 
@@ -64,7 +80,7 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, 
     case THR_DUMP:
         /* a wheel already twice past the dump threshold (a friction drop) is heading for lock:
          * dump several times faster, as an outlet valve held open would */
-        w->p_int -= (w->slip > ABS_R(2.0) * s_dump ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts;
+        p_int_add(w, -(w->slip > ABS_R(2.0) * s_dump ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts, p_master);
         /* Stop dumping once the wheel recovers: no longer decelerating hard and
          * back under the slip threshold, or clearly re-accelerating. */
         if ((a > -dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
@@ -75,14 +91,14 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, 
         else if (a < p->thr_acc && w->slip < s_dump) w->phase = THR_BUILD_SLOW;
         break;
     case THR_BUILD_FAST:
-        w->p_int += p->thr_rate_fast * p->Ts;
+        p_int_add(w, p->thr_rate_fast * p->Ts, p_master);
         if (a < p->thr_acc_high) w->phase = THR_HOLD_REACC;
         break;
     case THR_BUILD_SLOW:
         /* far below the target (after a deep dump, or a target the stability logic raised) the
          * wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
          * decelerating that hard is running into lock on a low-friction road whatever its slip) */
-        w->p_int += (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts;
+        p_int_add(w, (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts, p_master);
         if (w->slip > s_dump) w->phase = THR_DUMP;
         else if (a < (far ? -ABS_R(2.0) * dec : -dec)) w->phase = THR_HOLD_DEC;
         break;
@@ -91,7 +107,7 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, 
         else if (a > (far ? -ABS_R(2.0) * dec : -dec)) w->phase = THR_BUILD_SLOW;
         break;
     }
-    w->p_int = clampd(w->p_int, ABS_R(0.0), p_master);
+    p_int_add(w, ABS_R(0.0), p_master); /* hold phases too: p_master may have fallen */
     return w->p_int;
 }
 
