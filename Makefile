@@ -145,6 +145,7 @@ lint: $(VENV)
 .PHONY: ecu
 ecu: $(EDITABLE) fmus ssp cloop
 	$(PY) tests/ecu_target.py --out $(BUILD)/ecu
+	$(PY) tests/ecu_fmu.py
 
 bench: fmus ssp cloop
 	$(PY) -m co_sim.bench

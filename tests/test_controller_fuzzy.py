@@ -24,7 +24,7 @@ class WheelState(ctypes.Structure):
         ("s_tgt", ctypes.c_double),
         ("active", ctypes.c_int),
         ("phase", ctypes.c_int),
-        ("n_full", ctypes.c_long),
+        ("n_full", ctypes.c_int),
         ("p_int", ctypes.c_double),
         ("p_lo", ctypes.c_double),
         ("smc_int", ctypes.c_double),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import ecu_fmu
 import ecu_target as ecu
 import pytest
 
@@ -53,3 +54,15 @@ def test_qemu_float_replay_matches_double(objs: list[Path], work: Path) -> None:
         assert 0 < c.stack_measured <= worst   # painted and read back on the target: within the static bound
         cs.append(c)
     assert ecu.pooled(cs) >= ecu.VALVE_SHARE
+
+
+@pytest.mark.parametrize("scenario", ["dry_asphalt.toml", "split_mu.toml"])
+def test_float_controller_fmu_kpis_match_double(work: Path, scenario: str) -> None:
+    """The FMU on the float core (double variables, model.c converts); make ecu runs the whole matrix."""
+    ssp = work / "float_fmu" / "fmus" / "AbsSystem.ssp"
+    if not ssp.exists():
+        ssp = ecu_fmu.float_system(work / "float_fmu")
+    kp = ecu_fmu.compare(ecu_fmu.ROOT / "scenarios" / scenario, ssp)
+    assert ecu_fmu.deviations(kp) == [], kp
+    # a different core ran: not the double FMU's run copied
+    assert any(kp[k][0] != kp[k][1] for k in ecu_fmu.KPIS), kp

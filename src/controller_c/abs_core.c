@@ -56,10 +56,10 @@ static abs_real lag_gain(abs_real Ts, abs_real tau) { return tau > ABS_R(0.0) ? 
 
 /* Whole ticks of a duration, rounded up; within 1e-3 of a tick counts as reached (as the sum of
  * ticks in double did) */
-static long ticks(abs_real T, abs_real Ts)
+static int ticks(abs_real T, abs_real Ts)
 {
     const abs_real n = T / Ts - ABS_R(1e-3);
-    const long k = (long)n;
+    const int k = (int)n;
     return n > (abs_real)k ? k + 1 : (k > 0 ? k : 0);
 }
 

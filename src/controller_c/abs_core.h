@@ -63,7 +63,7 @@ typedef struct {
     abs_real d_learn;    /* bias uncertainty decay per learning tick: exp(-Ts / est_bias_tau) */
     /* Durations in whole ticks: timers count ticks, so that they expire at the same tick in the float
      * and the double build (a float sum of 15 x 0.001 is below 0.015) */
-    long n_settle, n_tmax, n_period_min, n_free, n_flt, n_exit; /* est_anchor_settle, est_anchor_tmax,
+    int n_settle, n_tmax, n_period_min, n_free, n_flt, n_exit; /* est_anchor_settle, est_anchor_tmax,
                                                                   est_anchor_period_min, est_free_time, flt_time, act_exit_time */
 } AbsDerived;
 
@@ -119,7 +119,7 @@ typedef struct {
     abs_real slip, e_prev, de; /* slip, slip error, its filtered rate */
     abs_real s_tgt;            /* this wheel's slip target now (slip_target after the stability logic) */
     int active, phase;
-    long n_full;               /* ticks the reference has asked for full driver pressure */
+    int n_full;               /* ticks the reference has asked for full driver pressure */
     abs_real p_int;            /* integrator / pressure memory of the slip controller [Pa] */
     abs_real p_lo;             /* what the compensated sum of p_int's increments has not added yet [Pa] */
     abs_real smc_int;          /* integral of slip error (sliding surface) [s] */
@@ -134,10 +134,10 @@ typedef struct {
     int wheel;         /* released wheel, -1 when none */
     int next;          /* rear wheel to release next (alternates) */
     int have;          /* a candidate measurement exists */
-    long n;            /* samples in the settled window (it has lasted n - 1 ticks) */
+    int n;             /* samples in the settled window (it has lasted n - 1 ticks) */
     abs_real t_since;    /* time since the estimate was last anchored (or ABS began) [s] */
-    long n_run;          /* ticks into the current release */
-    long n_try;          /* ticks since the last release ended */
+    int n_run;          /* ticks into the current release */
+    int n_try;          /* ticks since the last release ended */
     abs_real m_ref;      /* released wheel's speed over the estimate where the flat window began [m/s] */
     abs_real best;       /* its mean over the settled window [m/s] */
     abs_real sig_b;      /* accelerometer bias uncertainty [m/s2] */
@@ -157,14 +157,14 @@ typedef struct {
     abs_real gma_dp;     /* front pressure-reference difference allowed now [Pa] */
     abs_real t_learn;    /* time the bias observer has been learning (not braking) [s] */
     abs_real learn_f;    /* exp(-t_learn / est_bias_tau), kept by multiplication (no exp() in the tick) */
-    long n_free[ABS_NW]; /* ticks each caliper has been empty (unbraked wheel) */
+    int n_free[ABS_NW]; /* ticks each caliper has been empty (unbraked wheel) */
     int partner[ABS_NW]; /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
     abs_real v_y;        /* lateral speed estimate at the CG [m/s] */
     abs_real v_cg[ABS_NW]; /* each wheel's speed referred to the CG's longitudinal speed [m/s] */
     abs_real v_hub[ABS_NW]; /* the estimate referred to each wheel hub's rolling direction [m/s] */
     abs_real stab_ds;    /* outer-front slip-target increase of the stability logic [1] */
     int stab_outer;    /* the outer front wheel (opposite the rotation) */
-    long n_flt;          /* ticks the plausibility monitor's condition has held */
+    int n_flt;          /* ticks the plausibility monitor's condition has held */
     abs_real mu_hat;     /* friction in use estimated from the deceleration while in ABS, -1 before [1] */
     abs_real a_cg;       /* the estimator's dv_x/dt [m/s2] */
     int fault;         /* monitor tripped: plain braking until the driver releases */

@@ -49,7 +49,7 @@ typedef struct {
 #define CP_I(n, f, d, lo, hi, desc) c->f = w->f;
 #define CP_B(n, f, d, tun, desc) c->f = w->f;
 #define CNT(...) +1
-typedef char params_listed[sizeof(AbsParams) - sizeof(AbsDerived) == (0 ABS_PARAM_LIST(CNT, CNT, CNT)) * 4 ? 1 : -1];
+typedef char params_listed[offsetof(AbsParams, k) == (0 ABS_PARAM_LIST(CNT, CNT, CNT)) * 4 ? 1 : -1];
 static void params_in(const WireParams *w, AbsParams *c) { ABS_PARAM_LIST(CP_R, CP_I, CP_B) }
 
 #define IN_FIELDS(A, S) A(omega) S(a_x) A(p) S(p_master) S(yaw_rate) S(a_y) S(steer)
