@@ -19,8 +19,9 @@ static abs_real clampr(abs_real x, abs_real lo, abs_real hi) { return x < lo ? l
 void abs_peak_reset(const AbsParams *p, AbsPeakWheel *k, int keep_target)
 {
     const abs_real s_pk = keep_target ? k->s_pk : p->slip_target;
-    k->t_f = k->s_f = k->ms = k->mf = k->f_ref = k->vss = k->vsf = k->elast = k->t_on = k->t_dith = ABS_R(0.0);
-    k->t_gap = p->pk_settle;
+    k->t_f = k->s_f = k->ms = k->mf = k->f_ref = k->vss = k->vsf = k->elast = ABS_R(0.0);
+    k->n_on = k->n_dith = 0;
+    k->n_gap = p->k.n_pk_settle;
     k->fresh = 1;
     k->valid = 0;
     k->s_pk = s_pk;
@@ -31,16 +32,15 @@ void abs_peak_reset(const AbsParams *p, AbsPeakWheel *k, int keep_target)
  * the window keeps what it had. */
 void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k)
 {
-    if (k->valid && k->t_gap <= ABS_R(0.0)) k->f_ref = k->mf;
-    k->t_gap = p->pk_settle;
+    if (k->valid && k->n_gap <= 0) k->f_ref = k->mf;
+    k->n_gap = p->k.n_pk_settle;
     k->fresh = 1;
 }
 
 void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal)
 {
     const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
-    const abs_real a_f = p->est_wacc_tau > ABS_R(0.0) ? p->Ts / (p->est_wacc_tau + p->Ts) : ABS_R(1.0);
-    const abs_real a = p->Ts / (p->pk_tau + p->Ts);
+    const abs_real a_f = p->k.a_wacc, a = p->k.a_pk;
     abs_real fx, ds, df;
     /* torque and slip through the same lag as a_w, so the three line up in time; the filters
      * start at the first sample (a start from zero would be a step of the whole slip and force
@@ -53,14 +53,14 @@ void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip
     k->t_f += a_f * (kb * p_cal - k->t_f);
     k->s_f += a_f * (slip - k->s_f);
     fx = (k->t_f + p->smc_J * a_w / p->r_wheel) / p->r_wheel;
-    k->t_dith += p->Ts;
+    k->n_dith = k->n_dith + 1 < p->k.n_pk_dith ? k->n_dith + 1 : 0;
     /* the wheel's entry into ABS (or its return from a release) runs up the linear part of the
      * curve: samples enter the window after pk_settle */
-    if (k->t_gap > ABS_R(0.0)) {
-        k->t_gap -= p->Ts;
+    if (k->n_gap > 0) {
+        k->n_gap--;
         return;
     }
-    if (k->t_on == ABS_R(0.0)) {
+    if (k->n_on == 0) {
         /* more friction than before the restart (the force may have dipped first: load moves
          * off the rear when the fronts reach the grippier road) */
         if (k->f_ref > ABS_R(0.0) && fx > (ABS_R(1.0) + p->pk_jump) * k->f_ref && k->s_pk < p->slip_target)
@@ -77,8 +77,8 @@ void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip
     if (k->valid && (fx > (ABS_R(1.0) + p->pk_jump) * k->mf || fx < (ABS_R(1.0) - p->pk_jump) * k->mf)) {
         if (fx > k->mf && k->s_pk < p->slip_target) k->s_pk = p->slip_target;
         k->f_ref = k->mf;
-        k->t_on = ABS_R(0.0);
-        k->t_gap = p->pk_settle;
+        k->n_on = 0;
+        k->n_gap = p->k.n_pk_settle;
         k->valid = 0;
         return;
     }
@@ -88,8 +88,8 @@ void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip
     k->mf += a * df;
     k->vss = (ABS_R(1.0) - a) * (k->vss + a * ds * ds);
     k->vsf = (ABS_R(1.0) - a) * (k->vsf + a * ds * df);
-    k->t_on += p->Ts;
-    k->valid = k->t_on >= ABS_R(0.5) * p->pk_tau && k->vss > p->pk_ds_min * p->pk_ds_min && k->mf > ABS_R(0.0) &&
+    k->n_on++;
+    k->valid = k->n_on >= p->k.n_pk_valid && k->vss > p->pk_ds_min * p->pk_ds_min && k->mf > ABS_R(0.0) &&
                k->ms > p->tgt_min;
     if (!k->valid) return;
     k->elast = k->vsf / k->vss * k->ms / k->mf;
@@ -104,7 +104,5 @@ abs_real abs_peak_target(const AbsParams *p, const AbsPeakWheel *k, int wheel, a
     const abs_real s_pk = k->s_pk > s_lo ? k->s_pk : s_lo;
     /* square dither, in phase on every wheel */
     const abs_real amp = wheel < ABS_RL ? p->pk_dither : p->pk_dither_rear;
-    const abs_real half = ABS_R(0.5) * p->pk_dither_T;
-    const abs_real ph = k->t_dith - p->pk_dither_T * (abs_real)(int)(k->t_dith / p->pk_dither_T);
-    return s_pk * (ABS_R(1.0) + (ph < half ? amp : -amp));
+    return s_pk * (ABS_R(1.0) + (2 * k->n_dith < p->k.n_pk_dith ? amp : -amp));
 }
