@@ -14,6 +14,8 @@ APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
 APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
 # headless Chromium for the sweep report test (tests/co_sim/test_sweep_report.py)
 APT_PACKAGES += chromium chromium-driver
+# the controller core cross-compiled for a Cortex-M4F and run under QEMU (make ecu, tests/c_units/test_ecu.py)
+APT_PACKAGES += gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -78,11 +80,11 @@ $(1)_DIR := $(BUILD)/$(1)/fmu
 
 $(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(GLIBC_COMPAT) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
+	gcc $$(CFLAGS_FMU) $$(CFLAGS_$(1)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
 
 $(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
+	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $$(CFLAGS_$(1)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
 
 $(BUILD)/$(1)/$(1).dll: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call win64_deps,$(3))
 	@mkdir -p $$(@D)
@@ -100,6 +102,7 @@ fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md
 	@echo "built $$@"
 endef
 
+# CFLAGS_<model>: a model's own flags on top of CFLAGS_FMU (mk/cflags.mk)
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
 $(eval $(call FMU_template,Driver,src/driver_c,,no))
@@ -134,6 +137,12 @@ test: $(EDITABLE) fmus ssp cloop
 
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
+
+# issue 17: the float core for a Cortex-M4F: no double helpers, size, RAM, stack, QEMU replay against double
+.PHONY: ecu
+ecu: $(EDITABLE) fmus ssp cloop
+	$(PY) tests/support/ecu_target.py --out $(BUILD)/ecu
+	$(PY) tests/support/ecu_fmu.py
 
 bench: fmus ssp cloop
 	$(PY) -m co_sim.bench

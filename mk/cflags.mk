@@ -5,6 +5,10 @@
 # a branch to the library for errno's sake (a few per cent of the plant's step time).
 CFLAGS_C = -std=c99 -O2 -fno-math-errno -Wall -Wextra -Wpedantic -Werror
 
+# the controller core compiles for a single-precision ECU too (make ecu): no silent float/double mixing
+# (Linux build; mingw-w64's isfinite macro trips -Wfloat-conversion in the framework)
+CFLAGS_AbsController := -Wdouble-promotion -Wfloat-conversion
+
 # `make print-VAR` prints a variable's value (the tests read flags this way).
 print-%:
 	@echo '$($*)'

@@ -11,17 +11,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller_core import CORE_SOURCES, ROOT, SRC, Core
+from controller_core import CORE_FLAGS, CORE_SOURCES, MSG_SOURCES, ROOT, SRC, Core
 from fmu_build import compile_c
 
 R = 0.229
 BAR = 1e5
-# exp/floor/fabs: filters and rounding; strcmp/snprintf: parameter lookup and messages only.
-ALLOWED_UNDEFINED = {"exp", "log", "floor", "fabs", "strcmp", "snprintf", "memcpy", "memset"}
+# exp: the filters' coefficients when parameters change (abs_derive_params) and, with tgt_mu_sched, the
+# slip target's power law (with log); floor/fabs: rounding; strcmp: parameter lookup. No formatted output:
+# parameter errors are codes (the messages are abs_param_msg.c's, outside the core).
+ALLOWED_UNDEFINED = {"exp", "log", "floor", "fabs", "strcmp", "memcpy", "memset"}
 
 
 def compile_object(src: Path, out: Path) -> None:
-    compile_c([src], out, kind="object", include=[SRC], hidden=True)
+    compile_c([src], out, kind="object", include=[SRC], hidden=True, flags=CORE_FLAGS)
 
 
 def symbols(obj: Path) -> list[tuple[str, str, str]]:
@@ -88,7 +90,8 @@ def run_core(core: Core, rows: list[list[float]]) -> list[list[float]]:
 @pytest.mark.parametrize("algorithm", [1, 2, 3, 4])
 def test_standalone_program_matches_library(tmp_path: Path, algorithm: int) -> None:
     exe = tmp_path / "abs_replay"
-    compile_c([ROOT / "tests" / "c" / "abs_replay.c", *(SRC / f for f in CORE_SOURCES)], exe, include=[SRC])
+    compile_c([ROOT / "tests" / "c" / "abs_replay.c", *(SRC / f for f in CORE_SOURCES + MSG_SOURCES)], exe,
+              include=[SRC], flags=CORE_FLAGS)
     rows = abs_sequence(800)
     text = "\n".join(" ".join(repr(x) for x in r) for r in rows) + "\n"
     out = subprocess.run([str(exe), f"algorithm={algorithm}"], input=text, capture_output=True, text=True, check=True)

@@ -16,9 +16,8 @@ from controller_core import TERMS, Core, InnerState
 
 
 class PeakWheel(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_double) for n in ("t_f", "s_f", "ms", "mf", "f_ref", "vss", "vsf", "s_pk", "elast",
-                                               "t_on", "t_gap", "t_dith")] + [("fresh", ctypes.c_int),
-                                                                              ("valid", ctypes.c_int)]
+    _fields_ = [(n, ctypes.c_double) for n in ("t_f", "s_f", "ms", "mf", "f_ref", "vss", "vsf", "s_pk", "elast")] + [
+        (n, ctypes.c_int) for n in ("n_on", "n_gap", "n_dith", "fresh", "valid")]
 
 
 class WheelState(ctypes.Structure):
@@ -31,8 +30,9 @@ class WheelState(ctypes.Structure):
         ("s_tgt", ctypes.c_double),
         ("active", ctypes.c_int),
         ("phase", ctypes.c_int),
-        ("t_full", ctypes.c_double),
+        ("n_full", ctypes.c_int),
         ("p_int", ctypes.c_double),
+        ("p_lo", ctypes.c_double),
         ("smc_int", ctypes.c_double),
         ("p_filt", ctypes.c_double),
         ("p_ref", ctypes.c_double),

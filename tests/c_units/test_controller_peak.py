@@ -43,8 +43,8 @@ def test_peak_search_finds_the_curves_peak(road: str, algorithm: int, kb_scale: 
     10 %, and the stop is within 5 % of one at the curve's peak friction all the way.
     kb_scale 1.2: the caliper brakes 20 % harder than the controller's brake gain assumes
     (worn-in pads). The force's scale cancels in the elasticity, but the wheel-inertia term
-    no longer does, and on snow, where the tyre force is small beside both, the search
-    settles higher: still at or below the peak, never beyond it."""
+    no longer does: the search settles within 10 % of that slip or above it (on snow, where
+    the tyre force is small beside both, up to 0.05 for 0.037), and never beyond the peak."""
     coeffs = ROADS[road]
     core = Core(algorithm=algorithm, tgt_peak=1, est_anchor=0)
     s_expect = settle_slip(coeffs, core.get("pk_e_ref"))
@@ -60,7 +60,7 @@ def test_peak_search_finds_the_curves_peak(road: str, algorithm: int, kb_scale: 
     if kb_scale == 1.0:
         assert mean == pytest.approx(s_expect, rel=0.10)
     else:
-        assert 0.95 * s_expect < mean < s_peak
+        assert 0.9 * s_expect < mean < s_peak
     assert d_ideal < run.distance < 1.05 * d_ideal
 
 

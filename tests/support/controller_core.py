@@ -12,10 +12,14 @@ import functools
 import tempfile
 from pathlib import Path
 
-from fmu_build import ROOT, compile_c
+from fmu_build import ROOT, compile_c, make_flags
 
 SRC = ROOT / "src" / "controller_c"
 CORE_SOURCES = ["abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_peak.c", "abs_slipctl.c"]
+# the parameter error messages (PC side: the FMU, tests; the ECU build reports codes)
+MSG_SOURCES = ["abs_param_msg.c"]
+# the core's own warnings on top of the project's (mk/cflags.mk: no silent float/double mixing)
+CORE_FLAGS = list(make_flags("CFLAGS_AbsController"))
 
 D4 = ctypes.c_double * 4
 I4 = ctypes.c_int * 4
@@ -54,8 +58,8 @@ class InnerState(ctypes.Structure):
 def core_lib() -> ctypes.CDLL:
     """Compile the core alone (plus the size shim) with the project's warning flags."""
     out = Path(tempfile.mkdtemp(prefix="abs_core_")) / "libabscore.so"
-    compile_c([*(SRC / f for f in CORE_SOURCES), ROOT / "tests" / "c" / "abs_shim.c"], out, kind="shared",
-              include=[SRC])
+    compile_c([*(SRC / f for f in CORE_SOURCES + MSG_SOURCES), ROOT / "tests" / "c" / "abs_shim.c"], out,
+              kind="shared", include=[SRC], flags=CORE_FLAGS)
     lib = ctypes.CDLL(str(out))
     vp, dbl = ctypes.c_void_p, ctypes.c_double
     lib.abs_shim_sizeof.restype = ctypes.c_size_t
