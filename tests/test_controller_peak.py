@@ -49,7 +49,10 @@ def test_peak_search_finds_the_curves_peak(road: str, algorithm: int, kb_scale: 
     s_expect = settle_slip(coeffs, core.get("pk_e_ref"))
     run = simulate_wheel(core, road=coeffs, kb=5.3e-5 * kb_scale, t_end=12.0)
     on = run.active > 0
-    late = on & (run.t > run.t[np.flatnonzero(on)[0]] + 1.0) & (run.v > 4.0)
+    # where the search sets the target: after a second, and above the speed at which the low-speed
+    # floor pk_dv / v would reach the expected slip (with 20 % margin)
+    v_floor = max(4.0, 1.2 * core.get("pk_dv") / s_expect)
+    late = on & (run.t > run.t[np.flatnonzero(on)[0]] + 1.0) & (run.v > v_floor)
     mean = float(np.mean(run.slip[late]))
     c1, c2, c3 = coeffs
     s_peak = math.log(c1 * c2 / c3) / c2

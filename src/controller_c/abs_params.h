@@ -82,7 +82,7 @@
     XR("pk_ds_min", pk_ds_min, 0.002, 0.0, 0.1, "1", NULL, "Slip standard deviation in the window below which the slope is not used") \
     XR("pk_jump", pk_jump, 0.3, 0.05, 10.0, "1", NULL, "Relative change of the tyre force from the window mean that the peak search reads as a new road (window restarts; on a rise the target restarts from slip_target)") \
     XR("pk_max", pk_max, 0.3, 0.02, 0.6, "1", NULL, "Highest slip target of the peak search") \
-    XR("pk_dv", pk_dv, 0.25, 0.0, 5.0, "m/s", NULL, "Lowest wheel-speed deficit the peak search's target asks for (at low speed a smaller slip is below the estimate's resolution)") \
+    XR("pk_dv", pk_dv, 0.35, 0.0, 5.0, "m/s", NULL, "Lowest wheel-speed deficit the peak search's target asks for (at low speed a smaller slip is below the estimate's resolution)") \
     XR("pk_dither", pk_dither, 0.1, 0.0, 0.5, "1", NULL, "Relative amplitude of the square dither on the peak search's target") \
     XR("pk_dither_rear", pk_dither_rear, 0.0, 0.0, 0.5, "1", NULL, "The same on the rear wheels (their select-low pair answers a target step with a deep dip)") \
     XR("pk_dither_T", pk_dither_T, 0.2, 0.004, 5.0, "s", NULL, "Period of the peak search's dither") \
