@@ -275,7 +275,7 @@ def test_block_solver_matches_gaussian_elimination(tmp_path: Path) -> None:
     from fmu_build import compile_plant_program
 
     exe = compile_plant_program(REPO / "tests" / "c" / "block_solve.c", tmp_path / "block_solve",
-                                plant_sources=["vehicle.c", "tire.c", "tire_nn.c", "tire_files.c", "hydraulics.c"])
+                                plant_sources=["plant_block.c"])
     r = subprocess.run([str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "case 0: structured 1 1" in r.stdout and "case 1: structured 0 0" in r.stdout, r.stdout

@@ -34,10 +34,9 @@ def documented() -> dict[str, tuple[float, float, float, str]]:
 
 
 def vehicle_section() -> set[str]:
-    """Parameter names of model.c's vehicle section (between its two section comments)."""
-    text = (ROOT / "src" / "plant_c" / "model.c").read_text()
-    body = text.split("/* ---- vehicle parameters ---- */", 1)[1].split("/* ----", 1)[0]
-    return set(re.findall(r'PAR\("(\w+)"', body))
+    """Parameter names of the plant's vehicle parameter list (veh_params.h, the rows of model.c's vehicle section)."""
+    text = (ROOT / "src" / "plant_c" / "veh_params.h").read_text()
+    return set(re.findall(r'XR\("(\w+)"', text))
 
 
 @pytest.fixture(scope="module")

@@ -41,20 +41,17 @@ typedef struct {
 } DriverData;
 
 #define O(f) offsetof(DriverData, f)
-#define PAR(name, f, start, lo, hi, unit, disp, desc) \
-    {name, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, O(f), start, lo, hi, 0, unit, disp, desc, NULL}
-#define IPAR(name, f, start, lo, hi, desc) \
-    {name, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, O(f), start, lo, hi, 0, NULL, NULL, desc, NULL}
-#define IN(name, f, unit, disp, desc) \
-    {name, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, O(f), 0, FMU_NO_MIN, FMU_NO_MAX, 0, unit, disp, desc, NULL}
+/* Rows by field of DriverData (fmu.h's argument order; PAR and IPAR as in the plant's model.c). */
+#define PAR(name, f, start, lo, hi, unit, disp, desc) FMU_PAR_REAL(name, O(f), start, lo, hi, unit, disp, desc)
+#define IPAR(name, f, start, lo, hi, desc) FMU_PAR_INT(name, O(f), start, lo, hi, desc)
+#define IN(name, f, unit, disp, desc) FMU_IN_REAL(name, O(f), 0.0, FMU_NO_MIN, FMU_NO_MAX, 0.0, unit, disp, desc)
 #define OUT(name, f, unit, disp, desc) \
-    {name, FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, O(f), 0, FMU_NO_MIN, FMU_NO_MAX, 0, unit, disp, desc, NULL}
+    FMU_OUT_REAL(name, O(f), VAR_DISCRETE, FMU_NO_MIN, FMU_NO_MAX, 0.0, unit, disp, desc)
 
 static const FmuVar vars[] = {
-    {"track_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, O(track_file), 0, 0, 0, 0, NULL, NULL,
-     "track CSV (s_m,x_m,y_m,w_left_m,w_right_m); a relative name is looked up in the FMU's resources "
-     "(fsg.csv, michigan.csv, rules_layout.csv ship there), then in the working directory",
-     "fsg.csv"},
+    FMU_PAR_STRING("track_file", O(track_file), "fsg.csv",
+                   "track CSV (s_m,x_m,y_m,w_left_m,w_right_m); a relative name is looked up in the FMU's "
+                   "resources (fsg.csv, michigan.csv, rules_layout.csv ship there), then in the working directory"),
     IPAR("track_type", track_type, 0, 0, 2, "0 auto (closed when the end gap is about one spacing), 1 closed, 2 open"),
     IPAR("mode", mode, 2, 1, 2, "1 straight-line brake test, 2 lap"),
     IPAR("lateral_mode", lateral_mode, 1, 1, 2, "path follower: 1 pure pursuit, 2 Stanley"),
@@ -117,10 +114,8 @@ static const FmuVar vars[] = {
     OUT("lateral_error", lateral_error, "m", NULL, "signed distance of the CG from the centre line, + = left"),
     OUT("v_target", v_target, "m/s", "km/h", "target speed at the preview point"),
     OUT("a_target", a_target, "m/s2", NULL, "target acceleration along the profile at the preview point"),
-    {"lap_count", FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, O(lap_count), 0, FMU_NO_MIN, FMU_NO_MAX, 0, NULL, NULL,
-     "completed laps (open track: 1 once the end is passed)", NULL},
-    {"finished", FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, O(finished), 0, 0, 1, 0, NULL, NULL,
-     "n_laps done: the driver brakes to a stop", NULL},
+    FMU_OUT_INT("lap_count", O(lap_count), FMU_NO_MIN, FMU_NO_MAX, "completed laps (open track: 1 once the end is passed)"),
+    FMU_OUT_BOOL("finished", O(finished), "n_laps done: the driver brakes to a stop"),
     OUT("last_lap_time", last_lap_time, "s", NULL, "time of the last completed lap (0 before the first)"),
     OUT("track_length", track_length, "m", NULL, "lap length of the centre line"),
     OUT("v_profile_min", v_profile_min, "m/s", "km/h", "lowest speed of the target profile"),
@@ -425,28 +420,19 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
 }
 
 const FmuModel fmu_model = {
-    "Driver",
-    NULL,
-    "Formula Student driver: path follower and friction-limited target-speed profile on a track, or a "
-    "straight-line brake test",
-    "fs-abs-toolchain",
-    "1.0",
-    vars,
-    sizeof vars / sizeof *vars,
-    sizeof(DriverData),
-    1,
-    0.001,
-    60.0,
-    0,
-    NULL,
-    NULL,
-    NULL,
-    exit_init,
-    do_step,
-    NULL,
-    NULL,
-    NULL,
-    NULL,
-    init_outputs,
-    init_dependencies,
+    .identifier = "Driver",
+    .description = "Formula Student driver: path follower and friction-limited target-speed profile on a track, or a "
+                   "straight-line brake test",
+    .author = "fs-abs-toolchain",
+    .version = "1.0",
+    .vars = vars,
+    .nvars = sizeof vars / sizeof *vars,
+    .data_size = sizeof(DriverData),
+    .can_handle_variable_step = 1,
+    .default_step = 0.001,
+    .default_stop = 60.0,
+    .exit_init = exit_init,
+    .do_step = do_step,
+    .init_outputs = init_outputs,
+    .init_dependencies = init_dependencies,
 };

@@ -47,6 +47,28 @@ typedef struct {
     const char *start_string;/* String start value */
 } FmuVar;
 
+/* Variable-table rows, one argument order for every model and parameter list
+ * (the X-macro lists abs_params.h, hyd_params.h, veh_params.h use it too):
+ * name, storage offset, then of start, min, max, nominal, unit, display_unit,
+ * description the ones the row has, in that order. */
+#define FMU_PAR_REAL(name, off, start, lo, hi, unit, dunit, desc) \
+    {name, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, off, start, lo, hi, 0.0, unit, dunit, desc, NULL}
+#define FMU_PAR_INT(name, off, start, lo, hi, desc) \
+    {name, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, off, start, lo, hi, 0.0, NULL, NULL, desc, NULL}
+#define FMU_PAR_BOOL(name, off, start, tunable, desc) \
+    {name, FMU_BOOLEAN, CAUS_PARAMETER, (tunable) ? VAR_TUNABLE : VAR_FIXED, off, start, 0, 1, 0.0, NULL, NULL, desc, NULL}
+#define FMU_PAR_STRING(name, off, start, desc) \
+    {name, FMU_STRING, CAUS_PARAMETER, VAR_FIXED, off, 0.0, FMU_NO_MIN, FMU_NO_MAX, 0.0, NULL, NULL, desc, start}
+#define FMU_IN_REAL(name, off, start, lo, hi, nominal, unit, dunit, desc) \
+    {name, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, off, start, lo, hi, nominal, unit, dunit, desc, NULL}
+/* variability: VAR_CONTINUOUS (changes between communication points) or VAR_DISCRETE */
+#define FMU_OUT_REAL(name, off, variability, lo, hi, nominal, unit, dunit, desc) \
+    {name, FMU_REAL, CAUS_OUTPUT, variability, off, 0.0, lo, hi, nominal, unit, dunit, desc, NULL}
+#define FMU_OUT_INT(name, off, lo, hi, desc) \
+    {name, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, off, 0.0, lo, hi, 0.0, NULL, NULL, desc, NULL}
+#define FMU_OUT_BOOL(name, off, desc) \
+    {name, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, off, 0.0, 0, 1, 0.0, NULL, NULL, desc, NULL}
+
 typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3, FMU_FATAL = 4 } FmuStatus;
 
 /* Log categories (bit flags), matching LogCategories in modelDescription.xml. */

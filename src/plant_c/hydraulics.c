@@ -9,14 +9,10 @@
 
 /* Parameter table and defaults, both from hyd_params.h. The message is built
  * by the preprocessor so hyd_check_params can return a static string. */
-#define HYD_MIN_OPEN_OPEN 1
-#define HYD_MIN_OPEN_CLOSED 0
-#define HYD_LBRACKET_OPEN "("
-#define HYD_LBRACKET_CLOSED "["
-#define ROW_R(f, n, d, lo, hi, lower, u, du, desc)                                             \
-    { #f, offsetof(HydParams, f), 0, lo, hi, HYD_MIN_OPEN_##lower, u, desc,                    \
-      #f " must be a finite number in " HYD_LBRACKET_##lower #lo ", " #hi "] " u },
-#define ROW_I(f, n, d, lo, hi, desc, msg) { #f, offsetof(HydParams, f), 1, lo, hi, 0, "1", desc, msg },
+#define ROW_R(n, f, d, lo, hi, u, du, desc) \
+    {#f, offsetof(HydParams, f), 0, lo, hi, 0, u, desc, #f " must be a finite number in [" #lo ", " #hi "] " u},
+#define ROW_I(n, f, d, lo, hi, desc) \
+    {#f, offsetof(HydParams, f), 1, lo, hi, 0, "1", desc, #f " must be an integer in [" #lo ", " #hi "]: " desc},
 
 static const HydParamInfo PARAMS[] = {HYD_PARAM_LIST(ROW_R, ROW_I)};
 
@@ -29,8 +25,8 @@ const HydParamInfo *hyd_param_table(size_t *n)
     return PARAMS;
 }
 
-#define DEF_R(f, n, d, lo, hi, lower, u, du, desc) p->f = d;
-#define DEF_I(f, n, d, lo, hi, desc, msg) p->f = d;
+#define DEF_R(n, f, d, lo, hi, u, du, desc) p->f = d;
+#define DEF_I(n, f, d, lo, hi, desc) p->f = d;
 
 void hyd_default_params(HydParams *p) { HYD_PARAM_LIST(DEF_R, DEF_I) }
 
@@ -60,7 +56,7 @@ void hyd_init_states(const HydParams *p, double x[HYD_NSTATES])
 {
     int i;
     (void)p;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         x[HYD_IX_P(i)] = 0.0;
         x[HYD_IX_XIN(i)] = 1.0;
         x[HYD_IX_XOUT(i)] = 0.0;
@@ -89,7 +85,7 @@ void hyd_valve_targets(const HydParams *p, const double u_valve[4], double t,
 {
     int i;
     double s = t * p->f_pwm, k = floor(s + PWM_EPS), phase = s - k;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         double u = clip_u(u_valve[i]), d = fabs(u), on;
         if (p->pwm_mode == 1) {
             if (d >= 1.0 - PWM_EPS) on = 1.0;
@@ -119,7 +115,7 @@ double hyd_next_pwm_edge(const HydParams *p, const double u_valve[4], double t)
     s = t * p->f_pwm;
     k = floor(s + PWM_EPS);
     phase = s - k;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         double d = fabs(clip_u(u_valve[i])), next;
         if (d >= 1.0 - PWM_EPS || d <= PWM_EPS) continue;
         next = phase < d - PWM_EPS ? k + d : k + 1.0;
@@ -215,7 +211,7 @@ void hyd_flows(const HydParams *p, double p_master, const double x[HYD_NSTATES],
     hyd_circuit_pressures(p, p_master, pc);
     pacc[0] = hyd_acc_pressure(p, x[HYD_IX_VACC(0)]);
     pacc[1] = hyd_acc_pressure(p, x[HYD_IX_VACC(1)]);
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         int a = HYD_AXLE(i);
         double pr = x[HYD_IX_P(i)];
         Q_in[i] = o.Kin[a] * x[HYD_IX_XIN(i)] * orif(pc[a] - pr, e2);
@@ -231,7 +227,7 @@ void hyd_rhs(const HydParams *p, double p_master, const double target_in[4], con
     int i;
     double Qin[4], Qout[4], Qp[2];
     hyd_flows(p, p_master, x, Qin, Qout, Qp);
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         xdot[HYD_IX_P(i)] = (Qin[i] - Qout[i]) / hyd_compliance(p, HYD_AXLE(i), x[HYD_IX_P(i)]);
         xdot[HYD_IX_XIN(i)] = (target_in[i] - x[HYD_IX_XIN(i)]) / p->tau_in;
         xdot[HYD_IX_XOUT(i)] = (target_out[i] - x[HYD_IX_XOUT(i)]) / p->tau_out;
@@ -255,7 +251,7 @@ void hyd_jacobian(const HydParams *p, double p_master, const double x[HYD_NSTATE
         dpacc[k] = dacc_pressure(p, V);
         J[HYD_IX_VACC(k) * HYD_NSTATES + HYD_IX_VACC(k)] = -dpump_flow(p, V);
     }
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         int a = HYD_AXLE(i), rp = HYD_IX_P(i) * HYD_NSTATES, rv = HYD_IX_VACC(a) * HYD_NSTATES;
         double pr = x[HYD_IX_P(i)], xin = x[HYD_IX_XIN(i)], xout = x[HYD_IX_XOUT(i)];
         double din = pc[a] - pr, dout = pr - pacc[a];
@@ -284,7 +280,7 @@ double hyd_brake_gain(const HydParams *p, int wheel)
 void hyd_brake_torque(const HydParams *p, const double x[HYD_NSTATES], double T_brake[4])
 {
     int i;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         double pr = x[HYD_IX_P(i)];
         T_brake[i] = (pr > 0.0 ? pr : 0.0) * hyd_brake_gain(p, i);
     }
@@ -298,7 +294,7 @@ double hyd_caliper_pressure(const double x[HYD_NSTATES], int wheel)
 void hyd_state_nominal(const HydParams *p, double nominal[HYD_NSTATES])
 {
     int i;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < HYD_NWHEELS; i++) {
         nominal[HYD_IX_P(i)] = 1e7; /* 100 bar */
         nominal[HYD_IX_XIN(i)] = 1.0;
         nominal[HYD_IX_XOUT(i)] = 1.0;

@@ -97,7 +97,7 @@ typedef struct {
     size_t offset;           /* offsetof(HydParams, field) */
     int is_int;              /* 1: int field, else double */
     double min, max;         /* allowed range; min exclusive when min_open */
-    int min_open;
+    int min_open;            /* 0: hyd_params.h has closed bounds only (modelDescription.xml has no open ones) */
     const char *unit;        /* SI unit string ("" for 1) */
     const char *description;
     const char *message;     /* error message naming field and range */

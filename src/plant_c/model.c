@@ -11,6 +11,7 @@
 #include "hydraulics.h"
 #include "plant_solver.h"
 #include "tire.h"
+#include "veh_params.h"
 #include "vehicle.h"
 
 /* Default relative tolerance (no tolerance in fmi2SetupExperiment): the global error
@@ -45,55 +46,56 @@ typedef struct {
 } PlantData;
 
 #define OFF(f) offsetof(PlantData, f)
-#define HP(f) offsetof(PlantData, sys.hp.f)
-#define VP(f) offsetof(PlantData, sys.vp.f)
 #define NOMIN FMU_NO_MIN
 #define NOMAX FMU_NO_MAX
 
-#define PAR(n, off, st, lo, hi, u, du, d) {n, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, off, st, lo, hi, 0, u, du, d, NULL}
-#define IPAR(n, off, st, lo, hi, d) {n, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, off, st, lo, hi, 0, NULL, NULL, d, NULL}
-#define IN(n, off, st, lo, hi, nom, u, du, d) {n, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, off, st, lo, hi, nom, u, du, d, NULL}
-#define OUT(n, off, lo, hi, u, du, d) {n, FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, off, 0, lo, hi, 0, u, du, d, NULL}
-#define IOUT(n, off, d) {n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, off, 0, NOMIN, NOMAX, 0, NULL, NULL, d, NULL}
-#define BOUT(n, off, d) {n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, off, 0, NOMIN, NOMAX, 0, NULL, NULL, d, NULL}
+/* Rows by field of PlantData (fmu.h's argument order; PAR and IPAR as in the driver's model.c). */
+#define PAR(n, f, d, lo, hi, u, du, desc) FMU_PAR_REAL(n, OFF(f), d, lo, hi, u, du, desc)
+#define IPAR(n, f, d, lo, hi, desc) FMU_PAR_INT(n, OFF(f), d, lo, hi, desc)
+#define SPAR(n, f, d, desc) FMU_PAR_STRING(n, OFF(f), d, desc)
+#define IN(n, f, st, lo, hi, nom, u, du, d) FMU_IN_REAL(n, OFF(f), st, lo, hi, nom, u, du, d)
+#define OUT(n, f, lo, hi, u, du, d) FMU_OUT_REAL(n, OFF(f), VAR_CONTINUOUS, lo, hi, 0.0, u, du, d)
+#define IOUT(n, f, d) FMU_OUT_INT(n, OFF(f), NOMIN, NOMAX, d)
+#define BOUT(n, f, d) FMU_OUT_BOOL(n, OFF(f), d)
 
-#define HYD_PAR(f, n, d, lo, hi, lower, u, du, desc) PAR(n, HP(f), d, lo, hi, u, du, desc),
-#define HYD_IPAR(f, n, d, lo, hi, desc, msg) IPAR(n, HP(f), d, lo, hi, desc),
+#define VEH_PAR(n, f, d, lo, hi, u, du, desc) PAR(n, sys.vp.f, d, lo, hi, u, du, desc),
+#define HYD_PAR(n, f, d, lo, hi, u, du, desc) PAR(n, sys.hp.f, d, lo, hi, u, du, desc),
+#define HYD_IPAR(n, f, d, lo, hi, desc) IPAR(n, sys.hp.f, d, lo, hi, desc),
 
 #define WHEEL_OUT(base, field, lo, hi, u, du, d)                                                            \
-    OUT(base "_fl", OFF(field[0]), lo, hi, u, du, d " (front left)"),                                        \
-    OUT(base "_fr", OFF(field[1]), lo, hi, u, du, d " (front right)"),                                       \
-    OUT(base "_rl", OFF(field[2]), lo, hi, u, du, d " (rear left)"),                                         \
-    OUT(base "_rr", OFF(field[3]), lo, hi, u, du, d " (rear right)")
+    OUT(base "_fl", field[0], lo, hi, u, du, d " (front left)"),                                             \
+    OUT(base "_fr", field[1], lo, hi, u, du, d " (front right)"),                                            \
+    OUT(base "_rl", field[2], lo, hi, u, du, d " (rear left)"),                                              \
+    OUT(base "_rr", field[3], lo, hi, u, du, d " (rear right)")
 
 static const FmuVar VARS[] = {
     /* ---- inputs ---- */
-    IN("p_master", OFF(sys.p_master), 0.0, 0.0, 3e7, 1e6, "Pa", "bar", "Driver master-cylinder pressure"),
-    IN("steer", OFF(sys.vin.steer), 0.0, -0.7, 0.7, 0, "rad", "deg", "Front road-wheel steering angle (positive left)"),
-    IN("T_drive_rl", OFF(sys.vin.T_drive[2]), 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear left wheel"),
-    IN("T_drive_rr", OFF(sys.vin.T_drive[3]), 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear right wheel"),
-    IN("u_valve_fl", OFF(sys.u_valve[0]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("u_valve_fr", OFF(sys.u_valve[1]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("u_valve_rl", OFF(sys.u_valve[2]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("u_valve_rr", OFF(sys.u_valve[3]), 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("mu_fl", OFF(sys.vin.mu[0]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front left tyre (1 = reference surface)"),
-    IN("mu_fr", OFF(sys.vin.mu[1]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front right tyre (1 = reference surface)"),
-    IN("mu_rl", OFF(sys.vin.mu[2]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear left tyre (1 = reference surface)"),
-    IN("mu_rr", OFF(sys.vin.mu[3]), 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear right tyre (1 = reference surface)"),
+    IN("p_master", sys.p_master, 0.0, 0.0, 3e7, 1e6, "Pa", "bar", "Driver master-cylinder pressure"),
+    IN("steer", sys.vin.steer, 0.0, -0.7, 0.7, 0, "rad", "deg", "Front road-wheel steering angle (positive left)"),
+    IN("T_drive_rl", sys.vin.T_drive[2], 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear left wheel"),
+    IN("T_drive_rr", sys.vin.T_drive[3], 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear right wheel"),
+    IN("u_valve_fl", sys.u_valve[0], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_fr", sys.u_valve[1], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_rl", sys.u_valve[2], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_rr", sys.u_valve[3], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("mu_fl", sys.vin.mu[0], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front left tyre (1 = reference surface)"),
+    IN("mu_fr", sys.vin.mu[1], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front right tyre (1 = reference surface)"),
+    IN("mu_rl", sys.vin.mu[2], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear left tyre (1 = reference surface)"),
+    IN("mu_rr", sys.vin.mu[3], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear right tyre (1 = reference surface)"),
 
     /* ---- outputs ---- */
-    OUT("v_x", OFF(v_x), NOMIN, NOMAX, "m/s", "km/h", "Forward speed (body frame)"),
-    OUT("v_y", OFF(v_y), NOMIN, NOMAX, "m/s", "km/h", "Lateral speed (body frame, positive left)"),
-    OUT("yaw_rate", OFF(yaw_rate), NOMIN, NOMAX, "rad/s", "deg/s", "Yaw rate (positive left)"),
-    OUT("a_x", OFF(a_x), NOMIN, NOMAX, "m/s2", "g", "Longitudinal acceleration at the CG (body frame)"),
-    OUT("a_y", OFF(a_y), NOMIN, NOMAX, "m/s2", "g", "Lateral acceleration at the CG (body frame)"),
-    OUT("x", OFF(x), NOMIN, NOMAX, "m", NULL, "World X position of the CG"),
-    OUT("y", OFF(y), NOMIN, NOMAX, "m", NULL, "World Y position of the CG"),
-    OUT("psi", OFF(psi), NOMIN, NOMAX, "rad", "deg", "Heading (yaw angle)"),
-    OUT("s", OFF(s), 0.0, NOMAX, "m", NULL, "Distance travelled by the CG"),
-    OUT("heave", OFF(heave), NOMIN, NOMAX, "m", "mm", "Sprung-mass heave from static equilibrium at rest (up)"),
-    OUT("pitch", OFF(pitch), NOMIN, NOMAX, "rad", "deg", "Sprung-mass pitch (positive nose down)"),
-    OUT("roll", OFF(roll), NOMIN, NOMAX, "rad", "deg", "Sprung-mass roll (positive left side up)"),
+    OUT("v_x", v_x, NOMIN, NOMAX, "m/s", "km/h", "Forward speed (body frame)"),
+    OUT("v_y", v_y, NOMIN, NOMAX, "m/s", "km/h", "Lateral speed (body frame, positive left)"),
+    OUT("yaw_rate", yaw_rate, NOMIN, NOMAX, "rad/s", "deg/s", "Yaw rate (positive left)"),
+    OUT("a_x", a_x, NOMIN, NOMAX, "m/s2", "g", "Longitudinal acceleration at the CG (body frame)"),
+    OUT("a_y", a_y, NOMIN, NOMAX, "m/s2", "g", "Lateral acceleration at the CG (body frame)"),
+    OUT("x", x, NOMIN, NOMAX, "m", NULL, "World X position of the CG"),
+    OUT("y", y, NOMIN, NOMAX, "m", NULL, "World Y position of the CG"),
+    OUT("psi", psi, NOMIN, NOMAX, "rad", "deg", "Heading (yaw angle)"),
+    OUT("s", s, 0.0, NOMAX, "m", NULL, "Distance travelled by the CG"),
+    OUT("heave", heave, NOMIN, NOMAX, "m", "mm", "Sprung-mass heave from static equilibrium at rest (up)"),
+    OUT("pitch", pitch, NOMIN, NOMAX, "rad", "deg", "Sprung-mass pitch (positive nose down)"),
+    OUT("roll", roll, NOMIN, NOMAX, "rad", "deg", "Sprung-mass roll (positive left side up)"),
     WHEEL_OUT("omega", omega, 0.0, NOMAX, "rad/s", "rpm", "Wheel spin speed"),
     WHEEL_OUT("slip", slip, NOMIN, NOMAX, "1", NULL, "Longitudinal slip (v - omega R)/|v|: positive braking, 1 locked"),
     WHEEL_OUT("p", p, 0.0, NOMAX, "Pa", "bar", "Caliper pressure"),
@@ -103,87 +105,52 @@ static const FmuVar VARS[] = {
     WHEEL_OUT("T_brake", T_brake, 0.0, NOMAX, "N.m", NULL, "Brake friction torque capacity"),
     WHEEL_OUT("mu_peak", mu_peak, 0.0, NOMAX, "1", NULL, "Peak longitudinal braking friction coefficient at the current load and surface"),
     WHEEL_OUT("slip_peak", slip_peak, 0.0, 1.0, "1", NULL, "Braking slip at which mu_peak occurs"),
-    OUT("x_fl", OFF(px[0]), NOMIN, NOMAX, "m", NULL, "World X of the front left contact patch"),
-    OUT("y_fl", OFF(py[0]), NOMIN, NOMAX, "m", NULL, "World Y of the front left contact patch"),
-    OUT("x_fr", OFF(px[1]), NOMIN, NOMAX, "m", NULL, "World X of the front right contact patch"),
-    OUT("y_fr", OFF(py[1]), NOMIN, NOMAX, "m", NULL, "World Y of the front right contact patch"),
-    OUT("x_rl", OFF(px[2]), NOMIN, NOMAX, "m", NULL, "World X of the rear left contact patch"),
-    OUT("y_rl", OFF(py[2]), NOMIN, NOMAX, "m", NULL, "World Y of the rear left contact patch"),
-    OUT("x_rr", OFF(px[3]), NOMIN, NOMAX, "m", NULL, "World X of the rear right contact patch"),
-    OUT("y_rr", OFF(py[3]), NOMIN, NOMAX, "m", NULL, "World Y of the rear right contact patch"),
-    BOUT("locked_fl", OFF(sys.locked[0]), "Front left wheel held by the brake at omega = 0"),
-    BOUT("locked_fr", OFF(sys.locked[1]), "Front right wheel held by the brake at omega = 0"),
-    BOUT("locked_rl", OFF(sys.locked[2]), "Rear left wheel held by the brake at omega = 0"),
-    BOUT("locked_rr", OFF(sys.locked[3]), "Rear right wheel held by the brake at omega = 0"),
-    IOUT("n_steps", OFF(stats.n_steps), "CVODE internal steps (cumulative)"),
-    IOUT("n_rhs", OFF(stats.n_rhs), "Right-hand-side evaluations incl. Jacobian difference quotients (cumulative)"),
-    IOUT("n_jac", OFF(stats.n_jac), "Jacobian evaluations (cumulative)"),
-    IOUT("n_reinit", OFF(stats.n_reinit), "CVodeReInit calls (cumulative)"),
-    IOUT("n_roots", OFF(stats.n_roots), "Wheel lock/unlock events (cumulative)"),
-    IOUT("n_lsetups", OFF(stats.n_lsetups), "Newton matrix factorisations (cumulative)"),
-    IOUT("n_nliters", OFF(stats.n_nliters), "Newton iterations (cumulative)"),
-    IOUT("n_errfails", OFF(stats.n_errfails), "Local error test failures (cumulative)"),
-    IOUT("n_convfails", OFF(stats.n_convfails), "Newton convergence failures (cumulative)"),
+    OUT("x_fl", px[0], NOMIN, NOMAX, "m", NULL, "World X of the front left contact patch"),
+    OUT("y_fl", py[0], NOMIN, NOMAX, "m", NULL, "World Y of the front left contact patch"),
+    OUT("x_fr", px[1], NOMIN, NOMAX, "m", NULL, "World X of the front right contact patch"),
+    OUT("y_fr", py[1], NOMIN, NOMAX, "m", NULL, "World Y of the front right contact patch"),
+    OUT("x_rl", px[2], NOMIN, NOMAX, "m", NULL, "World X of the rear left contact patch"),
+    OUT("y_rl", py[2], NOMIN, NOMAX, "m", NULL, "World Y of the rear left contact patch"),
+    OUT("x_rr", px[3], NOMIN, NOMAX, "m", NULL, "World X of the rear right contact patch"),
+    OUT("y_rr", py[3], NOMIN, NOMAX, "m", NULL, "World Y of the rear right contact patch"),
+    BOUT("locked_fl", sys.locked[0], "Front left wheel held by the brake at omega = 0"),
+    BOUT("locked_fr", sys.locked[1], "Front right wheel held by the brake at omega = 0"),
+    BOUT("locked_rl", sys.locked[2], "Rear left wheel held by the brake at omega = 0"),
+    BOUT("locked_rr", sys.locked[3], "Rear right wheel held by the brake at omega = 0"),
+    IOUT("n_steps", stats.n_steps, "CVODE internal steps (cumulative)"),
+    IOUT("n_rhs", stats.n_rhs, "Right-hand-side evaluations incl. Jacobian difference quotients (cumulative)"),
+    IOUT("n_jac", stats.n_jac, "Jacobian evaluations (cumulative)"),
+    IOUT("n_reinit", stats.n_reinit, "CVodeReInit calls (cumulative)"),
+    IOUT("n_roots", stats.n_roots, "Wheel lock/unlock events (cumulative)"),
+    IOUT("n_lsetups", stats.n_lsetups, "Newton matrix factorisations (cumulative)"),
+    IOUT("n_nliters", stats.n_nliters, "Newton iterations (cumulative)"),
+    IOUT("n_errfails", stats.n_errfails, "Local error test failures (cumulative)"),
+    IOUT("n_convfails", stats.n_convfails, "Newton convergence failures (cumulative)"),
 
     /* ---- run parameters ---- */
-    PAR("v0", OFF(v0), 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h", "Initial forward speed, wheels rolling freely, ride in equilibrium"),
-    IPAR("tire_model", OFF(tire_model), 1, 1, 3, "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, or burckhardt_file), 3 neural network (nn_file)"),
-    IPAR("surface", OFF(surface), 1, 1, 7, "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, 7 ice"),
-    {"tire_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(tire_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
-     "MF .tir file (tire_model 1: MF 5.2, PAC2002, MF 6.1, MF 6.2); a relative name is looked up in the FMU's resources", "Hoosier_18x7.5-10_R25B.tir"},
-    {"nn_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(nn_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
-     "tire_model 3: neural-network weights (.toml from python -m co_sim tire fit --model nn); the shipped one is trained on synthetic runs of the R25B", "Hoosier_18x7.5-10_R25B_nn.toml"},
-    {"burckhardt_file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, OFF(burckhardt_file), 0, NOMIN, NOMAX, 0, NULL, NULL,
-     "tire_model 2: fitted Burckhardt coefficients (.toml from python -m co_sim tire fit --model burckhardt), scaled by mu_scale_tire like the MF; empty: the surface table", ""},
-    IPAR("mf_offsets", OFF(mf_offsets), 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
-    PAR("mu_scale_tire", OFF(mu_scale_tire), 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road), and in the same way to the fitted NN and Burckhardt-file tyres"),
-    PAR("mu_stiffness_exp", OFF(mu_stiffness_exp), 0.44, 0.0, 1.0, "1", NULL, "MF tyre: exponent q of the slip stiffness on a road of friction scale mu, K = K_ref mu^q, so the peak slip scales as mu^(1-q); 0.44 fits Burckhardt's dry/wet asphalt and snow, 0 = friction scaling alone, 1 = Pacejka's similarity"),
-    IPAR("max_steps", OFF(max_steps), 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
-    IPAR("analytic_jac", OFF(analytic_jac), 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences), 0: CVODE difference quotients"),
-    IPAR("fast_kernels", OFF(fast_kernels), 1, 0, 1, "1: optimised kernels (block elimination of the Newton matrix with analytic_jac, else a dense LU as SUNDIALS'; vector operations), 0: SUNDIALS' own"),
-    PAR("reinit_du", OFF(sys.thr.du), 1.5, 0.0, 3.0, "1", NULL, "Valve command jump that re-initialises the solver (smaller changes are smoothed by the valve lag)"),
-    PAR("reinit_dp", OFF(sys.thr.dp), 1e6, 0.0, 1e8, "Pa", "bar", "Master pressure jump that re-initialises the solver"),
-    PAR("reinit_dsteer", OFF(sys.thr.dsteer), 0.02, 0.0, 10.0, "rad", "deg", "Steering jump that re-initialises the solver"),
-    PAR("reinit_dT", OFF(sys.thr.dT), 20.0, 0.0, 1e5, "N.m", NULL, "Drive torque jump that re-initialises the solver"),
-    PAR("reinit_dmu", OFF(sys.thr.dmu), 0.05, 0.0, 10.0, "1", NULL, "Road friction scale jump that re-initialises the solver"),
+    PAR("v0", v0, 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h", "Initial forward speed, wheels rolling freely, ride in equilibrium"),
+    IPAR("tire_model", tire_model, 1, 1, 3, "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, or burckhardt_file), 3 neural network (nn_file)"),
+    IPAR("surface", surface, 1, 1, 7, "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, 7 ice"),
+    SPAR("tire_file", tire_file, "Hoosier_18x7.5-10_R25B.tir",
+         "MF .tir file (tire_model 1: MF 5.2, PAC2002, MF 6.1, MF 6.2); a relative name is looked up in the FMU's resources"),
+    SPAR("nn_file", nn_file, "Hoosier_18x7.5-10_R25B_nn.toml",
+         "tire_model 3: neural-network weights (.toml from python -m co_sim tire fit --model nn); the shipped one is trained on synthetic runs of the R25B"),
+    SPAR("burckhardt_file", burckhardt_file, "",
+         "tire_model 2: fitted Burckhardt coefficients (.toml from python -m co_sim tire fit --model burckhardt), scaled by mu_scale_tire like the MF; empty: the surface table"),
+    IPAR("mf_offsets", mf_offsets, 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
+    PAR("mu_scale_tire", mu_scale_tire, 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road), and in the same way to the fitted NN and Burckhardt-file tyres"),
+    PAR("mu_stiffness_exp", mu_stiffness_exp, 0.44, 0.0, 1.0, "1", NULL, "MF tyre: exponent q of the slip stiffness on a road of friction scale mu, K = K_ref mu^q, so the peak slip scales as mu^(1-q); 0.44 fits Burckhardt's dry/wet asphalt and snow, 0 = friction scaling alone, 1 = Pacejka's similarity"),
+    IPAR("max_steps", max_steps, 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
+    IPAR("analytic_jac", analytic_jac, 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences) solved by block elimination, 0: CVODE difference quotients and SUNDIALS' dense LU"),
+    IPAR("fast_kernels", fast_kernels, 1, 0, 1, "1: hand-written vector operations (and dense LU with analytic_jac 0), 0: SUNDIALS' own"),
+    PAR("reinit_du", sys.thr.du, 1.5, 0.0, 3.0, "1", NULL, "Valve command jump that re-initialises the solver (smaller changes are smoothed by the valve lag)"),
+    PAR("reinit_dp", sys.thr.dp, 1e6, 0.0, 1e8, "Pa", "bar", "Master pressure jump that re-initialises the solver"),
+    PAR("reinit_dsteer", sys.thr.dsteer, 0.02, 0.0, 10.0, "rad", "deg", "Steering jump that re-initialises the solver"),
+    PAR("reinit_dT", sys.thr.dT, 20.0, 0.0, 1e5, "N.m", NULL, "Drive torque jump that re-initialises the solver"),
+    PAR("reinit_dmu", sys.thr.dmu, 0.05, 0.0, 10.0, "1", NULL, "Road friction scale jump that re-initialises the solver"),
 
-    /* ---- vehicle parameters ---- */
-    PAR("m", VP(m), 280.0, 50.0, 2000.0, "kg", NULL, "Total mass with driver"),
-    PAR("h_cg", VP(h_cg), 0.28, 0.05, 2.0, "m", NULL, "Total CG height above ground"),
-    PAR("wheelbase", VP(wheelbase), 1.57, 0.5, 5.0, "m", NULL, "Wheelbase"),
-    PAR("weight_front", VP(weight_front), 0.47, 0.1, 0.9, "1", "%", "Static front axle share of the total weight"),
-    PAR("track_f", VP(track_f), 1.22, 0.3, 3.0, "m", NULL, "Front track"),
-    PAR("track_r", VP(track_r), 1.19, 0.3, 3.0, "m", NULL, "Rear track"),
-    PAR("Izz", VP(Izz), 110.0, 1.0, 1e5, "kg.m2", NULL, "Total yaw inertia"),
-    PAR("Iyy_s", VP(Iyy_s), 85.0, 1.0, 1e5, "kg.m2", NULL, "Sprung-mass pitch inertia"),
-    PAR("Ixx_s", VP(Ixx_s), 22.0, 0.5, 1e5, "kg.m2", NULL, "Sprung-mass roll inertia"),
-    PAR("m_u_f", VP(m_u_f), 10.0, 0.5, 60.0, "kg", NULL, "Unsprung mass per front corner"),
-    PAR("m_u_r", VP(m_u_r), 11.0, 0.5, 60.0, "kg", NULL, "Unsprung mass per rear corner"),
-    PAR("R_wheel", VP(R), 0.229, 0.1, 1.0, "m", "mm", "Effective rolling radius (= wheel-centre height)"),
-    PAR("J_wheel_f", VP(J_f), 0.3, 0.01, 20.0, "kg.m2", NULL, "Spin inertia of a front wheel"),
-    PAR("J_wheel_r", VP(J_r), 0.3, 0.01, 20.0, "kg.m2", NULL, "Spin inertia of a rear wheel incl. drivetrain"),
-    PAR("k_tire", VP(k_t), 100e3, 1e3, 1e7, "N/m", "N/mm", "Tyre vertical stiffness"),
-    PAR("c_tire", VP(c_t), 50.0, 0.0, 1e5, "N.s/m", NULL, "Tyre vertical damping"),
-    PAR("Crr", VP(Crr), 0.015, 0.0, 0.2, "1", NULL, "Rolling resistance coefficient"),
-    PAR("sigma_kappa", VP(sigma_k), 0.10, 0.005, 2.0, "m", "mm", "Longitudinal relaxation length at small slip"),
-    PAR("sigma_alpha", VP(sigma_a), 0.25, 0.005, 2.0, "m", "mm", "Lateral relaxation length at small slip"),
-    PAR("kappa_half", VP(kappa_half), 0.1, 0.005, 100.0, "1", NULL, "Longitudinal slip at which the relaxation length has halved (sliding patch)"),
-    PAR("alpha_half", VP(alpha_half), 0.1, 0.005, 100.0, "1", NULL, "Lateral slip (tan alpha) at which the relaxation length has halved"),
-    PAR("v_low", VP(v_low), 0.3, 0.01, 5.0, "m/s", "km/h", "Slip regularisation speed (slip decay at standstill)"),
-    PAR("v_slip_damp", VP(v_sd), 3.0, 0.01, 1e6, "m/s", NULL, "Low-speed slip damping: slip added = slip velocity / v_slip_damp (large = off)"),
-    PAR("v_damp", VP(v_damp), 1.0, 0.01, 10.0, "m/s", "km/h", "Speed below which the low-speed slip damping fades in"),
-    PAR("k_spring_f", VP(k_s_f), 28e3, 100.0, 1e7, "N/m", "N/mm", "Front suspension wheel rate"),
-    PAR("k_spring_r", VP(k_s_r), 30e3, 100.0, 1e7, "N/m", "N/mm", "Rear suspension wheel rate"),
-    PAR("c_damper_f", VP(c_s_f), 1500.0, 0.0, 1e6, "N.s/m", NULL, "Front damper rate at the wheel"),
-    PAR("c_damper_r", VP(c_s_r), 1600.0, 0.0, 1e6, "N.s/m", NULL, "Rear damper rate at the wheel"),
-    PAR("k_arb_f", VP(k_arb_f), 17e3, 0.0, 1e7, "N.m/rad", "N.m/deg", "Front anti-roll bar roll stiffness"),
-    PAR("k_arb_r", VP(k_arb_r), 12e3, 0.0, 1e7, "N.m/rad", "N.m/deg", "Rear anti-roll bar roll stiffness"),
-    PAR("rho_air", VP(rho_air), 1.2, 0.0, 2.0, "kg/m3", NULL, "Air density"),
-    PAR("CdA", VP(CdA), 1.3, 0.0, 10.0, "m2", NULL, "Drag area"),
-    PAR("ClA", VP(ClA), 3.2, -5.0, 20.0, "m2", NULL, "Downforce area (positive = downforce)"),
-    PAR("aero_balance", VP(aero_bal), 0.45, 0.0, 1.0, "1", "%", "Front share of the downforce"),
-    PAR("h_cp", VP(h_cp), 0.40, 0.0, 3.0, "m", NULL, "Height at which the drag acts"),
-    PAR("g", VP(g), 9.81, 1.0, 30.0, "m/s2", NULL, "Gravitational acceleration"),
+    /* ---- vehicle parameters (veh_params.h) ---- */
+    VEH_PARAM_LIST(VEH_PAR)
 
     /* ---- hydraulics parameters (hyd_params.h) ---- */
     HYD_PARAM_LIST(HYD_PAR, HYD_IPAR)
@@ -215,7 +182,7 @@ static void update_outputs(PlantData *d)
     d->pitch = x[VX_TH];
     d->roll = x[VX_PH];
     veh_patch_positions(&s->vd, x, d->px, d->py);
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         /* the mode defines a locked wheel's speed; the solver's state may carry ~1e-25 of Newton noise */
         d->omega[i] = s->locked[i] ? 0.0 : x[VX_OM0 + i];
         d->slip[i] = o.slip[i];
@@ -355,8 +322,8 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
 
 /* hydraulics.c's messages start with the HydParams field name; the FMU
  * variable of a field whose name differs (rho_fluid), else NULL. */
-#define HYD_NAME_R(f, n, d, lo, hi, lower, u, du, desc) {#f, n},
-#define HYD_NAME_I(f, n, d, lo, hi, desc, msg) {#f, n},
+#define HYD_NAME_R(n, f, d, lo, hi, u, du, desc) {#f, n},
+#define HYD_NAME_I(n, f, d, lo, hi, desc) {#f, n},
 static const char *const HYD_NAMES[][2] = {HYD_PARAM_LIST(HYD_NAME_R, HYD_NAME_I)};
 
 static const char *hyd_renamed(const char *msg)
@@ -403,7 +370,7 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
     s->t = fmu_time(inst);
     plant_initial_state(s, d->v0);
     memset(&d->stats, 0, sizeof d->stats);
-    for (i = 0; i < 4; i++) d->peak_Fz[i] = -1.0; /* force the first search */
+    for (i = 0; i < VEH_NWHEELS; i++) d->peak_Fz[i] = -1.0; /* force the first search */
     update_outputs(d);
     return FMU_OK;
 }
@@ -475,27 +442,25 @@ static FmuStatus plant_state_restored(FmuInstance *inst)
 }
 
 const FmuModel fmu_model = {
-    "VehiclePlant",
-    NULL,
-    "FS electric car: body, ride, wheels, Magic Formula / Burckhardt / neural-network tyres, ABS brake hydraulics; CVODE inside",
-    "FS ABS toolchain",
-    "1.0",
-    VARS,
-    sizeof VARS / sizeof VARS[0],
-    sizeof(PlantData),
-    1,
-    1e-3,
-    3.0,
-    DEFAULT_RTOL,
-    NULL,
-    plant_instantiate,
-    plant_free_priv,
-    plant_exit_init,
-    plant_do_step,
-    NULL,
-    plant_reset,
-    plant_state_saved,
-    plant_state_restored,
-    plant_init_outputs,
-    plant_init_dependencies,
+    .identifier = "VehiclePlant",
+    .description = "FS electric car: body, ride, wheels, Magic Formula / Burckhardt / neural-network tyres, ABS brake "
+                   "hydraulics; CVODE inside",
+    .author = "FS ABS toolchain",
+    .version = "1.0",
+    .vars = VARS,
+    .nvars = sizeof VARS / sizeof VARS[0],
+    .data_size = sizeof(PlantData),
+    .can_handle_variable_step = 1,
+    .default_step = 1e-3,
+    .default_stop = 3.0,
+    .default_tolerance = DEFAULT_RTOL,
+    .instantiate = plant_instantiate,
+    .free_priv = plant_free_priv,
+    .exit_init = plant_exit_init,
+    .do_step = plant_do_step,
+    .reset = plant_reset,
+    .state_saved = plant_state_saved,
+    .state_restored = plant_state_restored,
+    .init_outputs = plant_init_outputs,
+    .init_dependencies = plant_init_dependencies,
 };

@@ -1,4 +1,5 @@
-/* The plant's ODE system (vehicle + brake hydraulics) and its CVODE driver.
+/* The plant's ODE system (vehicle + brake hydraulics, plant_system.c) and its CVODE driver
+ * (plant_solver.c, with the linear solvers of plant_block.c and plant_kernels.c).
  *
  * PlantSys is flat (part of the FMU state): parameters, inputs, wheel modes,
  * the continuous state and the bookkeeping that decides re-initialisations.
@@ -32,6 +33,9 @@
 #include "hydraulics.h"
 #include "tire.h"
 #include "vehicle.h"
+
+/* One wheel count for both modules (a negative array size fails the build otherwise). */
+typedef char plant_wheel_counts_agree[HYD_NWHEELS == VEH_NWHEELS ? 1 : -1];
 
 #define PLANT_IX_HYD VEH_NSTATES
 #define PLANT_NX (VEH_NSTATES + HYD_NSTATES)   /* full state (FMU state) */
@@ -78,10 +82,10 @@ typedef struct {
     double rtol;
     long max_steps;      /* internal steps per communication step */
     int analytic_jac;    /* 1: structured Jacobian (exact hydraulics block, difference quotients of the
-                          * vehicle columns that re-evaluate only the tyres a column touches),
-                          * 0: CVODE's own difference quotients */
-    int fast_kernels;    /* 1: optimised vector kernels and, with analytic_jac, the block-elimination
-                          * linear solver (else an optimised dense LU; see plant_solver.c) */
+                          * vehicle columns that re-evaluate only the tyres a column touches) and the
+                          * block-elimination linear solver (plant_block.c), 0: CVODE's own difference
+                          * quotients and SUNDIALS' dense LU */
+    int fast_kernels;    /* 1: hand-written vector operations and dense LU (plant_kernels.c) */
 } PlantSolverOpts;
 
 typedef struct PlantSolver PlantSolver;

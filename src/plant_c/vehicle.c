@@ -1,60 +1,23 @@
 /* Vehicle body, ride, wheel and transient-slip dynamics (see vehicle.h). */
 #include "vehicle.h"
+#include "veh_params.h"
 
 #include <math.h>
 #include <stddef.h>
 
 #define PI 3.14159265358979323846
 
-void veh_default_params(VehParams *p)
-{
-    /* A typical FS electric car (published team figures, /work/shared/data/README.md). */
-    p->m = 280.0;
-    p->h_cg = 0.28;
-    p->wheelbase = 1.57;
-    p->weight_front = 0.47;
-    p->track_f = 1.22;
-    p->track_r = 1.19;
-    p->Izz = 110.0;
-    p->Iyy_s = 85.0;
-    p->Ixx_s = 22.0;
-    p->m_u_f = 10.0;
-    p->m_u_r = 11.0;
-    p->R = 0.229;
-    p->J_f = 0.3;
-    p->J_r = 0.3;
-    p->k_t = 100e3;
-    p->c_t = 50.0;
-    p->Crr = 0.015;
-    p->sigma_k = 0.10;
-    p->sigma_a = 0.25;
-    p->kappa_half = 0.1;
-    p->alpha_half = 0.1;
-    p->v_low = 0.3;
-    p->v_sd = 3.0;
-    p->v_damp = 1.0;
-    /* ride about 3.5 Hz at the corners, damping ratio about 0.6 */
-    p->k_s_f = 28e3;
-    p->k_s_r = 30e3;
-    p->c_s_f = 1500.0;
-    p->c_s_r = 1600.0;
-    p->k_arb_f = 17e3;
-    p->k_arb_r = 12e3;
-    p->rho_air = 1.2;
-    p->CdA = 1.3;
-    p->ClA = 3.2;
-    p->aero_bal = 0.45;
-    p->h_cp = 0.40;
-    p->g = 9.81;
-}
+#define DEF(n, f, d, lo, hi, u, du, desc) p->f = d;
+void veh_default_params(VehParams *p) { VEH_PARAM_LIST(DEF) }
+#undef DEF
 
 const char *veh_check_params(const VehParams *p)
 {
-    double mu_tot = 2.0 * (p->m_u_f + p->m_u_r);
-    double ms = p->m - mu_tot;
+    double m_u_tot = 2.0 * (p->m_u_f + p->m_u_r);
+    double ms = p->m - m_u_tot;
     if (!(ms > 0.1 * p->m))
         return "m_u_f, m_u_r: the unsprung masses (4 corners) must leave a sprung mass of at least 10 % of m";
-    if (!(p->m * p->h_cg - mu_tot * p->R > 0.0))
+    if (!(p->m * p->h_cg - m_u_tot * p->R > 0.0))
         return "h_cg, R: the sprung CG (from h_cg, R and the unsprung masses) must lie above the ground";
     {
         /* sprung CG x from the front axle must lie within the wheelbase */
@@ -72,13 +35,13 @@ void veh_derive(const VehParams *p, VehDerived *d)
     double L = p->wheelbase;
     double x_cg = (1.0 - p->weight_front) * L; /* from the front axle, rearward */
     double xs, Ws_f, Ws_r;
-    d->mu_tot = 2.0 * (p->m_u_f + p->m_u_r);
-    d->ms = p->m - d->mu_tot;
-    d->hs = (p->m * p->h_cg - d->mu_tot * p->R) / d->ms;
+    d->m_u_tot = 2.0 * (p->m_u_f + p->m_u_r);
+    d->ms = p->m - d->m_u_tot;
+    d->hs = (p->m * p->h_cg - d->m_u_tot * p->R) / d->ms;
     xs = (p->m * x_cg - 2.0 * p->m_u_r * L) / d->ms;
     d->lf = x_cg;
     d->lr = L - x_cg;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         int front = i < 2;
         double half = 0.5 * (front ? p->track_f : p->track_r);
         double side = (i % 2 == 0) ? 1.0 : -1.0; /* left +y */
@@ -86,7 +49,7 @@ void veh_derive(const VehParams *p, VehDerived *d)
         d->b[i] = side * half;
         d->xw[i] = front ? d->lf : -d->lr;
         d->yw[i] = side * half;
-        d->mu[i] = front ? p->m_u_f : p->m_u_r;
+        d->m_u[i] = front ? p->m_u_f : p->m_u_r;
         d->J[i] = front ? p->J_f : p->J_r;
         d->ks[i] = front ? p->k_s_f : p->k_s_r;
         d->cs[i] = front ? p->c_s_f : p->c_s_r;
@@ -95,9 +58,9 @@ void veh_derive(const VehParams *p, VehDerived *d)
     }
     Ws_f = d->ms * p->g * (L - xs) / L; /* sprung weight on the front axle */
     Ws_r = d->ms * p->g * xs / L;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         d->Fs0[i] = 0.5 * (i < 2 ? Ws_f : Ws_r);
-        d->Fz0[i] = d->Fs0[i] + d->mu[i] * p->g;
+        d->Fz0[i] = d->Fs0[i] + d->m_u[i] * p->g;
     }
     d->m_eff = p->m + 2.0 * (p->J_f + p->J_r) / (p->R * p->R);
 }
@@ -119,7 +82,7 @@ void veh_state_nominal(const VehParams *p, double n[VEH_NSTATES])
     n[VX_VZ] = 0.1;
     n[VX_VTH] = 0.1;
     n[VX_VPH] = 0.1;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         n[VX_ZU0 + i] = 0.005;
         n[VX_VZU0 + i] = 0.1;
         n[VX_OM0 + i] = 50.0;
@@ -138,11 +101,11 @@ void veh_initial_state(const VehParams *p, const VehDerived *d, double v0, doubl
     double M, A, B, dFs[4], zb[4], th, z;
     for (i = 0; i < VEH_NSTATES; i++) x[i] = 0.0;
     /* Static balance of the sprung mass (same terms as in veh_rhs with all rates 0). */
-    M = (d->hs - p->R) * d->mu_tot * a_x - (p->h_cp - d->hs) * D + d->a[0] * Ff + d->a[2] * Fr;
+    M = (d->hs - p->R) * d->m_u_tot * a_x - (p->h_cp - d->hs) * D + d->a[0] * Ff + d->a[2] * Fr;
     /* 2A + 2B = F (heave), 2 a_f A + 2 a_r B = M (pitch) */
     A = (M - d->a[2] * F) / (2.0 * (d->a[0] - d->a[2]));
     B = 0.5 * F - A;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         dFs[i] = i < 2 ? A : B;
         x[VX_ZU0 + i] = -dFs[i] / p->k_t;      /* tyre carries the extra load */
         zb[i] = x[VX_ZU0 + i] - dFs[i] / d->ks[i]; /* spring compression dFs/ks, no ARB (symmetric) */
@@ -152,14 +115,14 @@ void veh_initial_state(const VehParams *p, const VehDerived *d, double v0, doubl
     x[VX_Z] = z;
     x[VX_TH] = th;
     x[VX_VX] = v0;
-    for (i = 0; i < 4; i++) x[VX_OM0 + i] = v0 / p->R;
+    for (i = 0; i < VEH_NWHEELS; i++) x[VX_OM0 + i] = v0 / p->R;
 }
 
 void veh_patch_positions(const VehDerived *d, const double x[VEH_NSTATES], double px[4], double py[4])
 {
     int i;
     double c = cos(x[VX_PSI]), s = sin(x[VX_PSI]);
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         px[i] = x[VX_X] + c * d->xw[i] - s * d->yw[i];
         py[i] = x[VX_Y] + s * d->xw[i] + c * d->yw[i];
     }
@@ -192,7 +155,7 @@ static void wheel_tyre(const VehParams *p, const VehDerived *d, const TireModel 
 void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force)
 {
     int i;
-    for (i = 0; i < 4; i++)
+    for (i = 0; i < VEH_NWHEELS; i++)
         if (force || !(in->mu_k_of[i] == in->mu[i])) {
             in->mu_k[i] = tire_mu_stiffness_factor(tire, in->mu[i]);
             in->mu_k_of[i] = in->mu[i];
@@ -211,13 +174,12 @@ void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, con
              const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
              double xdot[VEH_NSTATES], VehOut *out)
 {
-    veh_rhs_ex(p, d, tire, in, locked, T_cap, x, xdot, out, NULL, 0u, NULL);
+    veh_rhs_cached(p, d, tire, in, locked, T_cap, x, xdot, out, NULL);
 }
 
-void veh_rhs_ex(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-                const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-                double xdot[VEH_NSTATES], VehOut *out, const VehWheel given[4], unsigned given_mask,
-                VehWheel store[4])
+void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
+                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
+                    double xdot[VEH_NSTATES], VehOut *out, VehTyreCache *cache)
 {
     int i;
     double vx = x[VX_VX], vy = x[VX_VY], r = x[VX_R], psi = x[VX_PSI];
@@ -239,25 +201,25 @@ void veh_rhs_ex(const VehParams *p, const VehDerived *d, const TireModel *tire, 
     Fdf[2] = Fdf[3] = 0.5 * (1.0 - p->aero_bal) * F_df;
 
     /* suspension deflections (compression positive) and vertical tyre loads */
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         double zb = z - d->a[i] * th + d->b[i] * ph;
         double vzb = vz - d->a[i] * vth + d->b[i] * vph;
         defl[i] = x[VX_ZU0 + i] - zb;
         ddefl[i] = x[VX_VZU0 + i] - vzb;
     }
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         int o = i ^ 1; /* other wheel on the same axle */
         dFs[i] = d->ks[i] * defl[i] + d->cs[i] * ddefl[i] + d->kb[i] * (defl[i] - defl[o]);
     }
 
     /* tyres */
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         VehWheel w;
-        if (given && (given_mask & (1u << i)))
-            w = given[i];
+        if (cache && (cache->reuse & (1u << i)))
+            w = cache->wheel[i];
         else
             wheel_tyre(p, d, tire, in, x, i, cd, sd, &w);
-        if (store) store[i] = w;
+        if (cache && cache->record) cache->wheel[i] = w;
         Fz[i] = w.Fz;
         Fx[i] = w.Fx;
         Fy[i] = w.Fy;
@@ -300,28 +262,28 @@ void veh_rhs_ex(const VehParams *p, const VehDerived *d, const TireModel *tire, 
     xdot[VX_S] = sqrt(vx * vx + vy * vy);
 
     /* sprung mass: heave, pitch, roll */
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         sum_F += dFs[i];
         /* downforce enters at the axles: +a Fdf (nose down for the front share) */
         M_pitch += -d->a[i] * dFs[i] + d->a[i] * Fdf[i];
         M_roll += d->b[i] * dFs[i];
     }
     /* horizontal forces at ground level, unsprung inertia at wheel-centre height */
-    M_pitch += -d->hs * Fxb_sum + (d->hs - p->R) * d->mu_tot * a_x - (p->h_cp - d->hs) * D;
-    M_roll += d->hs * Fyb_sum - (d->hs - p->R) * d->mu_tot * a_y;
+    M_pitch += -d->hs * Fxb_sum + (d->hs - p->R) * d->m_u_tot * a_x - (p->h_cp - d->hs) * D;
+    M_roll += d->hs * Fyb_sum - (d->hs - p->R) * d->m_u_tot * a_y;
     xdot[VX_Z] = vz;
     xdot[VX_TH] = vth;
     xdot[VX_PH] = vph;
     xdot[VX_VZ] = (sum_F - F_df) / d->ms;
     xdot[VX_VTH] = M_pitch / p->Iyy_s;
     xdot[VX_VPH] = M_roll / p->Ixx_s;
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < VEH_NWHEELS; i++) {
         xdot[VX_ZU0 + i] = x[VX_VZU0 + i];
-        xdot[VX_VZU0 + i] = ((Fz[i] - d->Fz0[i]) - dFs[i]) / d->mu[i];
+        xdot[VX_VZU0 + i] = ((Fz[i] - d->Fz0[i]) - dFs[i]) / d->m_u[i];
     }
 
     if (out) {
-        for (i = 0; i < 4; i++) {
+        for (i = 0; i < VEH_NWHEELS; i++) {
             out->Fx[i] = Fx[i];
             out->Fy[i] = Fy[i];
             out->Fz[i] = Fz[i];

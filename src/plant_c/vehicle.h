@@ -20,7 +20,7 @@
  * Coulomb friction of capacity T_cap: while rolling (omega > 0) it is T_cap;
  * a locked wheel (mode set by the solver's root finding) has domega/dt = 0 and
  * stays locked while T_drive - Fx R - Crr Fz R <= T_cap (veh_unlock_margin).
- * Wheels never turn backwards (the brief of issue 2): a car moving backwards slides
+ * Wheels never turn backwards: a car moving backwards slides
  * on held wheels; reversing under power is not modelled.
  *
  * Transient slip (Pacejka, Tire and Vehicle Dynamics: first-order relaxation of
@@ -41,6 +41,8 @@
 #define VEHICLE_H
 
 #include "tire.h"
+
+#define VEH_NWHEELS 4 /* fl, fr, rl, rr */
 
 /* Vehicle state layout (the plant appends the hydraulic states after these). */
 enum {
@@ -89,11 +91,11 @@ typedef struct {
 /* Derived constants (computed once by veh_derive, flat). */
 typedef struct {
     double ms, hs;           /* sprung mass, its CG height */
-    double mu_tot;           /* sum of unsprung masses */
+    double m_u_tot;          /* sum of unsprung masses */
     double lf, lr;           /* total CG to front / rear axle */
     double a[4], b[4];       /* corner x, y relative to the sprung CG */
     double xw[4], yw[4];     /* contact patch x, y relative to the total CG */
-    double mu[4], J[4], ks[4], cs[4], kb[4]; /* per corner: unsprung mass, inertia, rates */
+    double m_u[4], J[4], ks[4], cs[4], kb[4]; /* per corner: unsprung mass, inertia, rates */
     double Fs0[4], Fz0[4];   /* static spring preloads and tyre loads at rest */
     double m_eff;            /* m + sum J / R^2 (for reference only) */
 } VehDerived;
@@ -140,13 +142,17 @@ void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force);
 void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
              const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
              double xdot[VEH_NSTATES], VehOut *out);
-/* As veh_rhs; wheels whose bit is set in given_mask take their tyre results from given[]
- * instead of the force model (for difference-quotient Jacobians: a state of one wheel only
- * changes that wheel's tyre); store (may be NULL) receives all four. */
-void veh_rhs_ex(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-                const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-                double xdot[VEH_NSTATES], VehOut *out, const VehWheel given[4], unsigned given_mask,
-                VehWheel store[4]);
+/* Tyre results shared between right-hand sides: a difference-quotient Jacobian column of one
+ * wheel's state changes only that wheel's tyre. */
+typedef struct {
+    VehWheel wheel[VEH_NWHEELS];
+    unsigned reuse; /* bit i set: wheel i takes wheel[i] instead of the force model */
+    int record;     /* 1: the call writes all its tyre results to wheel[] */
+} VehTyreCache;
+/* As veh_rhs, the tyres through cache (NULL: as veh_rhs). */
+void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
+                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
+                    double xdot[VEH_NSTATES], VehOut *out, VehTyreCache *cache);
 /* out->unlock[i] of veh_rhs for one wheel only (root function of a locked wheel). */
 double veh_unlock_margin(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
                          double T_cap, const double x[VEH_NSTATES], int i);

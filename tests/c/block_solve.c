@@ -1,5 +1,4 @@
-/* The plant's structured Newton-matrix solver (plant_solver.c, included here for its static
- * functions) against Gaussian elimination written in this file, on random matrices with the
+/* The plant's structured Newton-matrix solver (plant_block.c, through the SUNLinearSolver API) against Gaussian elimination written in this file, on random matrices with the
  * block pattern the solver assumes:
  *   case 0: every axle block has the structured (block-triangular) pattern -> structured path;
  *   case 1: one entry outside that pattern in each axle block -> the dense-LU fallback.
@@ -7,7 +6,12 @@
  * ||M x - b|| / (||M|| ||x|| + ||b||) of the solutions (and its ratio to that of the
  * elimination here); exit 0 when every backward error is below 1e-14 (round-off: a wrong
  * block or a dropped coupling gives O(1)) and each case took the path it was built for. */
-#include "../../src/plant_c/plant_solver.c"
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "plant_block.h"
 
 static unsigned rng_state = 12345u;
 static double urand(void)
@@ -87,16 +91,16 @@ static double backward_error(const double *m, const double *x, const double *b)
 int main(void)
 {
     SUNContext ctx;
-    PlantSolver *ps = calloc(1, sizeof *ps);
+    PlantBlockLS *ps = calloc(1, sizeof *ps);
     int c, trial, fails = 0;
-    if (!ps || compat_context_create(&ps->ctx) != 0) return 2;
+    if (!ps || compat_context_create(&ctx) != 0) return 2;
     for (c = 0; c < 2; c++) {
         double worst = 0.0, worst_be = 0.0;
         int path_ok = 1;
         for (trial = 0; trial < 200; trial++) {
-            SUNMatrix A = SUNDenseMatrix(PLANT_NY, PLANT_NY, ps->ctx);
-            SUNLinearSolver S = new_block_solver(ps);
-            N_Vector bv = N_VNew_Serial(PLANT_NY, ps->ctx), xv = N_VNew_Serial(PLANT_NY, ps->ctx);
+            SUNMatrix A = SUNDenseMatrix(PLANT_NY, PLANT_NY, ctx);
+            SUNLinearSolver S = plant_block_solver(ctx, ps);
+            N_Vector bv = N_VNew_Serial(PLANT_NY, ctx), xv = N_VNew_Serial(PLANT_NY, ctx);
             double *m = SM_DATA_D(A), *b = NV_DATA_S(bv), *x = NV_DATA_S(xv);
             double bl[PLANT_NY], xr[PLANT_NY], xl[PLANT_NY];
             int i, j;
@@ -107,14 +111,14 @@ int main(void)
             if (c == 1) /* a wheel row that sees the other wheel: outside the structured pattern */
                 for (j = 0; j < 2; j++) m[(BLK_OFF_AX(j) + AX_OW(1)) * PLANT_NY + BLK_OFF_AX(j) + AX_OW(0)] = 0.7;
             for (i = 0; i < PLANT_NY; i++) b[i] = urand();
-            if (k_block_setup(S, A) != SUNLS_SUCCESS || k_block_solve(S, A, xv, bv, 0.0) != SUNLS_SUCCESS) {
+            if (SUNLinSolSetup(S, A) != SUNLS_SUCCESS || SUNLinSolSolve(S, A, xv, bv, 0.0) != SUNLS_SUCCESS) {
                 fails++;
                 continue;
             }
             path_ok &= ps->ax_structured[0] == !c && ps->ax_structured[1] == !c;
-            /* the system in storage order: M xl = bl with xl[i] = x[LU_ORDER[i]] */
-            for (i = 0; i < PLANT_NY; i++) bl[i] = b[LU_ORDER[i]];
-            for (i = 0; i < PLANT_NY; i++) xl[i] = x[LU_ORDER[i]];
+            /* the system in storage order: M xl = bl with xl[i] = x[PLANT_LU_ORDER[i]] */
+            for (i = 0; i < PLANT_NY; i++) bl[i] = b[PLANT_LU_ORDER[i]];
+            for (i = 0; i < PLANT_NY; i++) xl[i] = x[PLANT_LU_ORDER[i]];
             dense_solve(m, bl, xr, PLANT_NY);
             {
                 /* normwise backward error of each solution; the block solver's may exceed the
@@ -126,14 +130,13 @@ int main(void)
             }
             N_VDestroy(bv);
             N_VDestroy(xv);
-            k_block_free(S);
+            SUNLinSolFree(S);
             SUNMatDestroy(A);
         }
         printf("case %d: structured %d %d, max backward error %.3g (%.3g x Gaussian elimination's)\n", c,
                ps->ax_structured[0], ps->ax_structured[1], worst_be, worst);
         if (!(worst_be < 1e-14) || !path_ok) fails++;
     }
-    ctx = ps->ctx;
     SUNContext_Free(&ctx);
     free(ps);
     return fails ? 1 : 0;

@@ -17,8 +17,8 @@
 #include "hydraulics.h"
 #include "vehicle.h"
 
-#define NAME_R(f, n, d, lo, hi, lower, u, du, desc) n,
-#define NAME_I(f, n, d, lo, hi, desc, msg) n,
+#define NAME_R(n, f, d, lo, hi, u, du, desc) n,
+#define NAME_I(n, f, d, lo, hi, desc) n,
 static const char *const hyd_fmu_name[] = {HYD_PARAM_LIST(NAME_R, NAME_I)};
 #define N_HYD_NAMES (sizeof hyd_fmu_name / sizeof hyd_fmu_name[0])
 
