@@ -34,6 +34,7 @@ from plant_run import REPO, WHEELS, Plant, PlantFmu
 
 VALVES = [f"u_valve_{w}" for w in WHEELS]
 STATS = ("n_steps", "n_rhs", "n_jac", "n_reinit", "n_lsetups")  # the plant's own counters
+KERNEL_CASES = ((1, 1), (1, 0), (0, 1), (0, 0))  # (analytic_jac, fast_kernels)
 READS = {
     "nothing": [],
     "v_x, wheel speeds": ["v_x"] + [f"omega_{w}" for w in WHEELS],
@@ -169,11 +170,15 @@ class CHarness:
         except RuntimeError:
             self.exe = None
 
-    def run(self, mode: int, trace: Path | None = None, s_end: float | None = None) -> dict[str, float] | None:
-        """Mode 3: the threshold law; mode 4: the replay of `trace`, which must end at distance s_end."""
+    def run(self, mode: int, trace: Path | None = None, s_end: float | None = None,
+            ints: str = "") -> dict[str, float] | None:
+        """Mode 3: the threshold law; mode 4: the replay of `trace`, which must end at distance s_end.
+        `ints`: Integer parameters ("name=value ..."), e.g. the solver options."""
         if self.exe is None:
             return None
-        env = dict(os.environ, PLANT_BENCH_REPLAY=str(trace)) if trace else None
+        env = dict(os.environ, PLANT_BENCH_INTS=ints)
+        if trace:
+            env["PLANT_BENCH_REPLAY"] = str(trace)
         out = subprocess.run([str(self.exe), str(self.src / "resources") + "/", str(mode), "0", "1"],
                              capture_output=True, text=True, env=env).stdout
         m = re.search(r"s = ([\d.]+) m, (\d+) steps, ([\d.]+) us/step, (\d+)x real time", out)
@@ -231,6 +236,10 @@ def main(argv: list[str] | None = None) -> int:
                 take("s_plain", threshold_law(fmu, False))
                 take("s_lean", threshold_law(fmu, True))
                 take("c_stress", ch.run(3))
+                for aj, fk in KERNEL_CASES:
+                    opts = f"analytic_jac={aj} fast_kernels={fk}"
+                    take(f"kernels {aj}{fk} replay", ch.run(4, tf, None, opts))
+                    take(f"kernels {aj}{fk} stress", ch.run(3, ints=opts))
         finally:
             fmu.cleanup()
     r = args.repeats
@@ -271,13 +280,40 @@ def main(argv: list[str] | None = None) -> int:
                   f"wrappers add {over:.1f} us per step to the plain loop that reads the controller's inputs."]
     lines.append("")
     text = "\n".join(lines)
-    print(text)
-    if args.append_md:  # replaces this section (with its subsections) and keeps the others
+    kernels = kernel_table(best, r)
+    print(text + kernels)
+    if args.append_md:  # replaces these sections (with their subsections) and keeps the others
         sys.path.insert(0, str(REPO))
         from co_sim.targets import update_markdown
 
         update_markdown(args.append_md, text, lines[1], subsections=("## ABS stop", "## Stress"))
+        update_markdown(args.append_md, kernels, kernels.splitlines()[1])
     return 0
+
+
+def kernel_table(best: dict[str, dict[str, float] | None], repeats: int) -> str:
+    """The solver options side by side: the hand-written vector and dense-LU kernels (plant_kernels.c)
+    against SUNDIALS' own, as mk/sundials.mk builds it (-O2), under either Newton solver."""
+    lines = ["", "# Benchmarks (plant solver kernels)", "",
+             "C harness (tests/c/plant_bench.c), the two workloads of the plant-alone section, process CPU time, "
+             f"best of {repeats}, all in the same rounds. fast_kernels 1 installs plant_kernels.c's vector operations "
+             "(and, with analytic_jac 0, its dense LU) instead of SUNDIALS' own, built at -O2 by mk/sundials.mk; "
+             "analytic_jac picks the Newton solver (1: structured Jacobian and block elimination, plant_block.c; "
+             "0: difference quotients and a dense LU). Default: 1, 1.", "",
+             "| analytic_jac (Newton solver) | fast_kernels | ABS stop us/step | stress us/step | "
+             "SUNDIALS' kernels cost (ABS stop, stress) |", "|---|---|---|---|---|"]
+    for aj, solver in ((1, "1 (block elimination)"), (0, "0 (dense LU)")):
+        cell = {fk: (best.get(f"kernels {aj}{fk} replay"), best.get(f"kernels {aj}{fk} stress")) for fk in (1, 0)}
+        for fk in (1, 0):
+            rep, st = cell[fk]
+            us = [f"{b['us_per_step']:.2f}" if b else "(not built)" for b in (rep, st)]
+            ratio = ""
+            if fk == 0 and all(cell[1]) and all(cell[0]):
+                ratio = ", ".join(f"{b0['us_per_step'] / b1['us_per_step'] - 1:+.0%}"
+                                  for b1, b0 in zip(cell[1], cell[0], strict=True))
+            lines.append(f"| {solver} | {fk} ({'hand-written' if fk else 'SUNDIALS'}) | {us[0]} | {us[1]} | {ratio} |")
+    lines.append("")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,10 @@
 /* Optimised kernels: the same algorithms as SUNDIALS' serial N_Vector, dense SUNMatrix and
  * dense LU (LU with partial pivoting as SUNDlsMat_denseGETRF/GETRS, element-wise vector
- * operations), installed into their ops tables, which the SUNDIALS API allows. */
+ * operations), installed into their ops tables, which the SUNDIALS API allows. They still pay
+ * against SUNDIALS built at -O2 (mk/sundials.mk): `make bench` measures both side by side
+ * (BENCHMARKS.md, "plant solver kernels": SUNDIALS' own cost about 10 % more plant time with
+ * the block solver, 20 to 40 % with the dense LU; enabling SUNDIALS' own fused vector
+ * operations did not close the gap in a trial). */
 #include "plant_kernels.h"
 
 #include <math.h>

@@ -16,7 +16,8 @@
  * (process CPU time). Outside the timed loop, at step 400 (mid-stop, ABS cycling), the cost
  * of one right-hand side evaluation (plant_rhs: vehicle, four tyres, hydraulics) is timed on a
  * copy of the plant's state ("rhs_us").
- * PLANT_BENCH_PBAR sets the master pressure [bar] (default 150).
+ * PLANT_BENCH_PBAR sets the master pressure [bar] (default 150); PLANT_BENCH_INTS="name=value ..."
+ * sets Integer parameters (e.g. fast_kernels=0 analytic_jac=0) before initialization.
  * With PLANT_BENCH_TRACE=file, t u_fl..rr v_x s omega_fl..rr p_fl..rr is written every step. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdarg.h>
@@ -95,6 +96,20 @@ static double rhs_cost(fmi2Component c)
     return sink == sink ? best * 1e6 : -1.0;
 }
 
+static int set_int_params(fmi2Component c)
+{
+    const char *e = getenv("PLANT_BENCH_INTS");
+    char name[64];
+    int v, used;
+    while (e && sscanf(e, " %63[^= ]=%d%n", name, &v, &used) == 2) {
+        fmi2ValueReference r = vr_of(name);
+        fmi2Integer iv = v;
+        if (fmi2SetInteger(c, &r, 1, &iv) != fmi2OK) return 1;
+        e += used;
+    }
+    return 0;
+}
+
 static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay)[5], long n_replay, Result *r)
 {
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
@@ -115,6 +130,7 @@ static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay
     for (i = 0; i < 14; i++) ovr[i] = vr_of(ONAMES[i]);
     pm = vr_of("p_master");
     if (fmi2SetupExperiment(c, rtol > 0, rtol, 0.0, fmi2False, 0.0) != fmi2OK) return 1;
+    if (set_int_params(c) != 0) return 1;
     if (fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK) return 1;
     fmi2SetReal(c, &pm, 1, &p);
     fmi2GetReal(c, ovr, 14, out);
