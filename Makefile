@@ -96,7 +96,7 @@ fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md
 	cp $(BUILD)/$(1)/$(1).dll $$($(1)_DIR)/binaries/win64/
 	@if [ -n "$$($(1)_RES)" ]; then mkdir -p $$($(1)_DIR)/resources && cp $$($(1)_RES) $$($(1)_DIR)/resources/; fi
 	@if [ "$(4)" = yes ]; then mkdir -p $$($(1)_DIR)/sources && cp $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $$($(1)_SRC) $$($(1)_HDR) $$($(1)_DIR)/sources/; fi
-	@if [ -f src/fmi/tools/package_extras.py ]; then $(PY) src/fmi/tools/package_extras.py $(1) $$($(1)_DIR); fi
+	$(PY) src/fmi/tools/package_extras.py $(1) $$($(1)_DIR)
 	$(PY) -m zipfile -c $$@.tmp $$($(1)_DIR)/* && mv $$@.tmp $$@
 	@echo "built $$@"
 endef
@@ -105,9 +105,7 @@ $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
 $(eval $(call FMU_template,Driver,src/driver_c,,no))
 
-FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
-        $(if $(wildcard src/controller_c/model.c),fmus/AbsController.fmu) \
-        $(if $(wildcard src/driver_c/model.c),fmus/Driver.fmu)
+FMUS := fmus/VehiclePlant.fmu fmus/AbsController.fmu fmus/Driver.fmu
 
 fmus: $(FMUS)
 
@@ -121,11 +119,10 @@ $(CLOOP): $(wildcard co_sim/csrc/*.c) $(wildcard co_sim/csrc/*.h) $(VENV)
 
 ssp: fmus/AbsSystem.ssp
 fmus/AbsSystem.ssp: $(FMUS) $(wildcard co_sim/*.py) $(VENV)
-	@if [ -f co_sim/ssp.py ]; then $(PY) -m co_sim build-ssp --out $@; else echo "co_sim not built yet: no SSP"; fi
+	$(PY) -m co_sim build-ssp --out $@
 
 default: fmus ssp cloop
-	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
-	else $(PY) tests/plant_run.py; fi
+	$(PY) -m co_sim default
 
 test: $(EDITABLE) fmus ssp cloop
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
