@@ -369,9 +369,66 @@ static int inputs_jumped(const PlantSys *s)
     return 0;
 }
 
+/* A new valve segment from s->t: its end (t_end, or an earlier PWM edge) and targets. */
+static double next_segment(PlantSys *s, double t_end)
+{
+    double seg_end = t_end, tin[4], tout[4];
+    if (s->hp.pwm_mode) {
+        double edge = hyd_next_pwm_edge(&s->hp, s->u_valve, s->t);
+        if (edge < t_end - 1e-12 * (1.0 + fabs(t_end))) seg_end = edge;
+    }
+    hyd_valve_targets(&s->hp, s->u_valve, 0.5 * (s->t + seg_end), tin, tout);
+    /* PWM: the targets switch on/off at edges, which may fall on communication points */
+    if (s->hp.pwm_mode && (memcmp(tin, s->target_in, sizeof tin) || memcmp(tout, s->target_out, sizeof tout)))
+        s->need_reinit = 1;
+    memcpy(s->target_in, tin, sizeof tin);
+    memcpy(s->target_out, tout, sizeof tout);
+    start_segment(s);
+    return seg_end;
+}
+
+/* The wheel modes switch at the roots CVODE found. 0, or -1 when CVODE fails or the roots chatter. */
+static int switch_modes(PlantSolver *ps, PlantSys *s, int *guard)
+{
+    int rf[VEH_NWHEELS], i;
+    if (CVodeGetRootInfo(ps->cv, rf) != CV_SUCCESS) return -1;
+    for (i = 0; i < VEH_NWHEELS; i++) {
+        if (!rf[i]) continue;
+        ps->base.n_roots++;
+        if (s->locked[i]) {
+            s->locked[i] = 0;
+        } else {
+            s->locked[i] = 1;
+            s->x[VX_OM0 + i] = 0.0; /* the event sets the state; steps are never clamped */
+        }
+    }
+    s->need_reinit = 1;
+    /* a root chattering at one instant would stall time: give up loudly */
+    if (++*guard > 1000) {
+        snprintf(ps->msg, sizeof ps->msg, "more than 1000 wheel lock/unlock events in one step");
+        return -1;
+    }
+    return 0;
+}
+
+/* A zero crossing within round-off of a segment end escapes CVODE's root test
+ * (omega ~ -1e-25): handle it as the lock event it is. */
+static void catch_missed_locks(PlantSolver *ps, PlantSys *s)
+{
+    int i;
+    for (i = 0; i < VEH_NWHEELS; i++)
+        if (!s->locked[i] && !(s->x[VX_OM0 + i] > 0.0)) break;
+    if (i == VEH_NWHEELS) return;
+    ps->base.n_roots += plant_fix_modes(s);
+    /* a wheel the brake cannot hold touches zero and turns forward again */
+    for (i = 0; i < VEH_NWHEELS; i++)
+        if (!s->locked[i] && !(s->x[VX_OM0 + i] > 0.0)) s->x[VX_OM0 + i] = 0.0;
+    s->need_reinit = 1;
+}
+
 int ps_advance(PlantSolver *ps, PlantSys *s, double t_end, PlantStats *st, char *err, size_t errlen)
 {
-    int i, guard = 0;
+    int guard = 0;
     ps->sys = s;
     ps->msg[0] = '\0';
     ps->backup = *s;
@@ -379,23 +436,8 @@ int ps_advance(PlantSolver *ps, PlantSys *s, double t_end, PlantStats *st, char 
     remember_inputs(s);
     veh_update_mu_k(&s->tire, &s->vin, 0); /* per-wheel slip stiffness factors of the new mu */
     while (s->t < t_end) {
-        double seg_end = t_end, tret = s->t;
+        double seg_end = next_segment(s, t_end), tret = s->t;
         int flag;
-        /* a new valve segment: targets constant until seg_end */
-        if (s->hp.pwm_mode) {
-            double edge = hyd_next_pwm_edge(&s->hp, s->u_valve, s->t);
-            if (edge < t_end - 1e-12 * (1.0 + fabs(t_end))) seg_end = edge;
-        }
-        {
-            double tin[4], tout[4];
-            hyd_valve_targets(&s->hp, s->u_valve, 0.5 * (s->t + seg_end), tin, tout);
-            /* PWM: the targets switch on/off at edges, which may fall on communication points */
-            if (s->hp.pwm_mode && (memcmp(tin, s->target_in, sizeof tin) || memcmp(tout, s->target_out, sizeof tout)))
-                s->need_reinit = 1;
-            memcpy(s->target_in, tin, sizeof tin);
-            memcpy(s->target_out, tout, sizeof tout);
-        }
-        start_segment(s);
         if (s->need_reinit && reinit(ps, s) != 0) goto fail;
         if (CVodeSetStopTime(ps->cv, seg_end) != CV_SUCCESS) goto fail;
         flag = CVode(ps->cv, seg_end, ps->y, &tret, CV_NORMAL);
@@ -406,37 +448,10 @@ int ps_advance(PlantSolver *ps, PlantSys *s, double t_end, PlantStats *st, char 
         unpack(s, tret, N_VGetArrayPointer(ps->y), s->x);
         s->t = tret;
         if (flag == CV_ROOT_RETURN) {
-            int rf[VEH_NWHEELS];
-            if (CVodeGetRootInfo(ps->cv, rf) != CV_SUCCESS) goto fail;
-            for (i = 0; i < VEH_NWHEELS; i++) {
-                if (!rf[i]) continue;
-                ps->base.n_roots++;
-                if (s->locked[i]) {
-                    s->locked[i] = 0;
-                } else {
-                    s->locked[i] = 1;
-                    s->x[VX_OM0 + i] = 0.0; /* the event sets the state; steps are never clamped */
-                }
-            }
-            s->need_reinit = 1;
-            /* a root chattering at one instant would stall time: give up loudly */
-            if (++guard > 1000) {
-                snprintf(ps->msg, sizeof ps->msg, "more than 1000 wheel lock/unlock events in one step");
-                goto fail;
-            }
+            if (switch_modes(ps, s, &guard) != 0) goto fail;
             continue;
         }
-        /* A zero crossing within round-off of a segment end escapes CVODE's root
-         * test (omega ~ -1e-25): handle it as the lock event it is. */
-        for (i = 0; i < VEH_NWHEELS; i++)
-            if (!s->locked[i] && !(s->x[VX_OM0 + i] > 0.0)) break;
-        if (i < VEH_NWHEELS) {
-            ps->base.n_roots += plant_fix_modes(s);
-            /* a wheel the brake cannot hold touches zero and turns forward again */
-            for (i = 0; i < VEH_NWHEELS; i++)
-                if (!s->locked[i] && !(s->x[VX_OM0 + i] > 0.0)) s->x[VX_OM0 + i] = 0.0;
-            s->need_reinit = 1;
-        }
+        catch_missed_locks(ps, s);
         s->t = seg_end;
     }
     s->t = t_end;
@@ -451,4 +466,3 @@ fail:
     total_stats(ps, st);
     return -1;
 }
-

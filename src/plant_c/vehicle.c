@@ -177,33 +177,22 @@ void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, con
     veh_rhs_cached(p, d, tire, in, locked, T_cap, x, xdot, out, NULL);
 }
 
-void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-                    double xdot[VEH_NSTATES], VehOut *out, VehTyreCache *cache)
+/* What the body equations take from the aero and the four corners. */
+typedef struct {
+    double D, F_df, Fdf[4];      /* drag (opposing v_x), downforce, its share per corner */
+    double dFs[4];               /* suspension force beyond the static preload, per corner */
+    double Fz[4], Fx[4], Fy[4];  /* tyre forces, tyre frame */
+    double Fxb_sum, Fyb_sum, Mz; /* tyre forces summed in the body frame, their yaw moment about the CG */
+} VehLoads;
+
+/* Spring, damper and anti-roll bar forces from the suspension deflections (compression positive). */
+static void suspension_forces(const VehDerived *d, const double x[VEH_NSTATES], double dFs[4])
 {
-    int i;
-    double vx = x[VX_VX], vy = x[VX_VY], r = x[VX_R], psi = x[VX_PSI];
-    double z = x[VX_Z], th = x[VX_TH], ph = x[VX_PH];
-    double vz = x[VX_VZ], vth = x[VX_VTH], vph = x[VX_VPH];
-    /* straight ahead (most braking runs) skips a sincos per evaluation */
-    double cd = in->steer == 0.0 ? 1.0 : cos(in->steer), sd = in->steer == 0.0 ? 0.0 : sin(in->steer);
-    double q = 0.5 * p->rho_air * vx * fabs(vx);
-    double D = q * p->CdA;                       /* drag, opposing v_x */
-    double F_df = 0.5 * p->rho_air * vx * vx * p->ClA;
-    double Fdf[4];
-    double Fxb_sum = 0.0, Fyb_sum = 0.0, Mz = 0.0;
-    double dFs[4], Fz[4], Fx[4], Fy[4];
-    double a_x, a_y;
-    double sum_F = 0.0, M_pitch = 0.0, M_roll = 0.0;
     double defl[4], ddefl[4];
-
-    Fdf[0] = Fdf[1] = 0.5 * p->aero_bal * F_df;
-    Fdf[2] = Fdf[3] = 0.5 * (1.0 - p->aero_bal) * F_df;
-
-    /* suspension deflections (compression positive) and vertical tyre loads */
+    int i;
     for (i = 0; i < VEH_NWHEELS; i++) {
-        double zb = z - d->a[i] * th + d->b[i] * ph;
-        double vzb = vz - d->a[i] * vth + d->b[i] * vph;
+        double zb = x[VX_Z] - d->a[i] * x[VX_TH] + d->b[i] * x[VX_PH];
+        double vzb = x[VX_VZ] - d->a[i] * x[VX_VTH] + d->b[i] * x[VX_VPH];
         defl[i] = x[VX_ZU0 + i] - zb;
         ddefl[i] = x[VX_VZU0 + i] - vzb;
     }
@@ -211,6 +200,72 @@ void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *ti
         int o = i ^ 1; /* other wheel on the same axle */
         dFs[i] = d->ks[i] * defl[i] + d->cs[i] * ddefl[i] + d->kb[i] * (defl[i] - defl[o]);
     }
+}
+
+/* Planar motion, sprung-mass heave, pitch and roll, unsprung heave. */
+static void body_rhs(const VehParams *p, const VehDerived *d, const double x[VEH_NSTATES], const VehLoads *f,
+                     double xdot[VEH_NSTATES], VehOut *out)
+{
+    double vx = x[VX_VX], vy = x[VX_VY], r = x[VX_R], psi = x[VX_PSI];
+    double a_x = (f->Fxb_sum - f->D) / p->m, a_y = f->Fyb_sum / p->m;
+    double sum_F = 0.0, M_pitch = 0.0, M_roll = 0.0;
+    int i;
+    xdot[VX_VX] = a_x + r * vy;
+    xdot[VX_VY] = a_y - r * vx;
+    xdot[VX_R] = f->Mz / p->Izz;
+    xdot[VX_X] = cos(psi) * vx - sin(psi) * vy;
+    xdot[VX_Y] = sin(psi) * vx + cos(psi) * vy;
+    xdot[VX_PSI] = r;
+    xdot[VX_S] = sqrt(vx * vx + vy * vy);
+
+    for (i = 0; i < VEH_NWHEELS; i++) {
+        sum_F += f->dFs[i];
+        /* downforce enters at the axles: +a Fdf (nose down for the front share) */
+        M_pitch += -d->a[i] * f->dFs[i] + d->a[i] * f->Fdf[i];
+        M_roll += d->b[i] * f->dFs[i];
+    }
+    /* horizontal forces at ground level, unsprung inertia at wheel-centre height */
+    M_pitch += -d->hs * f->Fxb_sum + (d->hs - p->R) * d->m_u_tot * a_x - (p->h_cp - d->hs) * f->D;
+    M_roll += d->hs * f->Fyb_sum - (d->hs - p->R) * d->m_u_tot * a_y;
+    xdot[VX_Z] = x[VX_VZ];
+    xdot[VX_TH] = x[VX_VTH];
+    xdot[VX_PH] = x[VX_VPH];
+    xdot[VX_VZ] = (sum_F - f->F_df) / d->ms;
+    xdot[VX_VTH] = M_pitch / p->Iyy_s;
+    xdot[VX_VPH] = M_roll / p->Ixx_s;
+    for (i = 0; i < VEH_NWHEELS; i++) {
+        xdot[VX_ZU0 + i] = x[VX_VZU0 + i];
+        xdot[VX_VZU0 + i] = ((f->Fz[i] - d->Fz0[i]) - f->dFs[i]) / d->m_u[i];
+    }
+
+    if (out) {
+        for (i = 0; i < VEH_NWHEELS; i++) {
+            out->Fx[i] = f->Fx[i];
+            out->Fy[i] = f->Fy[i];
+            out->Fz[i] = f->Fz[i];
+        }
+        out->a_x = a_x;
+        out->a_y = a_y;
+    }
+}
+
+void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
+                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
+                    double xdot[VEH_NSTATES], VehOut *out, VehTyreCache *cache)
+{
+    int i;
+    double vx = x[VX_VX];
+    /* straight ahead (most braking runs) skips a sincos per evaluation */
+    double cd = in->steer == 0.0 ? 1.0 : cos(in->steer), sd = in->steer == 0.0 ? 0.0 : sin(in->steer);
+    double q = 0.5 * p->rho_air * vx * fabs(vx);
+    double Fxb_sum = 0.0, Fyb_sum = 0.0, Mz = 0.0; /* locals, not f's: xdot stores could alias f */
+    VehLoads f;
+
+    f.D = q * p->CdA;
+    f.F_df = 0.5 * p->rho_air * vx * vx * p->ClA;
+    f.Fdf[0] = f.Fdf[1] = 0.5 * p->aero_bal * f.F_df;
+    f.Fdf[2] = f.Fdf[3] = 0.5 * (1.0 - p->aero_bal) * f.F_df;
+    suspension_forces(d, x, f.dFs);
 
     /* tyres */
     for (i = 0; i < VEH_NWHEELS; i++) {
@@ -220,9 +275,9 @@ void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *ti
         else
             wheel_tyre(p, d, tire, in, x, i, cd, sd, &w);
         if (cache && cache->record) cache->wheel[i] = w;
-        Fz[i] = w.Fz;
-        Fx[i] = w.Fx;
-        Fy[i] = w.Fy;
+        f.Fz[i] = w.Fz;
+        f.Fx[i] = w.Fx;
+        f.Fy[i] = w.Fy;
         {
             double qk = x[VX_KA0 + i] / p->kappa_half, qa = x[VX_AL0 + i] / p->alpha_half;
             xdot[VX_KA0 + i] = (w.vs - w.V * x[VX_KA0 + i]) * (1.0 + qk * qk) / p->sigma_k;
@@ -249,46 +304,8 @@ void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *ti
             }
         }
     }
-
-    /* planar motion */
-    a_x = (Fxb_sum - D) / p->m;
-    a_y = Fyb_sum / p->m;
-    xdot[VX_VX] = a_x + r * vy;
-    xdot[VX_VY] = a_y - r * vx;
-    xdot[VX_R] = Mz / p->Izz;
-    xdot[VX_X] = cos(psi) * vx - sin(psi) * vy;
-    xdot[VX_Y] = sin(psi) * vx + cos(psi) * vy;
-    xdot[VX_PSI] = r;
-    xdot[VX_S] = sqrt(vx * vx + vy * vy);
-
-    /* sprung mass: heave, pitch, roll */
-    for (i = 0; i < VEH_NWHEELS; i++) {
-        sum_F += dFs[i];
-        /* downforce enters at the axles: +a Fdf (nose down for the front share) */
-        M_pitch += -d->a[i] * dFs[i] + d->a[i] * Fdf[i];
-        M_roll += d->b[i] * dFs[i];
-    }
-    /* horizontal forces at ground level, unsprung inertia at wheel-centre height */
-    M_pitch += -d->hs * Fxb_sum + (d->hs - p->R) * d->m_u_tot * a_x - (p->h_cp - d->hs) * D;
-    M_roll += d->hs * Fyb_sum - (d->hs - p->R) * d->m_u_tot * a_y;
-    xdot[VX_Z] = vz;
-    xdot[VX_TH] = vth;
-    xdot[VX_PH] = vph;
-    xdot[VX_VZ] = (sum_F - F_df) / d->ms;
-    xdot[VX_VTH] = M_pitch / p->Iyy_s;
-    xdot[VX_VPH] = M_roll / p->Ixx_s;
-    for (i = 0; i < VEH_NWHEELS; i++) {
-        xdot[VX_ZU0 + i] = x[VX_VZU0 + i];
-        xdot[VX_VZU0 + i] = ((Fz[i] - d->Fz0[i]) - dFs[i]) / d->m_u[i];
-    }
-
-    if (out) {
-        for (i = 0; i < VEH_NWHEELS; i++) {
-            out->Fx[i] = Fx[i];
-            out->Fy[i] = Fy[i];
-            out->Fz[i] = Fz[i];
-        }
-        out->a_x = a_x;
-        out->a_y = a_y;
-    }
+    f.Fxb_sum = Fxb_sum;
+    f.Fyb_sum = Fyb_sum;
+    f.Mz = Mz;
+    body_rhs(p, d, x, &f, xdot, out);
 }
