@@ -714,7 +714,7 @@ def test_burckhardt_fit_of_the_stiffness_exponent() -> None:
     assert burckhardt_q() == pytest.approx(0.436, abs=1e-3)
     assert road_scale(SURF_SNOW) == pytest.approx(0.1624, abs=1e-4)
     model_c = (SRC / "model.c").read_text()
-    default = re.search(r'PAR\("mu_stiffness_exp", OFF\(mu_stiffness_exp\), ([0-9.]+),', model_c)
+    default = re.search(r'PAR\("mu_stiffness_exp", mu_stiffness_exp, ([0-9.]+),', model_c)
     assert default and float(default.group(1)) == pytest.approx(burckhardt_q(), abs=5e-3)
 
 
