@@ -13,7 +13,7 @@ import re
 import pytest
 from fmpy import read_model_description
 
-from fmu_build import ROOT
+from fmu_build import ROOT, expand_names
 
 DOC = ROOT / "data" / "PROVENANCE-vehicle.md"
 PLANT = ROOT / "fmus" / "VehiclePlant.fmu"
@@ -34,10 +34,9 @@ def documented() -> dict[str, tuple[float, float, float, str]]:
 
 
 def vehicle_section() -> set[str]:
-    """Parameter names of model.c's vehicle section (between its two section comments)."""
-    text = (ROOT / "src" / "plant_c" / "model.c").read_text()
-    body = text.split("/* ---- vehicle parameters ---- */", 1)[1].split("/* ----", 1)[0]
-    return set(re.findall(r'PAR\("(\w+)"', body))
+    """Parameter names of the plant's vehicle parameter list (veh_params.h, the rows of model.c's vehicle section)."""
+    return set(expand_names(ROOT / "src" / "plant_c" / "veh_params.h", "#define NAME(name, ...) puts(name);",
+                            "VEH_PARAM_LIST(NAME)"))
 
 
 @pytest.fixture(scope="module")
