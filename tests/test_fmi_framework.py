@@ -52,6 +52,21 @@ def test_model_description_is_valid_and_complete(fmu: Path) -> None:
     assert md.guid.startswith("{") and len(md.guid) == 38
 
 
+def test_log_categories_are_the_framework_s_with_the_model_s_descriptions(fmu: Path) -> None:
+    """Every FMU lists the four categories fmi2SetDebugLogging accepts; what a model logs under
+    logEvents and logSolver is its own text (FmuModel), generic when it gives none."""
+    def categories(path: Path) -> dict[str, str]:
+        return {c.name: c.description for c in read_model_description(str(path)).logCategories}
+    generic = categories(fmu)
+    assert list(generic) == ["logStatusError", "logStatusWarning", "logEvents", "logSolver"]
+    assert (generic["logEvents"], generic["logSolver"]) == ("Discrete events", "Solver messages")
+    plant = categories(ROOT / "fmus" / "VehiclePlant.fmu")
+    assert "wheel lock/unlock" in plant["logEvents"] and "re-initialisations" in plant["logSolver"]
+    for other in ("AbsController", "Driver"):
+        c = categories(ROOT / "fmus" / f"{other}.fmu")
+        assert list(c) == list(generic) and "wheel lock" not in c["logEvents"], other
+
+
 def test_result_matches_closed_form(fmu: Path) -> None:
     u = np.array([(0.0, 1.5)], dtype=[("time", float), ("u", float)])
     r = simulate_fmu(str(fmu), stop_time=0.5, step_size=0.01, output_interval=0.01, start_values={"k": 3.0}, input=u)

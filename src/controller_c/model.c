@@ -91,7 +91,7 @@ static const FmuVar vars[] = {
 };
 
 static const char *const source_files[] = {
-    "fmu_core.c", "fmu_md.c", "fmu_state.c",
+    "fmu_core.c", "fmu_md.c", "fmu_snapshot.c",
     "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_slipctl.c", "model.c",
     NULL,
 };
@@ -180,4 +180,5 @@ const FmuModel fmu_model = {
     .exit_init = exit_init,
     .do_step = do_step,
     .init_dependencies = init_dependencies,
+    .log_events_description = "A wheel entering or leaving ABS control",
 };

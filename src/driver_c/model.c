@@ -449,4 +449,6 @@ const FmuModel fmu_model = {
     NULL,
     init_outputs,
     init_dependencies,
+    "Track loaded and the range of its target-speed profile",
+    NULL,
 };

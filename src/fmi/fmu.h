@@ -101,6 +101,9 @@ typedef struct {
      * the inputs an output's value after initialization is computed from. Every
      * initial unknown also depends on every parameter; NULL: on parameters only. */
     const char *const *init_dependencies;
+    /* What the model logs under logEvents and logSolver, for <LogCategories>; NULL: generic text. */
+    const char *log_events_description;
+    const char *log_solver_description;
 } FmuModel;
 
 /* The one model an FMU binary contains; defined by the model's model.c. */

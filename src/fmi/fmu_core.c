@@ -7,8 +7,7 @@
 
 #include "fmu_internal.h"
 
-#define ANY_USABLE (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
-#define READABLE (ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
+#define READABLE (PHASE_INIT_MODE | PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR)
 
 static const char *const log_category_names[] = {"logStatusError", "logEvents", "logSolver",
                                                  "logStatusWarning"};
@@ -57,36 +56,36 @@ void fmu_log(FmuInstance *inst, FmuStatus status, int category, const char *fmt,
                     category_of(category, status), esc);
 }
 
-static const char *state_name(FmuState s) {
+static const char *phase_name(FmuPhase s) {
     switch (s) {
-    case ST_INSTANTIATED: return "instantiated";
-    case ST_INIT_MODE: return "initialization mode";
-    case ST_STEP_COMPLETE: return "step complete";
-    case ST_STEP_FAILED: return "step failed";
-    case ST_TERMINATED: return "terminated";
-    case ST_ERROR: return "error";
-    case ST_FATAL: return "fatal";
+    case PHASE_INSTANTIATED: return "instantiated";
+    case PHASE_INIT_MODE: return "initialization mode";
+    case PHASE_STEP_COMPLETE: return "step complete";
+    case PHASE_STEP_FAILED: return "step failed";
+    case PHASE_TERMINATED: return "terminated";
+    case PHASE_ERROR: return "error";
+    case PHASE_FATAL: return "fatal";
     }
     return "unknown";
 }
 
 int fmu_allowed(FmuInstance *inst, const char *fn, unsigned mask) {
     if (!inst) return 0;
-    if (inst->state & mask) return 1;
+    if (inst->phase & mask) return 1;
     fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: illegal call sequence: not allowed in state '%s'", fn,
-            state_name(inst->state));
+            phase_name(inst->phase));
     return 0;
 }
 
 fmi2Status fmu_fail(FmuInstance *inst) {
-    if (inst && inst->state != ST_FATAL) inst->state = ST_ERROR;
+    if (inst && inst->phase != PHASE_FATAL) inst->phase = PHASE_ERROR;
     return fmi2Error;
 }
 
 /* An error status moves the instance to the error state, as FMI 2.0 requires. */
 static fmi2Status finish(FmuInstance *inst, FmuStatus s) {
-    if (s == FMU_ERROR) inst->state = ST_ERROR;
-    if (s == FMU_FATAL) inst->state = ST_FATAL;
+    if (s == FMU_ERROR) inst->phase = PHASE_ERROR;
+    if (s == FMU_FATAL) inst->phase = PHASE_FATAL;
     return (fmi2Status)s;
 }
 
@@ -166,7 +165,7 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
                                            const fmi2String categories[]) {
     FmuInstance *inst = c;
     size_t i, k;
-    if (!fmu_allowed(inst, "fmi2SetDebugLogging", ANY_USABLE)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, "fmi2SetDebugLogging", PHASE_USABLE)) return fmu_fail(inst);
     if (nCategories > 0 && !categories) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetDebugLogging: categories is NULL");
         return fmu_fail(inst);
@@ -195,6 +194,15 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
         }
     }
     return fmi2OK;
+}
+
+/* Releases an instance; the model's free_priv only once its instantiate hook has run. */
+static void free_instance(FmuInstance *inst, int model_instantiated) {
+    if (model_instantiated && inst->model->free_priv) inst->model->free_priv(inst);
+    fmu_free(inst, inst->name);
+    fmu_free(inst, inst->resources);
+    fmu_free(inst, inst->data);
+    fmu_free(inst, inst);
 }
 
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -239,23 +247,16 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     inst->resources = resources_path(inst, fmuResourceLocation);
     inst->data = fmu_calloc(inst, 1, m->data_size);
     if (!inst->name || !inst->resources || !inst->data) {
-        fmu_free(inst, inst->name);
-        fmu_free(inst, inst->resources);
-        fmu_free(inst, inst->data);
-        fmu_free(inst, inst);
+        free_instance(inst, 0);
         return NULL;
     }
     inst->view.data = inst->data;
     inst->view.resource_dir = inst->resources;
     inst->view.instance_name = inst->name;
     fmu_apply_start_values(m, inst->data);
-    inst->state = ST_INSTANTIATED;
+    inst->phase = PHASE_INSTANTIATED;
     if (m->instantiate && m->instantiate(inst) > FMU_WARNING) {
-        if (m->free_priv) m->free_priv(inst);
-        fmu_free(inst, inst->name);
-        fmu_free(inst, inst->resources);
-        fmu_free(inst, inst->data);
-        fmu_free(inst, inst);
+        free_instance(inst, 1);
         return NULL;
     }
     return inst;
@@ -263,18 +264,13 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
 
 FMI2_Export void fmi2FreeInstance(fmi2Component c) {
     FmuInstance *inst = c;
-    if (!inst) return;
-    if (inst->model->free_priv) inst->model->free_priv(inst);
-    fmu_free(inst, inst->name);
-    fmu_free(inst, inst->resources);
-    fmu_free(inst, inst->data);
-    fmu_free(inst, inst);
+    if (inst) free_instance(inst, 1);
 }
 
 FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                            fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     FmuInstance *inst = c;
-    if (!fmu_allowed(inst, "fmi2SetupExperiment", ST_INSTANTIATED)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, "fmi2SetupExperiment", PHASE_INSTANTIATED)) return fmu_fail(inst);
     if (toleranceDefined && !(tolerance > 0 && tolerance < 1)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetupExperiment: tolerance %g must be in (0, 1)", tolerance);
         return fmu_fail(inst);
@@ -296,8 +292,8 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
 
 FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     FmuInstance *inst = c;
-    if (!fmu_allowed(inst, "fmi2EnterInitializationMode", ST_INSTANTIATED)) return fmu_fail(inst);
-    inst->state = ST_INIT_MODE;
+    if (!fmu_allowed(inst, "fmi2EnterInitializationMode", PHASE_INSTANTIATED)) return fmu_fail(inst);
+    inst->phase = PHASE_INIT_MODE;
     inst->init_outputs_stale = 1;
     return fmi2OK;
 }
@@ -305,9 +301,9 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
-    if (!fmu_allowed(inst, "fmi2ExitInitializationMode", ST_INIT_MODE)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, "fmi2ExitInitializationMode", PHASE_INIT_MODE)) return fmu_fail(inst);
     if (inst->model->exit_init) s = inst->model->exit_init(inst);
-    if (s <= FMU_WARNING) inst->state = ST_STEP_COMPLETE;
+    if (s <= FMU_WARNING) inst->phase = PHASE_STEP_COMPLETE;
     else if (s == FMU_DISCARD) s = FMU_ERROR; /* discard has no meaning here */
     return finish(inst, s);
 }
@@ -315,16 +311,16 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
-    if (!fmu_allowed(inst, "fmi2Terminate", ST_STEP_COMPLETE | ST_STEP_FAILED)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, "fmi2Terminate", PHASE_STEP_COMPLETE | PHASE_STEP_FAILED)) return fmu_fail(inst);
     if (inst->model->terminate) s = inst->model->terminate(inst);
-    if (s <= FMU_WARNING) inst->state = ST_TERMINATED;
+    if (s <= FMU_WARNING) inst->phase = PHASE_TERMINATED;
     return finish(inst, s);
 }
 
 FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
     FmuInstance *inst = c;
     const FmuModel *m;
-    if (!fmu_allowed(inst, "fmi2Reset", ANY_USABLE)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, "fmi2Reset", PHASE_USABLE)) return fmu_fail(inst);
     m = inst->model;
     /* Back to the state right after fmi2Instantiate: private memory rebuilt from scratch. */
     if (m->reset) m->reset(inst);
@@ -335,7 +331,7 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
     inst->view.tolerance = 0;
     inst->view.tolerance_defined = inst->view.stop_time_defined = 0;
     inst->last_successful_time = 0;
-    inst->state = ST_INSTANTIATED;
+    inst->phase = PHASE_INSTANTIATED;
     if (m->instantiate && m->instantiate(inst) > FMU_WARNING) return finish(inst, FMU_ERROR);
     return fmi2OK;
 }
@@ -369,7 +365,7 @@ static int settable(FmuInstance *inst, const char *fn, const FmuVar *v) {
     int ok;
     if (v->causality == CAUS_INPUT) ok = 1;
     else if (v->causality == CAUS_PARAMETER)
-        ok = v->variability == VAR_TUNABLE || (inst->state & (ST_INSTANTIATED | ST_INIT_MODE));
+        ok = v->variability == VAR_TUNABLE || (inst->phase & (PHASE_INSTANTIATED | PHASE_INIT_MODE));
     else ok = 0;
     if (!ok) {
         const char *why = v->causality == CAUS_PARAMETER ? "a fixed parameter can only be set before "
@@ -396,151 +392,127 @@ FmuStatus fmu_check_real(FmuInstance *inst, const FmuVar *v, double x) {
     return FMU_ERROR;
 }
 
-#define SET_ACCESS (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE)
+#define SET_ACCESS (PHASE_INSTANTIATED | PHASE_INIT_MODE | PHASE_STEP_COMPLETE)
 
 /* Getters in initialization mode see outputs computed from what was set so far. */
 static int refresh_init_outputs(FmuInstance *inst) {
-    if (inst->state != ST_INIT_MODE || !inst->init_outputs_stale || !inst->model->init_outputs) return 1;
+    if (inst->phase != PHASE_INIT_MODE || !inst->init_outputs_stale || !inst->model->init_outputs) return 1;
     if (inst->model->init_outputs(inst) > FMU_WARNING) return 0;
     inst->init_outputs_stale = 0;
     return 1;
 }
 
-FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    FmuInstance *inst = c;
+/* The storage of a variable in the data struct (FmuVar: double, int, int 0/1, char[FMU_STRLEN]). */
+static char *storage(FmuInstance *inst, const FmuVar *v) { return (char *)inst->data + v->offset; }
+
+/* One getter for the four types: `value` is the caller's array of the type's fmi2 element.
+ * Inline, so that each fmi2Get* compiles to its own loop without the type switch. */
+static inline fmi2Status get_values(FmuInstance *inst, const char *fn, FmuType type, const fmi2ValueReference vr[],
+                                    size_t nvr, void *value) {
     size_t i;
-    if (!fmu_allowed(inst, "fmi2GetReal", READABLE) || !check_args(inst, "fmi2GetReal", vr, nvr, value))
-        return fmu_fail(inst);
+    if (!fmu_allowed(inst, fn, READABLE) || !check_args(inst, fn, vr, nvr, value)) return fmu_fail(inst);
     if (!refresh_init_outputs(inst)) return fmu_fail(inst);
     for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2GetReal", vr[i], FMU_REAL);
+        const FmuVar *v = lookup(inst, fn, vr[i], type);
+        const char *p;
         if (!v) return fmu_fail(inst);
-        value[i] = *(const double *)((const char *)inst->data + v->offset);
+        p = storage(inst, v);
+        switch (type) {
+        case FMU_REAL: ((fmi2Real *)value)[i] = *(const double *)p; break;
+        case FMU_INTEGER: ((fmi2Integer *)value)[i] = *(const int *)p; break;
+        case FMU_BOOLEAN: ((fmi2Boolean *)value)[i] = *(const int *)p ? fmi2True : fmi2False; break;
+        case FMU_STRING: ((fmi2String *)value)[i] = p; break;
+        }
     }
     return fmi2OK;
+}
+
+/* Is element i of a setter's `value` array allowed for v? Logs why not. */
+static int value_allowed(FmuInstance *inst, const FmuVar *v, const void *value, size_t i) {
+    char lo[32], hi[32];
+    switch (v->type) {
+    case FMU_REAL: return fmu_check_real(inst, v, ((const fmi2Real *)value)[i]) == FMU_OK;
+    case FMU_INTEGER: {
+        fmi2Integer x = ((const fmi2Integer *)value)[i];
+        if (x >= v->min && x <= v->max) return 1;
+        format_bound(lo, sizeof lo, v->min);
+        format_bound(hi, sizeof hi, v->max);
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s' = %d is not allowed: must be an integer in [%s, %s]",
+                v->name, (int)x, lo, hi);
+        return 0;
+    }
+    case FMU_BOOLEAN: return 1;
+    case FMU_STRING: {
+        fmi2String x = ((const fmi2String *)value)[i];
+        if (x && strlen(x) < FMU_STRLEN) return 1;
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s': value must be a string of at most %d characters",
+                v->name, FMU_STRLEN - 1);
+        return 0;
+    }
+    }
+    return 0;
+}
+
+/* One setter for the four types, inline as get_values. Everything is checked first so that a
+ * rejected call changes nothing. */
+static inline fmi2Status set_values(FmuInstance *inst, const char *fn, FmuType type, const fmi2ValueReference vr[],
+                                    size_t nvr, const void *value) {
+    size_t i;
+    if (!fmu_allowed(inst, fn, SET_ACCESS) || !check_args(inst, fn, vr, nvr, value)) return fmu_fail(inst);
+    inst->init_outputs_stale = 1;
+    for (i = 0; i < nvr; i++) {
+        const FmuVar *v = lookup(inst, fn, vr[i], type);
+        if (!v || !settable(inst, fn, v) || !value_allowed(inst, v, value, i)) return fmu_fail(inst);
+    }
+    for (i = 0; i < nvr; i++) {
+        char *p = storage(inst, &inst->model->vars[vr[i]]);
+        switch (type) {
+        case FMU_REAL: *(double *)p = ((const fmi2Real *)value)[i]; break;
+        case FMU_INTEGER: *(int *)p = ((const fmi2Integer *)value)[i]; break;
+        case FMU_BOOLEAN: *(int *)p = ((const fmi2Boolean *)value)[i] ? 1 : 0; break;
+        case FMU_STRING: strcpy(p, ((const fmi2String *)value)[i]); break;
+        }
+    }
+    return fmi2OK;
+}
+
+FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    return get_values(c, "fmi2GetReal", FMU_REAL, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                       fmi2Integer value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2GetInteger", READABLE) || !check_args(inst, "fmi2GetInteger", vr, nvr, value))
-        return fmu_fail(inst);
-    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2GetInteger", vr[i], FMU_INTEGER);
-        if (!v) return fmu_fail(inst);
-        value[i] = *(const int *)((const char *)inst->data + v->offset);
-    }
-    return fmi2OK;
+    return get_values(c, "fmi2GetInteger", FMU_INTEGER, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                       fmi2Boolean value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2GetBoolean", READABLE) || !check_args(inst, "fmi2GetBoolean", vr, nvr, value))
-        return fmu_fail(inst);
-    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2GetBoolean", vr[i], FMU_BOOLEAN);
-        if (!v) return fmu_fail(inst);
-        value[i] = *(const int *)((const char *)inst->data + v->offset) ? fmi2True : fmi2False;
-    }
-    return fmi2OK;
+    return get_values(c, "fmi2GetBoolean", FMU_BOOLEAN, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                      fmi2String value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2GetString", READABLE) || !check_args(inst, "fmi2GetString", vr, nvr, value))
-        return fmu_fail(inst);
-    if (!refresh_init_outputs(inst)) return fmu_fail(inst);
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2GetString", vr[i], FMU_STRING);
-        if (!v) return fmu_fail(inst);
-        value[i] = (const char *)inst->data + v->offset;
-    }
-    return fmi2OK;
+    return get_values(c, "fmi2GetString", FMU_STRING, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                    const fmi2Real value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2SetReal", SET_ACCESS) || !check_args(inst, "fmi2SetReal", vr, nvr, value))
-        return fmu_fail(inst);
-    inst->init_outputs_stale = 1;
-    /* Check everything first so a rejected call changes nothing. */
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2SetReal", vr[i], FMU_REAL);
-        if (!v || !settable(inst, "fmi2SetReal", v) || fmu_check_real(inst, v, value[i]) != FMU_OK)
-            return fmu_fail(inst);
-    }
-    for (i = 0; i < nvr; i++) *(double *)((char *)inst->data + inst->model->vars[vr[i]].offset) = value[i];
-    return fmi2OK;
+    return set_values(c, "fmi2SetReal", FMU_REAL, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                       const fmi2Integer value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2SetInteger", SET_ACCESS) || !check_args(inst, "fmi2SetInteger", vr, nvr, value))
-        return fmu_fail(inst);
-    inst->init_outputs_stale = 1;
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2SetInteger", vr[i], FMU_INTEGER);
-        char lo[32], hi[32];
-        if (!v || !settable(inst, "fmi2SetInteger", v)) return fmu_fail(inst);
-        if (value[i] < v->min || value[i] > v->max) {
-            format_bound(lo, sizeof lo, v->min);
-            format_bound(hi, sizeof hi, v->max);
-            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s' = %d is not allowed: must be an integer in [%s, %s]",
-                    v->name, (int)value[i], lo, hi);
-            return fmu_fail(inst);
-        }
-    }
-    for (i = 0; i < nvr; i++) *(int *)((char *)inst->data + inst->model->vars[vr[i]].offset) = value[i];
-    return fmi2OK;
+    return set_values(c, "fmi2SetInteger", FMU_INTEGER, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                       const fmi2Boolean value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2SetBoolean", SET_ACCESS) || !check_args(inst, "fmi2SetBoolean", vr, nvr, value))
-        return fmu_fail(inst);
-    inst->init_outputs_stale = 1;
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2SetBoolean", vr[i], FMU_BOOLEAN);
-        if (!v || !settable(inst, "fmi2SetBoolean", v)) return fmu_fail(inst);
-    }
-    for (i = 0; i < nvr; i++) *(int *)((char *)inst->data + inst->model->vars[vr[i]].offset) = value[i] ? 1 : 0;
-    return fmi2OK;
+    return set_values(c, "fmi2SetBoolean", FMU_BOOLEAN, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                      const fmi2String value[]) {
-    FmuInstance *inst = c;
-    size_t i;
-    if (!fmu_allowed(inst, "fmi2SetString", SET_ACCESS) || !check_args(inst, "fmi2SetString", vr, nvr, value))
-        return fmu_fail(inst);
-    inst->init_outputs_stale = 1;
-    for (i = 0; i < nvr; i++) {
-        const FmuVar *v = lookup(inst, "fmi2SetString", vr[i], FMU_STRING);
-        if (!v || !settable(inst, "fmi2SetString", v)) return fmu_fail(inst);
-        if (!value[i] || strlen(value[i]) >= FMU_STRLEN) {
-            fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s': value must be a string of at most %d characters",
-                    v->name, FMU_STRLEN - 1);
-            return fmu_fail(inst);
-        }
-    }
-    for (i = 0; i < nvr; i++) {
-        char *p = (char *)inst->data + inst->model->vars[vr[i]].offset;
-        strcpy(p, value[i]);
-    }
-    return fmi2OK;
+    return set_values(c, "fmi2SetString", FMU_STRING, vr, nvr, value);
 }
 
 /* ---- stepping ------------------------------------------------------------- */
@@ -550,7 +522,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2B
     FmuStatus s = FMU_OK;
     double now;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!fmu_allowed(inst, "fmi2DoStep", ST_STEP_COMPLETE)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, "fmi2DoStep", PHASE_STEP_COMPLETE)) return fmu_fail(inst);
     now = inst->view.time;
     if (!(h > 0) || !isfinite(h) || !isfinite(t)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
@@ -568,7 +540,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2B
         inst->view.time = t + h;
         inst->last_successful_time = inst->view.time;
     } else if (s == FMU_DISCARD) {
-        inst->state = ST_STEP_FAILED;
+        inst->phase = PHASE_STEP_FAILED;
     }
     return finish(inst, s);
 }
@@ -581,7 +553,7 @@ FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 static fmi2Status get_status_common(FmuInstance *inst, const char *fn, fmi2StatusKind s) {
-    if (!fmu_allowed(inst, fn, ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED)) return fmu_fail(inst);
+    if (!fmu_allowed(inst, fn, PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED)) return fmu_fail(inst);
     (void)s;
     return fmi2OK;
 }

@@ -58,7 +58,7 @@ static const UnitDef *find_unit(const char *name) {
     return NULL;
 }
 
-static uint64_t fnv(uint64_t h, const void *p, size_t n) {
+uint64_t fmu_fnv1a(uint64_t h, const void *p, size_t n) {
     const unsigned char *b = p;
     size_t i;
     for (i = 0; i < n; i++) {
@@ -68,11 +68,11 @@ static uint64_t fnv(uint64_t h, const void *p, size_t n) {
     return h;
 }
 
-static uint64_t fnv_str(uint64_t h, const char *s) { return fnv(h, s ? s : "", s ? strlen(s) + 1 : 1); }
+static uint64_t fnv_str(uint64_t h, const char *s) { return fmu_fnv1a(h, s ? s : "", s ? strlen(s) + 1 : 1); }
 
 void fmu_guid(char buf[40]) {
     const FmuModel *m = &fmu_model;
-    uint64_t a = 1469598103934665603ULL, b;
+    uint64_t a = FMU_FNV_BASIS, b;
     size_t i;
     memset(buf, 0, 40); /* all 40 bytes defined: FMU states compare them whole */
     if (m->guid) {
@@ -81,7 +81,7 @@ void fmu_guid(char buf[40]) {
         return;
     }
     a = fnv_str(a, m->identifier);
-    a = fnv(a, &m->data_size, sizeof m->data_size);
+    a = fmu_fnv1a(a, &m->data_size, sizeof m->data_size);
     for (i = 0; i < m->nvars; i++) {
         const FmuVar *v = &m->vars[i];
         int tags[3];
@@ -89,15 +89,15 @@ void fmu_guid(char buf[40]) {
         tags[1] = (int)v->causality;
         tags[2] = (int)v->variability;
         a = fnv_str(a, v->name);
-        a = fnv(a, tags, sizeof tags);
-        a = fnv(a, &v->offset, sizeof v->offset);
-        a = fnv(a, &v->start, sizeof v->start);
-        a = fnv(a, &v->min, sizeof v->min);
-        a = fnv(a, &v->max, sizeof v->max);
+        a = fmu_fnv1a(a, tags, sizeof tags);
+        a = fmu_fnv1a(a, &v->offset, sizeof v->offset);
+        a = fmu_fnv1a(a, &v->start, sizeof v->start);
+        a = fmu_fnv1a(a, &v->min, sizeof v->min);
+        a = fmu_fnv1a(a, &v->max, sizeof v->max);
         a = fnv_str(a, v->unit);
         a = fnv_str(a, v->start_string);
     }
-    b = fnv(a ^ 0x9e3779b97f4a7c15ULL, &a, sizeof a);
+    b = fmu_fnv1a(a ^ 0x9e3779b97f4a7c15ULL, &a, sizeof a);
     snprintf(buf, 40, "{%08lx-%04lx-4%03lx-8%03lx-%012llx}", (unsigned long)(a >> 32),
              (unsigned long)((a >> 16) & 0xffff), (unsigned long)(a & 0xfff), (unsigned long)((b >> 48) & 0xfff),
              (unsigned long long)(b & 0xffffffffffffULL));
@@ -125,6 +125,12 @@ static void xml_escaped(FILE *f, const char *s) {
         default: fputc(*s, f);
         }
     }
+}
+
+static void put_category(FILE *f, const char *name, const char *description) {
+    fprintf(f, "    <Category name=\"%s\" description=\"", name);
+    xml_escaped(f, description);
+    fputs("\"/>\n", f);
 }
 
 static const char *causality_name(FmuCausality c) {
@@ -369,12 +375,11 @@ int fmu_write_model_description(const char *path) {
     fputs("  <LogCategories>\n"
           "    <Category name=\"logStatusError\" description=\"Errors: bad parameters, illegal call sequences, "
           "solver failures\"/>\n"
-          "    <Category name=\"logStatusWarning\" description=\"Warnings\"/>\n"
-          "    <Category name=\"logEvents\" description=\"Discrete events: mode switches, wheel lock/unlock, ABS "
-          "activation\"/>\n"
-          "    <Category name=\"logSolver\" description=\"Solver set-up, re-initialisations and statistics\"/>\n"
-          "  </LogCategories>\n",
+          "    <Category name=\"logStatusWarning\" description=\"Warnings\"/>\n",
           f);
+    put_category(f, "logEvents", m->log_events_description ? m->log_events_description : "Discrete events");
+    put_category(f, "logSolver", m->log_solver_description ? m->log_solver_description : "Solver messages");
+    fputs("  </LogCategories>\n", f);
     fputs("  <DefaultExperiment startTime=\"0\"", f);
     if (m->default_stop > 0) put_real(f, "stopTime", m->default_stop);
     if (m->default_tolerance > 0) put_real(f, "tolerance", m->default_tolerance);

@@ -498,4 +498,6 @@ const FmuModel fmu_model = {
     plant_state_restored,
     plant_init_outputs,
     plant_init_dependencies,
+    "Discrete events: mode switches, wheel lock/unlock, ABS activation",
+    "Solver set-up, re-initialisations and statistics",
 };

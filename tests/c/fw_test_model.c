@@ -54,6 +54,17 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
 }
 
 const FmuModel fmu_model = {
-    "FwTest", NULL, "framework test model", "tests", "1.0", vars, sizeof vars / sizeof *vars, sizeof(TestData), 1,
-    0.001, 1.0, 0, NULL, NULL, NULL, exit_init, do_step, NULL, NULL, NULL, NULL, init_outputs, NULL,
+    .identifier = "FwTest",
+    .description = "framework test model",
+    .author = "tests",
+    .version = "1.0",
+    .vars = vars,
+    .nvars = sizeof vars / sizeof *vars,
+    .data_size = sizeof(TestData),
+    .can_handle_variable_step = 1,
+    .default_step = 0.001,
+    .default_stop = 1.0,
+    .exit_init = exit_init,
+    .do_step = do_step,
+    .init_outputs = init_outputs,
 };

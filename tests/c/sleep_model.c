@@ -46,7 +46,17 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h) {
 static const char *const init_deps[] = {"y u", NULL};
 
 const FmuModel fmu_model = {
-    "Sleeper", NULL, "test FMU: sleeps in fmi2DoStep", "tests", "1.0", vars, sizeof vars / sizeof *vars,
-    sizeof(SleepData), 1, 0.001, 1.0, 0, NULL, NULL, NULL, NULL, do_step, NULL, NULL, NULL, NULL, init_outputs,
-    init_deps,
+    .identifier = "Sleeper",
+    .description = "test FMU: sleeps in fmi2DoStep",
+    .author = "tests",
+    .version = "1.0",
+    .vars = vars,
+    .nvars = sizeof vars / sizeof *vars,
+    .data_size = sizeof(SleepData),
+    .can_handle_variable_step = 1,
+    .default_step = 0.001,
+    .default_stop = 1.0,
+    .do_step = do_step,
+    .init_outputs = init_outputs,
+    .init_dependencies = init_deps,
 };

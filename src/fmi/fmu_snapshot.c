@@ -10,17 +10,7 @@
 
 #include "fmu_internal.h"
 
-#define STATE_ACCESS (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
-
-static uint64_t fnv1a(const unsigned char *p, size_t n) {
-    uint64_t h = 1469598103934665603ULL;
-    size_t i;
-    for (i = 0; i < n; i++) {
-        h ^= p[i];
-        h *= 1099511628211ULL;
-    }
-    return h;
-}
+#define STATE_ACCESS PHASE_USABLE
 
 static size_t snapshot_size(const FmuModel *m) { return sizeof(FmuSnapshotHeader) + m->data_size; }
 
@@ -29,7 +19,7 @@ static void fill_snapshot(FmuInstance *inst, unsigned char *buf) {
     memset(&h, 0, sizeof h);
     h.magic = FMU_STATE_MAGIC;
     h.format = FMU_STATE_FORMAT;
-    h.state = (unsigned)inst->state;
+    h.phase = (unsigned)inst->phase;
     fmu_guid(h.guid);
     h.data_size = inst->model->data_size;
     h.time = inst->view.time;
@@ -54,7 +44,7 @@ static const char *check_snapshot(const unsigned char *buf) {
     if (h.guid[sizeof h.guid - 1] != '\0' || strcmp(h.guid, guid) != 0) return "FMU state belongs to a different model or build (GUID)";
     if (h.data_size != fmu_model.data_size) return "FMU state has the wrong data size";
     /* a state taken in the error state (FMI 2.0 allows it) restores the error state: only fmi2Reset then */
-    if (!(h.state & (ST_INSTANTIATED | ST_INIT_MODE | ST_STEP_COMPLETE | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)))
+    if (!(h.phase & PHASE_USABLE))
         return "FMU state has an invalid call-sequence state";
     return NULL;
 }
@@ -71,10 +61,10 @@ static fmi2Status restore(FmuInstance *inst, const unsigned char *buf) {
     inst->view.tolerance_defined = h.tolerance_defined;
     inst->view.stop_time_defined = h.stop_time_defined;
     inst->last_successful_time = h.last_successful_time;
-    inst->state = (FmuState)h.state;
+    inst->phase = (FmuPhase)h.phase;
     if (inst->model->state_restored) s = inst->model->state_restored(inst);
     if (s > FMU_WARNING) {
-        inst->state = ST_ERROR;
+        inst->phase = PHASE_ERROR;
         return fmu_fail(inst);
     }
     return (fmi2Status)s;
@@ -150,7 +140,7 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUst
         return fmu_fail(inst);
     }
     memcpy(serializedState, FMUstate, n);
-    sum = fnv1a((const unsigned char *)serializedState, n);
+    sum = fmu_fnv1a(FMU_FNV_BASIS, serializedState, n);
     memcpy(serializedState + n, &sum, sizeof sum);
     return fmi2OK;
 }
@@ -176,7 +166,7 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte s
         return fmu_fail(inst);
     }
     memcpy(&sum, serializedState + n, sizeof sum);
-    if (sum != fnv1a((const unsigned char *)serializedState, n)) {
+    if (sum != fmu_fnv1a(FMU_FNV_BASIS, serializedState, n)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2DeSerializeFMUstate: checksum mismatch (corrupted state)");
         return fmu_fail(inst);
     }
