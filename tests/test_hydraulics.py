@@ -64,8 +64,8 @@ class Hyd:
         self.Params = type("HydParams", (ctypes.Structure,), {"_fields_": fields})
         P = ctypes.POINTER(self.Params)
         lib.hyd_default_params.argtypes = [P]
-        lib.hyd_check_params.argtypes = [P]
-        lib.hyd_check_params.restype = ctypes.c_char_p
+        lib.hyd_check_params.argtypes = [P, ctypes.POINTER(ctypes.c_char_p)]
+        lib.hyd_check_params.restype = ctypes.c_int
         lib.hyd_init_states.argtypes = [P, dvec]
         lib.hyd_valve_targets.argtypes = [P, dvec, ctypes.c_double, dvec, dvec]
         lib.hyd_next_pwm_edge.argtypes = [P, dvec, ctypes.c_double]
@@ -86,9 +86,14 @@ class Hyd:
         self.lib.hyd_default_params(ctypes.byref(p))
         return p
 
+    def check_row(self, p: ctypes.Structure) -> tuple[int, str | None]:
+        """(row of the table at fault, -1 when valid; the message)."""
+        msg = ctypes.c_char_p()
+        row = self.lib.hyd_check_params(ctypes.byref(p), ctypes.byref(msg))
+        return row, None if msg.value is None else msg.value.decode()
+
     def check(self, p: ctypes.Structure) -> str | None:
-        r = self.lib.hyd_check_params(ctypes.byref(p))
-        return None if r is None else r.decode()
+        return self.check_row(p)[1]
 
     def init(self, p: ctypes.Structure) -> np.ndarray:
         x = np.empty(NS)
@@ -574,6 +579,15 @@ def test_pwm_averaged_vs_edges(hyd: Hyd) -> None:
 # Parameter checks
 
 
+def test_check_params_row(hyd: Hyd) -> None:
+    """The check names the offending row by its index (the FMU builds its message from the table)."""
+    assert hyd.check_row(hyd.defaults()) == (-1, None)
+    for i, e in enumerate(hyd.table):
+        q = hyd.defaults()
+        setattr(q, e.name.decode(), -1 if e.is_int else float("nan"))
+        assert hyd.check_row(q) == (i, e.message.decode()), e.name
+
+
 def test_check_params(hyd: Hyd) -> None:
     p = hyd.defaults()
     assert hyd.check(p) is None
@@ -600,6 +614,8 @@ def test_check_params(hyd: Hyd) -> None:
     q = hyd.defaults()
     q.V_acc_eps = q.V_acc_max
     assert "V_acc_eps" in (hyd.check(q) or "")
+    q.V_acc_eps = q.V_acc_max = 1e-6  # both in range: the relation between two rows, no single row
+    assert hyd.check_row(q) == (len(hyd.table), "V_acc_eps must be smaller than V_acc_max")
     q = hyd.defaults()
     q.tau_in = -0.003
     assert hyd.check(q) == "tau_in must be a finite number in [1e-5, 0.1] s"

@@ -72,6 +72,17 @@ def test_inconsistent_parameters(plant: Plant) -> None:
     assert "m_u_f" in errors(plant)
 
 
+def test_inconsistent_hydraulics_parameters(plant: Plant) -> None:
+    """Each value in range, but the accumulator's smoothing volume not below its capacity:
+    rejected at init with the hydraulics check's message, whole."""
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    plant.set(V_acc_eps=1e-6, V_acc_max=1e-6)
+    with pytest.raises(FMICallException):
+        plant.slave.exitInitializationMode()
+    assert "hydraulics parameter: V_acc_eps must be smaller than V_acc_max" in errors(plant).splitlines()
+
+
 def test_unreadable_tire_file(plant: Plant) -> None:
     plant.slave.setupExperiment(startTime=0.0)
     plant.slave.enterInitializationMode()

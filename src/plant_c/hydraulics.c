@@ -37,23 +37,31 @@ void hyd_default_params(HydParams *p) { HYD_PARAM_LIST(DEF_R, DEF_I) }
 #undef DEF_R
 #undef DEF_I
 
-const char *hyd_check_params(const HydParams *p)
+int hyd_check_params(const HydParams *p, const char **msg)
 {
     size_t i, n = sizeof PARAMS / sizeof PARAMS[0];
-    if (!p) return "HydParams pointer is NULL";
-    for (i = 0; i < n; i++) {
-        const HydParamInfo *e = &PARAMS[i];
-        const char *base = (const char *)p + e->offset;
-        double v;
-        if (e->is_int) {
-            v = (double)*(const int *)(const void *)base;
-        } else {
-            v = *(const double *)(const void *)base;
+    const char *why = NULL;
+    if (!p) {
+        why = "HydParams pointer is NULL";
+    } else {
+        for (i = 0; i < n; i++) {
+            const HydParamInfo *e = &PARAMS[i];
+            const char *base = (const char *)p + e->offset;
+            double v;
+            if (e->is_int) {
+                v = (double)*(const int *)(const void *)base;
+            } else {
+                v = *(const double *)(const void *)base;
+            }
+            if (!isfinite(v) || v > e->max || v < e->min || (e->min_open && v <= e->min)) {
+                if (msg) *msg = e->message;
+                return (int)i;
+            }
         }
-        if (!isfinite(v) || v > e->max || v < e->min || (e->min_open && v <= e->min)) return e->message;
+        if (p->V_acc_eps >= p->V_acc_max) why = "V_acc_eps must be smaller than V_acc_max";
     }
-    if (p->V_acc_eps >= p->V_acc_max) return "V_acc_eps must be smaller than V_acc_max";
-    return NULL;
+    if (msg) *msg = why;
+    return why ? (int)n : -1;
 }
 
 void hyd_init_states(const HydParams *p, double x[HYD_NSTATES])

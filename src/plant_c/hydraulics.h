@@ -107,8 +107,11 @@ typedef struct {
 const HydParamInfo *hyd_param_table(size_t *n);
 
 void hyd_default_params(HydParams *p);
-/* NULL when valid, else a static string naming the offending field and its allowed range. */
-const char *hyd_check_params(const HydParams *p);
+/* -1 when valid, else the index of the first row of hyd_param_table() out of its range,
+ * or the table's length for a relation between rows (V_acc_eps < V_acc_max) or p NULL;
+ * *msg (msg may be NULL) receives NULL or a static string naming the field(s) and what is
+ * allowed (a row's message). */
+int hyd_check_params(const HydParams *p, const char **msg);
 
 /* Zero pressure, inlets open, outlets closed, accumulators empty. */
 void hyd_init_states(const HydParams *p, double x[HYD_NSTATES]);

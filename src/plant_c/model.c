@@ -353,21 +353,16 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
     return FMU_OK;
 }
 
-/* hydraulics.c's messages start with the HydParams field name; the FMU
- * variable of a field whose name differs (rho_fluid), else NULL. */
+/* The FMU variable of a hydraulics row whose name differs from its HydParams field
+ * (rho_fluid), which the check's message quotes; else NULL. */
 #define HYD_NAME_R(f, n, d, lo, hi, lower, u, du, desc) {#f, n},
 #define HYD_NAME_I(f, n, d, lo, hi, desc, msg) {#f, n},
 static const char *const HYD_NAMES[][2] = {HYD_PARAM_LIST(HYD_NAME_R, HYD_NAME_I)};
 
-static const char *hyd_renamed(const char *msg)
+static const char *hyd_renamed(int row)
 {
-    size_t i, k;
-    for (i = 0; i < sizeof HYD_NAMES / sizeof HYD_NAMES[0]; i++) {
-        k = strlen(HYD_NAMES[i][0]);
-        if (strncmp(msg, HYD_NAMES[i][0], k) == 0 && msg[k] == ' ' && strcmp(HYD_NAMES[i][0], HYD_NAMES[i][1]) != 0)
-            return HYD_NAMES[i][1];
-    }
-    return NULL;
+    if (row < 0 || (size_t)row >= sizeof HYD_NAMES / sizeof HYD_NAMES[0]) return NULL;
+    return strcmp(HYD_NAMES[row][0], HYD_NAMES[row][1]) != 0 ? HYD_NAMES[row][1] : NULL;
 }
 
 /* Checks parameters, loads the tyre and sets the initial state and outputs:
@@ -378,6 +373,7 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
     PlantSys *s = &d->sys;
     const char *msg;
     size_t i;
+    int row;
     FmuStatus st;
     /* every Real parameter once more (start values, or set before init) */
     for (i = 0; i < sizeof VARS / sizeof VARS[0]; i++) {
@@ -390,8 +386,8 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "inconsistent vehicle parameters: %s", msg);
         return FMU_ERROR;
     }
-    if ((msg = hyd_check_params(&s->hp)) != NULL) {
-        const char *var = hyd_renamed(msg);
+    if ((row = hyd_check_params(&s->hp, &msg)) >= 0) {
+        const char *var = hyd_renamed(row);
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "hydraulics parameter: %s%s%s%s", msg,
                 var ? " (variable " : "", var ? var : "", var ? ")" : "");
         return FMU_ERROR;

@@ -202,7 +202,7 @@ int main(void)
         bad += check_hyd_vars(info, n, &hp);
         checked += (int)n;
     }
-    if ((msg = hyd_check_params(&hp)) != NULL) {
+    if (hyd_check_params(&hp, &msg) >= 0) {
         printf("hyd_default_params fails hyd_check_params: %s\n", msg);
         bad++;
     }
