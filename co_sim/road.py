@@ -28,17 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Kiencke and Nielsen, Automotive Control Systems: mu(s) = c1 (1 - exp(-c2 s)) - c3 s.
-# Order = the plant's `surface` parameter (1..7).
-BURCKHARDT: dict[str, tuple[float, float, float]] = {
-    "dry_asphalt": (1.2801, 23.99, 0.52),
-    "wet_asphalt": (0.857, 33.822, 0.347),
-    "dry_concrete": (1.1973, 25.168, 0.5373),
-    "dry_cobblestone": (1.3713, 6.4565, 0.6691),
-    "wet_cobblestone": (0.4004, 33.708, 0.1204),
-    "snow": (0.1946, 94.129, 0.0646),
-    "ice": (0.05, 306.39, 0.0),
-}
+from .surfaces import read_table
+
+# Kiencke and Nielsen, Automotive Control Systems: mu(s) = c1 (1 - exp(-c2 s)) - c3 s; the plant's
+# own table (co_sim.surfaces). Order = the plant's `surface` parameter (1..7).
+BURCKHARDT: dict[str, tuple[float, float, float]] = {s.name: s.coefficients for s in read_table()}
 SURFACE_IDS: dict[str, int] = {name: i + 1 for i, name in enumerate(BURCKHARDT)}
 SURFACE_NAMES: dict[int, str] = {i: name for name, i in SURFACE_IDS.items()}
 MF_REFERENCE = "dry_asphalt"

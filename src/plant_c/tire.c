@@ -20,16 +20,11 @@
 
 typedef struct { const char *name; double c1, c2, c3; } BurckhardtRow;
 
-/* Kiencke & Nielsen, Automotive Control Systems (see data/PROVENANCE-tires.md). */
-static const BurckhardtRow burckhardt_table[SURF_COUNT] = {
-    {"dry asphalt", 1.2801, 23.99, 0.52},
-    {"wet asphalt", 0.857, 33.822, 0.347},
-    {"dry concrete", 1.1973, 25.168, 0.5373},
-    {"dry cobblestone", 1.3713, 6.4565, 0.6691},
-    {"wet cobblestone", 0.4004, 33.708, 0.1204},
-    {"snow", 0.1946, 94.129, 0.0646},
-    {"ice", 0.05, 306.39, 0.0},
-};
+/* Kiencke & Nielsen, Automotive Control Systems (see data/PROVENANCE-tires.md), from
+ * resources/burckhardt_surfaces.csv through the generated burckhardt_table.h. */
+#define BURCKHARDT_ROW(id, NAME, label, c1, c2, c3) {label, c1, c2, c3},
+static const BurckhardtRow burckhardt_table[SURF_COUNT] = {BURCKHARDT_SURFACES(BURCKHARDT_ROW)};
+#undef BURCKHARDT_ROW
 
 int tire_burckhardt_coeffs(int surface, double *c1, double *c2, double *c3)
 {

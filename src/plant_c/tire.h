@@ -23,14 +23,18 @@
 
 #include <stddef.h>
 
+#include "burckhardt_table.h"
+
 #define TIRE_MF 1
 #define TIRE_BURCKHARDT 2
 #define TIRE_NN 3
 
 
-/* Burckhardt surfaces, parameter `surface` of the plant */
-enum { SURF_DRY_ASPHALT = 1, SURF_WET_ASPHALT, SURF_DRY_CONCRETE, SURF_DRY_COBBLESTONE,
-       SURF_WET_COBBLESTONE, SURF_SNOW, SURF_ICE, SURF_COUNT = SURF_ICE };
+/* Burckhardt surfaces, parameter `surface` of the plant: SURF_DRY_ASPHALT = 1, ... from the
+ * one table, resources/burckhardt_surfaces.csv (co_sim reads it too). */
+#define SURF_ENUM_ROW(id, NAME, label, c1, c2, c3) SURF_##NAME = id,
+enum { BURCKHARDT_SURFACES(SURF_ENUM_ROW) SURF_COUNT = BURCKHARDT_NSURFACES };
+#undef SURF_ENUM_ROW
 
 /* Wheel side for tire_forces_side (TYRESIDE of the .tir: LEFT = +1, RIGHT = -1). */
 #define TIRE_SIDE_LEFT 1
