@@ -453,8 +453,7 @@ static int value_allowed(FmuInstance *inst, const FmuVar *v, const void *value, 
     return 0;
 }
 
-/* One setter for the four types, inline as get_values. Everything is checked first so that a
- * rejected call changes nothing. */
+/* One setter for the four types. Everything is checked first so that a rejected call changes nothing. */
 static inline fmi2Status set_values(FmuInstance *inst, const char *fn, FmuType type, const fmi2ValueReference vr[],
                                     size_t nvr, const void *value) {
     size_t i;
