@@ -101,10 +101,11 @@ fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md
 	@echo "built $$@"
 endef
 
-# The Burckhardt surfaces: one CSV, shipped in the plant FMU's resources and read by co_sim.road; the
-# plant's C table is generated from it (committed, so C builds need no Python; tests/test_surfaces.py).
-src/plant_c/burckhardt_table.h: src/plant_c/resources/burckhardt_surfaces.csv co_sim/surfaces.py | $(VENV)
-	$(PY) -m co_sim.surfaces --c-header $@
+# The Burckhardt surfaces: one CSV, shipped in the plant FMU's resources; the plant's C table and co_sim's
+# are generated from it (committed: C builds need no Python, sweep workers no CSV; tests/test_surfaces.py).
+src/plant_c/burckhardt_table.h co_sim/burckhardt_table.py &: src/plant_c/resources/burckhardt_surfaces.csv \
+  co_sim/surfaces.py | $(VENV)
+	$(PY) -m co_sim.surfaces --c-header src/plant_c/burckhardt_table.h --py-module co_sim/burckhardt_table.py
 
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))

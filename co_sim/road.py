@@ -28,11 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .surfaces import read_table
+from .burckhardt_table import BURCKHARDT
 
-# Kiencke and Nielsen, Automotive Control Systems: mu(s) = c1 (1 - exp(-c2 s)) - c3 s; the plant's
-# own table (co_sim.surfaces). Order = the plant's `surface` parameter (1..7).
-BURCKHARDT: dict[str, tuple[float, float, float]] = {s.name: s.coefficients for s in read_table()}
+# BURCKHARDT (Kiencke and Nielsen, Automotive Control Systems: mu(s) = c1 (1 - exp(-c2 s)) - c3 s) is the
+# plant's table (co_sim.surfaces). Order = the plant's `surface` parameter (1..7).
 SURFACE_IDS: dict[str, int] = {name: i + 1 for i, name in enumerate(BURCKHARDT)}
 SURFACE_NAMES: dict[int, str] = {i: name for name, i in SURFACE_IDS.items()}
 MF_REFERENCE = "dry_asphalt"

@@ -1,12 +1,14 @@
 """The Burckhardt surfaces have one source, src/plant_c/resources/burckhardt_surfaces.csv: the
-generated C header, the compiled plant, its modelDescription.xml and resources, and co_sim.road
-all agree with it (so a change of one coefficient anywhere but the CSV fails here)."""
+generated C header and Python module, the compiled plant, its modelDescription.xml and
+resources, and co_sim.road all agree with it (so a change of one coefficient anywhere but the
+CSV fails here)."""
 
 from __future__ import annotations
 
 import ctypes as ct
 import re
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -37,9 +39,11 @@ def tire_lib(tmp_path_factory: pytest.TempPathFactory) -> ct.CDLL:
     return lib
 
 
-def test_committed_header_is_generated_from_the_csv(table: list[surfaces.Surface]) -> None:
+def test_committed_tables_are_generated_from_the_csv(table: list[surfaces.Surface]) -> None:
     assert (PLANT / "burckhardt_table.h").read_text() == surfaces.c_header(table), (
         "src/plant_c/burckhardt_table.h is stale: run make (or python -m co_sim.surfaces --c-header ...)")
+    assert (ROOT / "co_sim" / "burckhardt_table.py").read_text() == surfaces.py_module(table), (
+        "co_sim/burckhardt_table.py is stale: run make (or python -m co_sim.surfaces --py-module ...)")
 
 
 def test_compiled_table_is_the_csv(table: list[surfaces.Surface], tire_lib: ct.CDLL) -> None:
@@ -86,6 +90,6 @@ def test_bad_table_is_refused_naming_file_and_line(tmp_path: Path, text: str, er
     with pytest.raises(ValueError, match=re.escape(f"{p}: {error}")):
         surfaces.read_table(p)
     out = tmp_path / "t.h"
-    r = subprocess.run([str(ROOT / ".venv" / "bin" / "python"), "-m", "co_sim.surfaces", "--table", str(p),
-                        "--c-header", str(out)], capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run([sys.executable, "-m", "co_sim.surfaces", "--table", str(p), "--c-header", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 1 and error in r.stderr and "Traceback" not in r.stderr and not out.exists()
