@@ -106,6 +106,13 @@ endef
 # the controller core compiles for a single-precision ECU too (make ecu): no silent float/double mixing
 # (Linux build; mingw-w64's isfinite macro trips -Wfloat-conversion in the framework)
 CFLAGS_AbsController := -Wdouble-promotion -Wfloat-conversion
+
+# The Burckhardt surfaces: one CSV, shipped in the plant FMU's resources; the plant's C table and co_sim's
+# are generated from it (committed: C builds need no Python, sweep workers no CSV; tests/test_surfaces.py).
+src/plant_c/burckhardt_table.h co_sim/burckhardt_table.py &: src/plant_c/resources/burckhardt_surfaces.csv \
+  co_sim/surfaces.py | $(VENV)
+	$(PY) -m co_sim.surfaces --c-header src/plant_c/burckhardt_table.h --py-module co_sim/burckhardt_table.py
+
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
 $(eval $(call FMU_template,Driver,src/driver_c,,no))
