@@ -103,6 +103,13 @@ fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md
 endef
 
 # CFLAGS_<model>: a model's own flags on top of CFLAGS_FMU (mk/cflags.mk)
+
+# The Burckhardt surfaces: one CSV, shipped in the plant FMU's resources; the plant's C table and co_sim's
+# are generated from it (committed: C builds need no Python, sweep workers no CSV; tests/co_sim/test_surfaces.py).
+src/plant_c/burckhardt_table.h co_sim/burckhardt_table.py &: src/plant_c/resources/burckhardt_surfaces.csv \
+  co_sim/surfaces.py | $(VENV)
+	$(PY) -m co_sim.surfaces --c-header src/plant_c/burckhardt_table.h --py-module co_sim/burckhardt_table.py
+
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
 $(eval $(call FMU_template,Driver,src/driver_c,,no))

@@ -435,4 +435,5 @@ const FmuModel fmu_model = {
     .do_step = do_step,
     .init_outputs = init_outputs,
     .init_dependencies = init_dependencies,
+    .log_events_description = "Track loaded and the range of its target-speed profile",
 };
