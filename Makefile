@@ -89,7 +89,7 @@ $(BUILD)/$(1)/$(1).dll: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_H
 	@mkdir -p $$(@D)
 	$(WIN64_CC) $$(CFLAGS_W64) $(call win64_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_W64) $(call win64_libs,$(3)) -lm
 
-fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md $$($(1)_RES) $$(wildcard src/fmi/tools/*.py) $$(wildcard $(2)/doc/*)
+fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md $$($(1)_RES) $$(wildcard src/fmi/tools/*.py) $$(wildcard $(2)/doc/*) co_sim/slave.py | $(EDITABLE)
 	@rm -rf $$($(1)_DIR) && mkdir -p $$($(1)_DIR)/binaries/linux64 $$($(1)_DIR)/binaries/win64 fmus
 	$(BUILD)/$(1)/gen_md $$($(1)_DIR)/modelDescription.xml
 	cp $(BUILD)/$(1)/$(1).so $$($(1)_DIR)/binaries/linux64/
@@ -111,7 +111,7 @@ FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
 
 fmus: $(FMUS)
 
-# co_sim's compiled stepping loop (issue 12), called through ctypes on the FMI functions fmpy loaded;
+# co_sim's compiled stepping loop, called through ctypes on the FMI functions fmpy loaded;
 # no FP contraction, so that it computes exactly what the Python reference loop computes.
 CLOOP := $(BUILD)/co_sim/libstep_loop.so
 cloop: $(CLOOP)
@@ -141,7 +141,7 @@ bench: fmus ssp cloop
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
 	$(PY) -m co_sim.bench_master
 
-# Issue 11: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
+# The tyre models compared: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
 # default stop and a dry->snow jump; table in out/tire_compare/compare.md.
 TIRE_REF := src/plant_c/resources/Hoosier_18x7.5-10_R25B.tir
 tire-compare: fmus ssp
@@ -155,7 +155,7 @@ cross-check: fmus
 	  p = [x for d in glob.glob("$(BUILD)/cross-check/fmus/2.0/cs/linux64/*/*/*") for x in v(d)]; print("\n".join(p) or "cross-check layout: no problems"); sys.exit(bool(p))'
 
 # Long checks, not part of `make test`.
-# Issue 10's targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
+# The off-straight-line targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
 # targets)" of BENCHMARKS.md (written also when a target is missed; then make reports the failure).
 targets: fmus ssp cloop
 	$(PY) -m co_sim targets --workers 2 --out out/targets --benchmarks BENCHMARKS.md

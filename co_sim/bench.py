@@ -26,8 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from .signals import COMMAND_SIGNALS, DRIVER_SIGNALS, PLANT_TO_DRIVER, SENSOR_SIGNALS
+
 ROOT = Path(__file__).resolve().parent.parent
-WHEELS = ("fl", "fr", "rl", "rr")
 
 
 def _best(f, reps: int) -> tuple[float, object]:
@@ -58,43 +59,33 @@ def _bare_loop(scn, steps: int, raw: bool) -> float:
     driver -> controller -> plant, one set, step and get of the real signals the loop passes on per FMU.
     (The master also reads every other output, the discrete ones with a getBoolean and a getInteger per
     FMU and step, to record them.)"""
-    from fmpy import instantiate_fmu
+    from .layout import changed_params
+    from .slave import FMU2NamedSlave
 
     system = scn.system
     names = [n for n in ("plant", "driver", "abs") if n in system.components]
     comps = {n: system.components[n] for n in names}
-    fmus = {n: instantiate_fmu(c.unzip_dir, c.md, fmi_type="CoSimulation") for n, c in comps.items()}
+    fmus = {n: FMU2NamedSlave(c.unzip_dir, c.md, n) for n, c in comps.items()}
+    for f in fmus.values():
+        f.instantiate()
     plant, ctrl = fmus["plant"], fmus["abs"]
     drv = fmus.get("driver")
-    pv, av = comps["plant"].variables, comps["abs"].variables
-    sens = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
-    cmds = [f"u_valve_{w}" for w in WHEELS]
-    d_in = ["x", "y", "psi", "v_x", "s"]
-    d_out = ["p_master", "steer", "T_drive_rl", "T_drive_rr"]
-    vr_p_out = [pv[n].valueReference for n in sens + (d_in if drv else [])]
-    vr_a_in = [av[n].valueReference for n in sens] + [av["p_master"].valueReference]
-    vr_a_out = [av[n].valueReference for n in cmds]
-    vr_p_in = [pv[n].valueReference for n in cmds] + [pv[n].valueReference for n in (d_out if drv else ["p_master"])]
+    sens, cmds = SENSOR_SIGNALS, COMMAND_SIGNALS
+    d_in, d_out = list(PLANT_TO_DRIVER), list(DRIVER_SIGNALS)
+    vr_p_out = [plant.vr(n) for n in sens + (d_in if drv else [])]
+    vr_a_in = [ctrl.vr(n) for n in sens] + [ctrl.vr("p_master")]
+    vr_a_out = [ctrl.vr(n) for n in cmds]
+    vr_p_in = [plant.vr(n) for n in cmds + (d_out if drv else ["p_master"])]
     if drv:
-        dv = comps["driver"].variables
-        vr_d_in = [dv[n].valueReference for n in d_in]
-        vr_d_out = [dv[n].valueReference for n in d_out]
+        vr_d_in = [drv.vr(n) for n in d_in]
+        vr_d_out = [drv.vr(n) for n in d_out]
     h = scn.step
     ramp = scn.driver
-    ns, nd = len(sens), len(d_out)
+    ns, nd, nc = len(sens), len(d_out), len(cmds)
     try:
         for n, f in fmus.items():
             f.setupExperiment(startTime=0.0)
-            for name, val in scn.parameters[n].items():
-                sv = comps[n].variables[name]
-                if sv.type == "Real" and sv.start is not None and float(sv.start) != float(val):
-                    f.setReal([sv.valueReference], [float(val)])
-                elif sv.type == "Boolean" and (sv.start in ("true", "1")) != bool(val):
-                    f.setBoolean([sv.valueReference], [bool(val)])
-                elif sv.type == "Integer" and sv.start is not None and int(sv.start) != int(val):
-                    f.setInteger([sv.valueReference], [int(val)])
-                elif sv.type == "String" and (sv.start or "") != val:
-                    f.setString([sv.valueReference], [str(val)])
+            f.set_values(changed_params(comps[n], scn.parameters[n]))
             f.enterInitializationMode()
         # same initialisation order as the master: each FMU starts from its sources' initial outputs
         plant.exitInitializationMode()
@@ -125,50 +116,53 @@ def _bare_loop(scn, steps: int, raw: bool) -> float:
                 plant.setReal(vr_p_in, u + dcmd)
                 plant.doStep(t, h)
         else:
+            # preallocated buffers and value-reference arrays; the calls bound to locals
             D, U = ctypes.c_double, ctypes.c_uint
-            b_y = (D * len(vr_p_out))()
-            b_a = (D * len(vr_a_in))()
-            b_u = (D * len(vr_p_in))()
-            v1, v2, v3, v4 = ((U * len(x))(*x) for x in (vr_p_out, vr_a_in, vr_a_out, vr_p_in))
-            gp, sa, sta, ga, sp, stp = (plant.fmi2GetReal, ctrl.fmi2SetReal, ctrl.fmi2DoStep, ctrl.fmi2GetReal,
-                                        plant.fmi2SetReal, plant.fmi2DoStep)
-            cp, ca = plant.component, ctrl.component
-            n_y, n_a, n_u = len(vr_p_out), len(vr_a_in), len(vr_p_in)
+            plant_out = (D * len(vr_p_out))()    # sensors, then the driver's view of the car
+            ctrl_in = (D * len(vr_a_in))()       # sensors, then p_master
+            plant_in = (D * len(vr_p_in))()      # valve commands, then the driver's commands
+            vrs_plant_out, vrs_ctrl_in, vrs_ctrl_out, vrs_plant_in = (
+                (U * len(x))(*x) for x in (vr_p_out, vr_a_in, vr_a_out, vr_p_in))
+            plant_get, plant_set, plant_step = plant.fmi2GetReal, plant.fmi2SetReal, plant.fmi2DoStep
+            ctrl_set, ctrl_step, ctrl_get = ctrl.fmi2SetReal, ctrl.fmi2DoStep, ctrl.fmi2GetReal
+            plant_c, ctrl_c = plant.component, ctrl.component
+            n_plant_out, n_ctrl_in, n_plant_in = len(vr_p_out), len(vr_a_in), len(vr_p_in)
             sz = ctypes.sizeof(D)
-            addr_y, addr_a, addr_u = ctypes.addressof(b_y), ctypes.addressof(b_a), ctypes.addressof(b_u)
-            mm = ctypes.memmove
+            addr_plant_out, addr_ctrl_in = ctypes.addressof(plant_out), ctypes.addressof(ctrl_in)
+            memmove = ctypes.memmove
             if drv:
-                b_di = (D * len(vr_d_in))()
-                v5, v6 = ((U * len(x))(*x) for x in (vr_d_in, vr_d_out))
-                sd, std, gd, cd = drv.fmi2SetReal, drv.fmi2DoStep, drv.fmi2GetReal, drv.component
-                addr_di = ctypes.addressof(b_di)
-                p_u4 = ctypes.cast(addr_u + 4 * sz, ctypes.POINTER(D))  # driver commands after the valves
+                drv_in = (D * len(vr_d_in))()
+                vrs_drv_in, vrs_drv_out = ((U * len(x))(*x) for x in (vr_d_in, vr_d_out))
+                drv_set, drv_step, drv_get, drv_c = drv.fmi2SetReal, drv.fmi2DoStep, drv.fmi2GetReal, drv.component
+                addr_drv_in = ctypes.addressof(drv_in)
+                # the driver writes its commands straight behind the valve commands in the plant's inputs
+                drv_cmds = ctypes.cast(ctypes.addressof(plant_in) + nc * sz, ctypes.POINTER(D))
                 for k in range(steps):
                     t = k * h
-                    gp(cp, v1, n_y, b_y)
-                    mm(addr_di, addr_y + ns * sz, len(d_in) * sz)
-                    sd(cd, v5, len(d_in), b_di)
-                    std(cd, t, h, 1)
-                    gd(cd, v6, nd, p_u4)
-                    mm(addr_a, addr_y, ns * sz)
-                    b_a[ns] = b_u[4]
-                    sa(ca, v2, n_a, b_a)
-                    sta(ca, t, h, 1)
-                    ga(ca, v3, 4, b_u)
-                    sp(cp, v4, n_u, b_u)
-                    stp(cp, t, h, 1)
+                    plant_get(plant_c, vrs_plant_out, n_plant_out, plant_out)
+                    memmove(addr_drv_in, addr_plant_out + ns * sz, len(d_in) * sz)
+                    drv_set(drv_c, vrs_drv_in, len(d_in), drv_in)
+                    drv_step(drv_c, t, h, 1)
+                    drv_get(drv_c, vrs_drv_out, nd, drv_cmds)
+                    memmove(addr_ctrl_in, addr_plant_out, ns * sz)
+                    ctrl_in[ns] = plant_in[nc]  # p_master
+                    ctrl_set(ctrl_c, vrs_ctrl_in, n_ctrl_in, ctrl_in)
+                    ctrl_step(ctrl_c, t, h, 1)
+                    ctrl_get(ctrl_c, vrs_ctrl_out, nc, plant_in)
+                    plant_set(plant_c, vrs_plant_in, n_plant_in, plant_in)
+                    plant_step(plant_c, t, h, 1)
             else:
                 for k in range(steps):
                     t = k * h
-                    gp(cp, v1, n_y, b_y)
-                    mm(addr_a, addr_y, ns * sz)
-                    b_a[ns] = p_master[k]
-                    sa(ca, v2, n_a, b_a)
-                    sta(ca, t, h, 1)
-                    ga(ca, v3, 4, b_u)
-                    b_u[4] = p_master[k]
-                    sp(cp, v4, n_u, b_u)
-                    stp(cp, t, h, 1)
+                    plant_get(plant_c, vrs_plant_out, n_plant_out, plant_out)
+                    memmove(addr_ctrl_in, addr_plant_out, ns * sz)
+                    ctrl_in[ns] = p_master[k]
+                    ctrl_set(ctrl_c, vrs_ctrl_in, n_ctrl_in, ctrl_in)
+                    ctrl_step(ctrl_c, t, h, 1)
+                    ctrl_get(ctrl_c, vrs_ctrl_out, nc, plant_in)
+                    plant_in[nc] = p_master[k]
+                    plant_set(plant_c, vrs_plant_in, n_plant_in, plant_in)
+                    plant_step(plant_c, t, h, 1)
         wall = time.perf_counter() - t0
         for f in fmus.values():
             f.terminate()
@@ -291,7 +285,7 @@ def bench_sweep(n_cases: int) -> dict:
 
 
 def bench_tire_models(reps: int) -> dict:
-    """Issue 11: the plant alone with the NN tyre (tire_model = 3, trained on synthetic TTC-layout runs
+    """The tyre models: the plant alone with the NN tyre (tire_model = 3, trained on synthetic TTC-layout runs
     of the R25B) against the MF 6.1 R25B, each replaying its own default ABS stop, side by side."""
     from .tire.compare import overrides_for, plant_step_cost
     from .tire.dataset import build

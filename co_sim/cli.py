@@ -268,7 +268,7 @@ def parser() -> argparse.ArgumentParser:
                                                      "cases; not with --workers)")
     p.add_argument("--save-csv", action="store_true", help="keep each case's result.csv under OUT/cases/")
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("targets", help="issue 10 targets: every stability scenario without ABS and with each "
+    p = sub.add_parser("targets", help="the stability targets: every stability scenario without ABS and with each "
                                        "algorithm; exit 1 when a target is missed")
     p.add_argument("scenarios", nargs="*", help="scenario files [the stability matrix and the Burckhardt jumps]")
     p.add_argument("--matrix", default=None, help="take the scenarios of this sweep file instead")
@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     from .master import SimulationError
     from .recording import RecordingError
     from .scenario import ScenarioError
-    from .system import SystemError_
+    from .system import SystemFileError
     from .tire import TireDataError
 
     ap = parser()
@@ -317,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, UsageError, TireDataError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except (SimulationError, SystemError_, KpiError, ResultFileError, RecordingError, FileNotFoundError) as e:
+    except (SimulationError, SystemFileError, KpiError, ResultFileError, RecordingError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
     except OSError as e:  # e.g. an output folder that cannot be written

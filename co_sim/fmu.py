@@ -1,70 +1,31 @@
-"""One co-simulation FMU as the master uses it: fmpy loads it, raw FMI calls drive it.
+"""One co-simulation FMU as the master uses it: a `slave.FMU2NamedSlave` plus raw FMI calls for the loop.
 
-fmpy extracts the FMU, reads its model description and loads the binary; this
-module instantiates, initialises, terminates and frees it through fmpy's
-function handles, routes its log messages, and turns a failing call into a
-SimulationError naming the FMU, the call, the status, the time and the log.
+The FMU2NamedSlave (fmpy's FMU2Slave) loads the binary, instantiates the FMU with its log routed
+here and sets parameters by name; the initialisation and the step loop call the
+binary's functions through ctypes handles that take preallocated buffers and return
+the status (fmpy's own methods build lists and raise on each call). A failing call
+becomes a SimulationError naming the FMU, the call, the status, the time and the log.
 Instances are pooled per process so that sweep workers reuse them (fmi2Reset).
 """
 
 from __future__ import annotations
 
 import ctypes
-import itertools
 import math
 from collections import deque
-from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
-from pathlib import Path
+from ctypes import c_double, c_int, c_size_t, c_void_p
 
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    fmi2CoSimulation,
-    fmi2LastSuccessfulTime,
-)
-from fmpy.fmi2 import defaultCallbacks as _fmpy_callbacks
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import fmi2LastSuccessfulTime
 
+from .slave import FMU2NamedSlave, status_name
 from .system import Component, System
-
-STATUS = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending"]
-WHEELS = ("fl", "fr", "rl", "rr")
 
 
 class SimulationError(RuntimeError):
     """An FMU call failed; the message names the FMU, the call, the time and the FMU's log."""
 
 
-# ------------------------------------------------------------------ logging
-# fmpy's native proxy formats the variadic message; it keeps one global target,
-# so a single Python logger routes messages by componentEnvironment.
-_ROUTES: dict[int, deque] = {}
-_ENV_IDS = itertools.count(1)
-
-
-def _py_logger(env, instance_name, status, category, message) -> None:
-    q = _ROUTES.get(env or 0)
-    text = message.decode("utf-8", "replace") if message else ""
-    cat = category.decode("utf-8", "replace") if category else ""
-    if q is not None:
-        q.append((int(status), cat, text))
-    else:
-        name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-        print(f"[{STATUS[status] if 0 <= status < len(STATUS) else status}] {name}: {text}")
-
-
-_LOGGER = fmi2CallbackLoggerTYPE(_py_logger)
-
-
-def _add_logger_proxy(cb: fmi2CallbackFunctions) -> None:
-    try:
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(cb))
-    except Exception:  # without the proxy the raw format string is logged
-        pass
-
-
-# ------------------------------------------------------------------ one FMU
 def _raw(dll, name: str, argtypes: list) -> ctypes._CFuncPtr:
     f = dll[name]  # a fresh function object: fmpy's own keeps its argtypes
     f.argtypes = argtypes
@@ -73,21 +34,16 @@ def _raw(dll, name: str, argtypes: list) -> ctypes._CFuncPtr:
 
 
 class FmuInstance:
-    """One co-simulation FMU: library loaded once per process, raw FMI calls."""
+    """One co-simulation FMU: library loaded once per process, raw FMI calls in the loop."""
 
     def __init__(self, comp: Component):
         self.comp = comp
         self.name = comp.name
-        self.slave = FMU2Slave(guid=comp.md.guid, unzipDirectory=comp.unzip_dir,
-                               modelIdentifier=comp.model_identifier, instanceName=comp.name)
+        self.log: deque = deque(maxlen=400)
+        self.slave = FMU2NamedSlave(comp.unzip_dir, comp.md, comp.name, log=self.log)
+        self.env = self.slave.env
         dll = self.slave.dll
         P = c_void_p
-        self.f_instantiate = dll["fmi2Instantiate"]
-        self.f_instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, P, c_int, c_int]
-        self.f_instantiate.restype = c_void_p
-        self.f_free = dll["fmi2FreeInstance"]
-        self.f_free.argtypes = [P]
-        self.f_free.restype = None
         self.f_setup = _raw(dll, "fmi2SetupExperiment", [P, c_int, c_double, c_double, c_int, c_double])
         self.f_enter = _raw(dll, "fmi2EnterInitializationMode", [P])
         self.f_exit = _raw(dll, "fmi2ExitInitializationMode", [P])
@@ -96,29 +52,21 @@ class FmuInstance:
         self.get_real = _raw(dll, "fmi2GetReal", [P, P, c_size_t, P])
         self.set_real = _raw(dll, "fmi2SetReal", [P, P, c_size_t, P])
         self.get_int = _raw(dll, "fmi2GetInteger", [P, P, c_size_t, P])
-        self.set_int = _raw(dll, "fmi2SetInteger", [P, P, c_size_t, P])
         self.get_bool = _raw(dll, "fmi2GetBoolean", [P, P, c_size_t, P])
-        self.set_bool = _raw(dll, "fmi2SetBoolean", [P, P, c_size_t, P])
-        self.set_string = _raw(dll, "fmi2SetString", [P, P, c_size_t, P])
         self.do_step = _raw(dll, "fmi2DoStep", [P, c_double, c_double, c_int])
         self.get_real_status = _raw(dll, "fmi2GetRealStatus", [P, c_int, P])
-        self.env = next(_ENV_IDS)
-        self.log: deque = deque(maxlen=400)
-        _ROUTES[self.env] = self.log
         self.c: int | None = None
         self.state = "none"      # none | instantiated | initialized | failed
         self.time = 0.0
-        self._callbacks: fmi2CallbackFunctions | None = None
 
     # ---- errors
     def fail(self, call: str, status: int, t: float | None = None, extra: str = "") -> None:
         self.state = "failed"
         when = f" at t = {t:.6g} s" if t is not None else ""
-        lines = [f"[{STATUS[s] if 0 <= s < len(STATUS) else s}] {m}" for s, _, m in list(self.log)[-15:]]
+        lines = [f"[{status_name(s)}] {m}" for s, _, m in list(self.log)[-15:]]
         log = ("; FMU log:\n    " + "\n    ".join(lines)) if lines else "; the FMU logged nothing"
-        sname = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        raise SimulationError(f"FMU '{self.name}' ({self.comp.model_identifier}): {call} returned {sname}"
-                              f"{when}{extra}{log}")
+        raise SimulationError(f"FMU '{self.name}' ({self.comp.model_identifier}): {call} returned "
+                              f"{status_name(status)}{when}{extra}{log}")
 
     def check(self, call: str, status: int, t: float | None = None) -> None:
         if status > 1:
@@ -131,20 +79,11 @@ class FmuInstance:
         if self.c is not None and reuse and self.state == "instantiated":
             return
         self.free()
-        cb = fmi2CallbackFunctions()
-        cb.logger = _LOGGER
-        cb.allocateMemory = _fmpy_callbacks.allocateMemory
-        cb.freeMemory = _fmpy_callbacks.freeMemory
-        cb.stepFinished = ctypes.cast(None, type(cb.stepFinished))
-        cb.componentEnvironment = self.env
-        _add_logger_proxy(cb)
-        self._callbacks = cb
-        uri = Path(self.comp.unzip_dir, "resources").resolve().as_uri()
-        c = self.f_instantiate(self.name.encode(), fmi2CoSimulation, self.comp.md.guid.encode(), uri.encode(),
-                               ctypes.addressof(cb), 0, 0)
-        if not c:
+        try:
+            self.slave.instantiate()
+        except Exception:  # fmpy: "Failed to instantiate model"; the FMU's log says why
             self.fail("fmi2Instantiate", 3)
-        self.c = c
+        self.c = self.slave.component
         self.state = "instantiated"
 
     def finish(self, keep: bool) -> None:
@@ -160,8 +99,8 @@ class FmuInstance:
 
     def free(self) -> None:
         if self.c is not None:
-            self.f_free(self.c)
-            self.c = None
+            self.slave.fmi2FreeInstance(self.c)  # the library stays loaded for the next instance
+            self.c = self.slave.component = None
         self.state = "none"
 
     # ---- typed helpers (initialisation only; the step loop uses raw calls)
@@ -170,18 +109,10 @@ class FmuInstance:
 
     def set_values(self, values: dict[str, object]) -> None:
         for name, value in values.items():
-            sv = self.comp.variables[name]
-            vr = (c_uint * 1)(sv.valueReference)
-            if sv.type == "Real":
-                st = self.set_real(self.c, vr, 1, (c_double * 1)(float(value)))
-            elif sv.type in ("Integer", "Enumeration"):
-                st = self.set_int(self.c, vr, 1, (c_int * 1)(int(value)))
-            elif sv.type == "Boolean":
-                st = self.set_bool(self.c, vr, 1, (c_int * 1)(1 if value else 0))
-            else:
-                st = self.set_string(self.c, vr, 1, (c_char_p * 1)(str(value).encode()))
-            if st > 1:
-                self.fail(f"setting {name} = {value!r}", st)
+            try:
+                self.slave.set_value(name, value)
+            except FMICallException as e:
+                self.fail(f"setting {name} = {value!r}", e.status)
 
 
 _POOL: dict[tuple[str, str], FmuInstance] = {}
@@ -196,12 +127,6 @@ def instance(system: System, name: str) -> FmuInstance:
         inst = FmuInstance(system.components[name])
         _POOL[key] = inst
     return inst
-
-
-def release_instances() -> None:
-    """Free every pooled instance (sweep workers call it when done)."""
-    for inst in _POOL.values():
-        inst.free()
 
 
 def last_ok(f: FmuInstance) -> str:

@@ -91,7 +91,8 @@ from pathlib import Path
 
 import numpy as np
 
-WHEELS = ("fl", "fr", "rl", "rr")
+from .signals import WHEELS
+
 KPI_NAMES = (
     "stopping_distance_m",
     "stopping_time_s",

@@ -139,8 +139,3 @@ def copy_runs(feeds: list[tuple[int, int, str]]) -> list[tuple[int, int, int, st
         else:
             out.append([dst, src, 1, comp])
     return [(d, s_, n, c) for d, s_, n, c in out]
-
-
-def start_value(comp: Component, name: str) -> float:
-    sv = comp.variables[name]
-    return float(sv.start) if sv.start is not None else 0.0

@@ -49,18 +49,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .fmu import _POOL, FmuInstance, SimulationError, instance, release_instances
+from .fmu import _POOL, FmuInstance, SimulationError, instance
 from .kpi import WHEELBASE, LapKpis, StopKpis, read_track
-from .layout import Layout, changed_params, copy_runs, layout, start_value
+from .layout import Layout, changed_params, copy_runs, layout
 from .recording import Recorder
 from .results import write_kpi_timing
 from .scenario import Scenario
+from .signals import WHEELS
 from .stepping import CHUNK, END, Buffer, Plan, Sensors, Stage, Stop, step_python, vr_array
-from .system import System
+from .system import System, start_value
 
-__all__ = ["LOOPS", "RunResult", "SimulationError", "release_instances", "run", "_POOL"]
+__all__ = ["LOOPS", "RunResult", "SimulationError", "run", "_POOL"]
 
-WHEELS = ("fl", "fr", "rl", "rr")
 LOOPS = ("c", "python")
 
 

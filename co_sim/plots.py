@@ -25,9 +25,9 @@ import numpy as np  # noqa: E402
 
 from .kpi import Track, abs_active  # noqa: E402
 from .results import atomic_write_bytes  # noqa: E402
-from .road import BURCKHARDT, burckhardt_mu  # noqa: E402
+from .road import BURCKHARDT, TIRE_MODELS, burckhardt_mu  # noqa: E402
+from .signals import WHEELS  # noqa: E402
 
-WHEELS = ("fl", "fr", "rl", "rr")
 COLORS = {"fl": "tab:blue", "fr": "tab:orange", "rl": "tab:green", "rr": "tab:red"}
 
 
@@ -123,7 +123,7 @@ def _fig_friction(d: np.ndarray, out: Path, title: str, meta: Mapping) -> Path:
                 label=f"used {w}")
     ref = meta.get("road_reference")
     s = np.linspace(0, 1, 200)
-    if int(meta.get("tire_model", 1)) == 2 and ref in BURCKHARDT:
+    if int(meta.get("tire_model", TIRE_MODELS["mf"])) == TIRE_MODELS["burckhardt"] and ref in BURCKHARDT:
         ax.plot(s, burckhardt_mu(ref, s), "k", lw=1.5, label=f"Burckhardt {ref}")
     for w in WHEELS:
         if _has(d, f"plant.mu_peak_{w}"):

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import re
 
-from . import fmu
 from .fmu import FmuInstance, SimulationError
 from .layout import changed_params
 from .scenario import SECTION_PARAMS, Scenario, ScenarioError
@@ -62,4 +61,3 @@ def check_initialisation(scn: Scenario) -> None:
                                 f"parameters at initialisation: {reason}") from None
         finally:
             inst.finish(keep=False)
-            fmu._ROUTES.pop(inst.env, None)

@@ -58,10 +58,6 @@ def csv_bytes(data: np.ndarray) -> bytes:
     return buf.getvalue().encode("ascii")
 
 
-def write_csv(path: str | os.PathLike, data: np.ndarray) -> None:
-    atomic_write_bytes(path, csv_bytes(data))
-
-
 class ResultFileError(ValueError):
     """A result file that cannot be read back; the message names the file and what is wrong."""
 
@@ -104,15 +100,6 @@ def read_result(path: str | os.PathLike) -> np.ndarray:
 
 def kpi_document(kpis: Mapping[str, object], meta: Mapping[str, object]) -> dict[str, object]:
     return {"kpi": jsonable(kpis), "meta": dict(meta)}
-
-
-def write_kpi_json(path: str | os.PathLike, kpis: Mapping[str, object], meta: Mapping[str, object]) -> None:
-    atomic_write_text(path, json.dumps(kpi_document(kpis, meta), indent=2, sort_keys=False, default=str) + "\n")
-
-
-def read_kpi_json(path: str | os.PathLike) -> dict[str, object]:
-    with open(path, encoding="utf-8") as f:
-        return json.load(f)
 
 
 # Wall-clock figures and the stepping loop used: kept out of kpi.json so that running a scenario

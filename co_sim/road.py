@@ -47,7 +47,13 @@ TIRE_MODELS: dict[str, int] = {"mf": 1, "burckhardt": 2, "nn": 3}
 
 
 class RoadError(ValueError):
-    """A road description that cannot be used (bad surface name, order, value)."""
+    """A road description that cannot be used (bad surface name, order, value): `key` names the scenario
+    key, `reason` says what is wrong and what is allowed."""
+
+    def __init__(self, key: str, reason: str) -> None:
+        super().__init__(f"{key}: {reason}")
+        self.key = key
+        self.reason = reason
 
 
 def burckhardt_mu(surface: str, slip: np.ndarray | float) -> np.ndarray:
@@ -72,16 +78,16 @@ Patch = str | float  # a surface name or a friction scale
 
 def _check_patch(p: object, where: str) -> Patch:
     if isinstance(p, bool):
-        raise RoadError(f"{where}: expected a surface name or a friction scale, got {p!r}")
+        raise RoadError(where, f"expected a surface name or a friction scale, got {p!r}")
     if isinstance(p, str):
         if p not in BURCKHARDT:
-            raise RoadError(f"{where}: unknown surface {p!r}; allowed: {', '.join(BURCKHARDT)}")
+            raise RoadError(where, f"unknown surface {p!r}; allowed: {', '.join(BURCKHARDT)}")
         return p
     if isinstance(p, (int, float)):
         if not (0.0 <= float(p) <= 3.0) or math.isnan(float(p)):
-            raise RoadError(f"{where}: friction scale {p!r} out of range; allowed: 0 <= scale <= 3")
+            raise RoadError(where, f"friction scale {p!r} out of range; allowed: 0 <= scale <= 3")
         return float(p)
-    raise RoadError(f"{where}: expected a surface name or a friction scale, got {p!r}")
+    raise RoadError(where, f"expected a surface name or a friction scale, got {p!r}")
 
 
 @dataclass(frozen=True)
@@ -113,12 +119,12 @@ class RoadMap:
     def __post_init__(self) -> None:
         if self.checkerboard is None:
             if not self.segments:
-                raise RoadError("road: at least one segment is needed")
+                raise RoadError("road", "at least one segment is needed")
             starts = [s.start for s in self.segments]
             if any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
-                raise RoadError(f"road: segment starts must increase strictly, got {starts}")
+                raise RoadError("road", f"segment starts must increase strictly, got {starts}")
         elif not self.checkerboard.length > 0.0:
-            raise RoadError("road.checkerboard.length must be > 0")
+            raise RoadError("road.checkerboard.length", "must be > 0")
 
     def patches(self) -> list[Patch]:
         if self.checkerboard is not None:
@@ -127,12 +133,6 @@ class RoadMap:
         for s in self.segments:
             out += [s.left, s.right]
         return out
-
-    def first_surface(self) -> str | None:
-        for p in self.patches():
-            if isinstance(p, str):
-                return p
-        return None
 
     def grippiest_surface(self) -> str | None:
         """The named surface with the highest Burckhardt peak (the default reference: scales stay <= 1)."""
@@ -228,43 +228,43 @@ def road_from_dict(d: dict, where: str = "road") -> tuple[RoadMap, str | None]:
     Returns (map, reference surface or None)."""
     ref = d.get("reference")
     if ref is not None and (not isinstance(ref, str) or ref not in BURCKHARDT):
-        raise RoadError(f"{where}.reference: unknown surface {ref!r}; allowed: {', '.join(BURCKHARDT)}")
+        raise RoadError(f"{where}.reference", f"unknown surface {ref!r}; allowed: {', '.join(BURCKHARDT)}")
     if "checkerboard" in d:
         cb = d["checkerboard"]
         surfaces = cb.get("surfaces")
         if not isinstance(surfaces, list) or len(surfaces) != 2:
-            raise RoadError(f"{where}.checkerboard.surfaces: expected a list of two surfaces or scales")
+            raise RoadError(f"{where}.checkerboard.surfaces", "expected a list of two surfaces or scales")
         length = cb.get("length")
         if isinstance(length, bool) or not isinstance(length, (int, float)) or not length > 0:
-            raise RoadError(f"{where}.checkerboard.length: expected a length > 0 in metres, got {length!r}")
+            raise RoadError(f"{where}.checkerboard.length", f"expected a length > 0 in metres, got {length!r}")
         split = cb.get("split", True)
         if not isinstance(split, bool):
-            raise RoadError(f"{where}.checkerboard.split: expected true or false, got {split!r}")
+            raise RoadError(f"{where}.checkerboard.split", f"expected true or false, got {split!r}")
         start = cb.get("start", 0.0)
         a = _check_patch(surfaces[0], f"{where}.checkerboard.surfaces[0]")
         b = _check_patch(surfaces[1], f"{where}.checkerboard.surfaces[1]")
         return RoadMap(segments=(), checkerboard=Checkerboard(float(length), a, b, split, float(start))), ref
     segs_in = d.get("segments", [{"start": 0.0, "surface": MF_REFERENCE}])
     if not isinstance(segs_in, list) or not segs_in:
-        raise RoadError(f"{where}.segments: expected a non-empty list of tables")
+        raise RoadError(f"{where}.segments", "expected a non-empty list of tables")
     segs = []
     for i, s in enumerate(segs_in):
         w = f"{where}.segments[{i}]"
         if not isinstance(s, dict):
-            raise RoadError(f"{w}: expected a table like {{start = 0.0, surface = \"dry_asphalt\"}}")
+            raise RoadError(w, "expected a table like {start = 0.0, surface = \"dry_asphalt\"}")
         start = s.get("start", 0.0 if i == 0 else None)
         if isinstance(start, bool) or not isinstance(start, (int, float)):
-            raise RoadError(f"{w}.start: expected the x position in metres where the segment begins")
+            raise RoadError(f"{w}.start", "expected the x position in metres where the segment begins")
         if not -1e4 <= float(start) <= 1e4:  # also NaN, which every order comparison lets through
-            raise RoadError(f"{w}.start: {start!r} is out of range; allowed: -10000 <= start <= 10000 [m]")
+            raise RoadError(f"{w}.start", f"{start!r} is out of range; allowed: -10000 <= start <= 10000 [m]")
         if "surface" in s and ("left" in s or "right" in s):
-            raise RoadError(f"{w}: give either surface, or left and right, not both")
+            raise RoadError(w, "give either surface, or left and right, not both")
         if "surface" in s:
             left = right = _check_patch(s["surface"], f"{w}.surface")
         elif "left" in s and "right" in s:
             left = _check_patch(s["left"], f"{w}.left")
             right = _check_patch(s["right"], f"{w}.right")
         else:
-            raise RoadError(f"{w}: missing surface (or left and right)")
+            raise RoadError(w, "missing surface (or left and right)")
         segs.append(Segment(float(start), left, right))
     return RoadMap(segments=tuple(segs)), ref

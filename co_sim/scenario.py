@@ -81,6 +81,7 @@ import math
 import os
 import tomllib
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -89,7 +90,7 @@ import numpy as np
 from .layout import layout
 from .recording import FORMATS, Output, unmatched
 from .road import BURCKHARDT, SURFACE_IDS, TIRE_MODELS, RoadError, RoadMap, road_from_dict
-from .system import System, SystemError_, default_system_path, load_system
+from .system import System, SystemFileError, default_system_path, load_system, start_value
 
 Value = float | int | bool | str
 
@@ -97,16 +98,39 @@ ALGORITHMS = {"fuzzy": 1, "pid": 2, "threshold": 3, "sliding_mode": 4}
 
 
 class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names file, key and what is allowed."""
+    """A scenario that cannot be run; the message names file, key and what is allowed. An error about one
+    key also carries `file`, `key` and `reason` (what is wrong and what is allowed)."""
+
+    def __init__(self, message: str, file: Path | None = None, key: str | None = None,
+                 reason: str | None = None) -> None:
+        super().__init__(message)
+        self.file, self.key, self.reason = file, key, reason
+
+    @classmethod
+    def at(cls, file: Path, key: str, reason: str) -> ScenarioError:
+        return cls(f"{file}: key '{key}': {reason}", file, key, reason)
 
 
 # ---------------------------------------------------------------- schema
-NUM = "number"
+class Kind(Enum):
+    """What a scenario key holds; `_VALIDATORS` has the one check of each."""
+
+    NUMBER = "number"
+    INT = "int"
+    BOOL = "bool"
+    STR = "str"
+    LIST_STR = "list_str"           # file names
+    PATTERNS = "patterns"           # signal names or glob patterns
+    ALGORITHM = "algorithm"         # a name of ALGORITHMS or its number
+    SEGMENTS = "segments"           # [[road.segments]] tables
+    SURFACES = "surfaces"           # two surfaces or friction scales
+    FMU_VALUES = "fmu_values"       # "<component>.<variable>" = value
+    FMU_SCALES = "fmu_scales"       # "<component>.<variable>" = factor
 
 
 @dataclass(frozen=True)
 class Key:
-    kind: str                       # number | int | bool | str | list_str | algorithm | table
+    kind: Kind
     lo: float | None = None
     hi: float | None = None
     lo_open: bool = False
@@ -114,56 +138,56 @@ class Key:
 
 
 SCHEMA: dict[str, Any] = {
-    "name": Key("str"),
-    "description": Key("str"),
-    "include": Key("list_str"),
-    "system": Key("str"),
-    "v0_kmh": Key(NUM, 0.0, 300.0, lo_open=True, doc="km/h"),
+    "name": Key(Kind.STR),
+    "description": Key(Kind.STR),
+    "include": Key(Kind.LIST_STR),
+    "system": Key(Kind.STR),
+    "v0_kmh": Key(Kind.NUMBER, 0.0, 300.0, lo_open=True, doc="km/h"),
     "abs": {
-        "enabled": Key("bool"),
-        "algorithm": Key("algorithm"),
+        "enabled": Key(Kind.BOOL),
+        "algorithm": Key(Kind.ALGORITHM),
     },
     "driver": {
-        "pressure_bar": Key(NUM, 0.0, 250.0, doc="bar"),
-        "t_brake": Key(NUM, 0.0, 60.0, doc="s"),
-        "ramp_s": Key(NUM, 0.0, 10.0, doc="s"),
-        "steer_deg": Key(NUM, -45.0, 45.0, doc="deg"),
-        "steer_t0": Key(NUM, 0.0, 60.0, doc="s"),
-        "steer_ramp": Key(NUM, 0.0, 10.0, doc="s"),
-        "hold_speed": Key("bool"),
-        "mode": Key("int", 1, 2),
-        "track_file": Key("str"),
+        "pressure_bar": Key(Kind.NUMBER, 0.0, 250.0, doc="bar"),
+        "t_brake": Key(Kind.NUMBER, 0.0, 60.0, doc="s"),
+        "ramp_s": Key(Kind.NUMBER, 0.0, 10.0, doc="s"),
+        "steer_deg": Key(Kind.NUMBER, -45.0, 45.0, doc="deg"),
+        "steer_t0": Key(Kind.NUMBER, 0.0, 60.0, doc="s"),
+        "steer_ramp": Key(Kind.NUMBER, 0.0, 10.0, doc="s"),
+        "hold_speed": Key(Kind.BOOL),
+        "mode": Key(Kind.INT, 1, 2),
+        "track_file": Key(Kind.STR),
     },
     "road": {
-        "tire_model": Key("str"),
-        "reference": Key("str"),
-        "segments": Key("segments"),
+        "tire_model": Key(Kind.STR),
+        "reference": Key(Kind.STR),
+        "segments": Key(Kind.SEGMENTS),
         "checkerboard": {
-            "length": Key(NUM, 0.0, 1e4, lo_open=True, doc="m"),
-            "surfaces": Key("surfaces"),
-            "split": Key("bool"),
-            "start": Key(NUM, -1e4, 1e4, doc="m"),
+            "length": Key(Kind.NUMBER, 0.0, 1e4, lo_open=True, doc="m"),
+            "surfaces": Key(Kind.SURFACES),
+            "split": Key(Kind.BOOL),
+            "start": Key(Kind.NUMBER, -1e4, 1e4, doc="m"),
         },
     },
     "sensors": {
-        "accel_bias": Key(NUM, -20.0, 20.0, doc="m/s2"),
-        "accel_noise": Key(NUM, 0.0, 20.0, doc="m/s2"),
-        "seed": Key("int", 0, 2**32 - 1),
-        "wheel_speed_resolution": Key(NUM, 0.0, 50.0, doc="rad/s"),
-        "ecu_delay_samples": Key("int", 0, 100),
+        "accel_bias": Key(Kind.NUMBER, -20.0, 20.0, doc="m/s2"),
+        "accel_noise": Key(Kind.NUMBER, 0.0, 20.0, doc="m/s2"),
+        "seed": Key(Kind.INT, 0, 2**32 - 1),
+        "wheel_speed_resolution": Key(Kind.NUMBER, 0.0, 50.0, doc="rad/s"),
+        "ecu_delay_samples": Key(Kind.INT, 0, 100),
     },
     "stop": {
-        "v_min": Key(NUM, 0.0, 50.0, lo_open=True, doc="m/s"),
-        "t_max": Key(NUM, 0.0, 3600.0, lo_open=True, doc="s"),
-        "laps": Key("int", 1, 1000),
+        "v_min": Key(Kind.NUMBER, 0.0, 50.0, lo_open=True, doc="m/s"),
+        "t_max": Key(Kind.NUMBER, 0.0, 3600.0, lo_open=True, doc="s"),
+        "laps": Key(Kind.INT, 1, 1000),
     },
     "output": {
-        "signals": Key("patterns"),
-        "interval": Key(NUM, 0.0, 3600.0, lo_open=True, doc="s, a whole multiple of the step"),
-        "format": Key("str"),
+        "signals": Key(Kind.PATTERNS),
+        "interval": Key(Kind.NUMBER, 0.0, 3600.0, lo_open=True, doc="s, a whole multiple of the step"),
+        "format": Key(Kind.STR),
     },
-    "parameters": Key("fmu_values"),
-    "scale": Key("fmu_scales"),
+    "parameters": Key(Kind.FMU_VALUES),
+    "scale": Key(Kind.FMU_SCALES),
 }
 SEGMENT_KEYS = ("start", "surface", "left", "right")
 # keys given in other units than their FMU variable: (factor from the SI value, unit)
@@ -216,14 +240,6 @@ class Driver:
         if self.ramp <= 0.0 or t >= self.t_brake + self.ramp:
             return self.pressure
         return self.pressure * ((t - self.t_brake) / self.ramp)  # the Driver FMU's (mode 1) arithmetic
-
-    def p_master_array(self, t: np.ndarray) -> np.ndarray:
-        """p_master at many times (same values as p_master(t) one by one)."""
-        t = np.asarray(t, dtype=float)
-        if self.ramp <= 0.0:
-            return np.where(t < self.t_brake, 0.0, self.pressure)
-        ramp = self.pressure * ((t - self.t_brake) / self.ramp)
-        return np.where(t < self.t_brake, 0.0, np.where(t >= self.t_brake + self.ramp, self.pressure, ramp))
 
 
 @dataclass(frozen=True)
@@ -300,7 +316,7 @@ class _Checker:
         self.file = file
 
     def fail(self, key: str, msg: str) -> None:
-        raise ScenarioError(f"{self.file}: key '{key}': {msg}")
+        raise ScenarioError.at(self.file, key, msg)
 
     def table(self, d: dict, schema: dict, prefix: str) -> None:
         for k, v in d.items():
@@ -318,56 +334,85 @@ class _Checker:
                 self.value(v, spec, key)
 
     def value(self, v: object, k: Key, key: str) -> None:
-        if k.kind == NUM or k.kind == "int":
-            if k.kind == "int" and not (isinstance(v, int) and not isinstance(v, bool)):
-                self.fail(key, f"expected an integer, got {v!r}")
-            if not _is_num(v) or math.isnan(float(v)):
-                self.fail(key, f"expected a number, got {v!r}")
-            x = float(v)
-            bad = (k.lo is not None and (x < k.lo or (k.lo_open and x <= k.lo))) or (k.hi is not None and x > k.hi)
-            if bad:
-                self.fail(key, f"{v!r} is out of range; allowed: {_range_text(k)}")
-        elif k.kind == "bool":
-            if not isinstance(v, bool):
-                self.fail(key, f"expected true or false, got {v!r}")
-        elif k.kind == "str":
-            if not isinstance(v, str):
-                self.fail(key, f"expected a string, got {v!r}")
-        elif k.kind == "list_str":
-            if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
-                self.fail(key, "expected a list of file names")
-        elif k.kind == "patterns":
-            if not isinstance(v, list) or not v or not all(isinstance(x, str) and x for x in v):
-                self.fail(key, 'expected a non-empty list of signal names or glob patterns, e.g. '
-                               '["plant.v_*", "abs.u_valve_*"]')
-        elif k.kind == "algorithm":
-            ok = (isinstance(v, str) and v in ALGORITHMS) or (isinstance(v, int) and not isinstance(v, bool)
-                                                              and v in ALGORITHMS.values())
-            if not ok:
-                self.fail(key, f"unknown algorithm {v!r}; allowed: "
-                               + ", ".join(f"{n} ({i})" for n, i in ALGORITHMS.items()))
-        elif k.kind == "segments":
-            if not isinstance(v, list) or not v:
-                self.fail(key, "expected a non-empty list of tables {start = x, surface = ...}")
-            for i, s in enumerate(v):
-                if not isinstance(s, dict):
-                    self.fail(f"{key}[{i}]", "expected a table {start = x, surface = ...}")
-                for sk in s:
-                    if sk not in SEGMENT_KEYS:
-                        self.fail(f"{key}[{i}].{sk}", f"unknown key{_suggest(sk, SEGMENT_KEYS)}; "
-                                                      f"allowed here: {_allowed(SEGMENT_KEYS)}")
-        elif k.kind == "surfaces":
-            if not isinstance(v, list) or len(v) != 2:
-                self.fail(key, f"expected two surfaces (names: {_allowed(BURCKHARDT)}, or friction scales)")
-        elif k.kind in ("fmu_values", "fmu_scales"):
-            if not isinstance(v, dict):
-                self.fail(key, 'expected a table of "<component>.<variable>" = value')
+        _VALIDATORS[k.kind](self, v, k, key)
+
+
+def _check_number(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not _is_num(v) or math.isnan(float(v)):
+        c.fail(key, f"expected a number, got {v!r}")
+    x = float(v)
+    if (k.lo is not None and (x < k.lo or (k.lo_open and x <= k.lo))) or (k.hi is not None and x > k.hi):
+        c.fail(key, f"{v!r} is out of range; allowed: {_range_text(k)}")
+
+
+def _check_int(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not (isinstance(v, int) and not isinstance(v, bool)):
+        c.fail(key, f"expected an integer, got {v!r}")
+    _check_number(c, v, k, key)
+
+
+def _check_bool(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, bool):
+        c.fail(key, f"expected true or false, got {v!r}")
+
+
+def _check_str(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, str):
+        c.fail(key, f"expected a string, got {v!r}")
+
+
+def _check_list_str(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+        c.fail(key, "expected a list of file names")
+
+
+def _check_patterns(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, list) or not v or not all(isinstance(x, str) and x for x in v):
+        c.fail(key, 'expected a non-empty list of signal names or glob patterns, e.g. ["plant.v_*", "abs.u_valve_*"]')
+
+
+def _check_algorithm(c: _Checker, v: object, k: Key, key: str) -> None:
+    ok = (isinstance(v, str) and v in ALGORITHMS) or (isinstance(v, int) and not isinstance(v, bool)
+                                                      and v in ALGORITHMS.values())
+    if not ok:
+        c.fail(key, f"unknown algorithm {v!r}; allowed: " + ", ".join(f"{n} ({i})" for n, i in ALGORITHMS.items()))
+
+
+def _check_segments(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, list) or not v:
+        c.fail(key, "expected a non-empty list of tables {start = x, surface = ...}")
+    for i, s in enumerate(v):
+        if not isinstance(s, dict):
+            c.fail(f"{key}[{i}]", "expected a table {start = x, surface = ...}")
+        for sk in s:
+            if sk not in SEGMENT_KEYS:
+                c.fail(f"{key}[{i}].{sk}", f"unknown key{_suggest(sk, SEGMENT_KEYS)}; allowed here: "
+                                           f"{_allowed(SEGMENT_KEYS)}")
+
+
+def _check_surfaces(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, list) or len(v) != 2:
+        c.fail(key, f"expected two surfaces (names: {_allowed(BURCKHARDT)}, or friction scales)")
+
+
+def _check_fmu_table(c: _Checker, v: object, k: Key, key: str) -> None:
+    if not isinstance(v, dict):  # each entry is checked against the FMU once the system is loaded
+        c.fail(key, 'expected a table of "<component>.<variable>" = value')
+
+
+_VALIDATORS = {
+    Kind.NUMBER: _check_number, Kind.INT: _check_int, Kind.BOOL: _check_bool, Kind.STR: _check_str,
+    Kind.LIST_STR: _check_list_str, Kind.PATTERNS: _check_patterns, Kind.ALGORITHM: _check_algorithm,
+    Kind.SEGMENTS: _check_segments, Kind.SURFACES: _check_surfaces, Kind.FMU_VALUES: _check_fmu_table,
+    Kind.FMU_SCALES: _check_fmu_table,
+}
 
 
 def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
     if not path.is_file():
-        where = f"{referrer}: key '{key}': " if referrer else ""
-        raise ScenarioError(f"{where}file not found: {path}" if referrer else f"{path}: {key} file not found")
+        if referrer:
+            raise ScenarioError.at(referrer, key, f"file not found: {path}")
+        raise ScenarioError(f"{path}: {key} file not found")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -459,7 +504,8 @@ def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
         for part in parts[:-1]:
             d = d.setdefault(part, {})
             if not isinstance(d, dict):
-                raise ScenarioError(f"override '{dotted}': '{part}' is not a table")
+                reason = f"'{part}' is not a table"
+                raise ScenarioError(f"override '{dotted}': {reason}", key=dotted, reason=reason)
         d[parts[-1]] = value
     return out
 
@@ -478,7 +524,7 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
             c.fail("system", f"file not found: {sys_path} (build it with `make`, or give the path of an .ssp)")
         try:
             system = load_system(sys_path)
-        except SystemError_ as e:
+        except SystemFileError as e:
             c.fail("system", str(e))
     if "plant" not in system.components:
         c.fail("system", f"{system.path} has no component 'plant'; it has {_allowed(system.components)}")
@@ -546,7 +592,7 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
     try:
         road, reference = road_from_dict(rd)
     except RoadError as e:
-        raise ScenarioError(f"{path}: key '{str(e).split(':')[0]}': {':'.join(str(e).split(':')[1:]).strip()}") from e
+        raise ScenarioError.at(path, e.key, e.reason) from e
     tire_model = int(params["plant"].get("tire_model", 1))
     if tire_model == TIRE_MODELS["burckhardt"]:
         ref = reference or road.grippiest_surface() or "dry_asphalt"
@@ -670,7 +716,7 @@ def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, d
                 set_param(f"driver.{k}", "driver", var, math.radians(float(v)))
             elif k == "hold_speed":
                 if ("driver", var) not in explicit:
-                    set_param(f"driver.{k}", "driver", var, _start_value(comp, var) if v else 0.0)
+                    set_param(f"driver.{k}", "driver", var, start_value(comp, var) if v else 0.0)
             else:
                 set_param(f"driver.{k}", "driver", var, float(v))
         return None
@@ -680,7 +726,7 @@ def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, d
                                   "mode, track_file, or a parameter of the Driver FMU")
     # the SSP binds T_drive_max = 0 for the coasting brake test; a lap drives with the FMU's limit
     if ("driver", "T_drive_max") not in explicit and "T_drive_max" not in dr:
-        params["driver"]["T_drive_max"] = _start_value(comp, "T_drive_max")
+        params["driver"]["T_drive_max"] = start_value(comp, "T_drive_max")
     laps = int(laps) if laps is not None else 1
     if ("driver", "n_laps") not in explicit and "n_laps" not in dr:
         set_param("stop.laps", "driver", "n_laps", laps)
@@ -694,8 +740,3 @@ def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, d
         if not Path(track).is_file():
             c.fail("driver.track_file", f"no track_file given and the default {track} does not exist")
     return Lap(laps=laps, track_file=Path(track))
-
-
-def _start_value(comp, var: str) -> float:
-    sv = comp.variables[var]
-    return float(sv.start) if sv.start is not None else 0.0

@@ -24,7 +24,7 @@ Wiring (names are the FMU interface contract):
 The road friction inputs plant.mu_* are fed by the master from the road map.
 
 The system holds the driver whenever fmus/Driver.fmu exists. Its bindings make
-the SSP alone the default straight-line stop (issue 4): mode 1 (brake test),
+the SSP alone the default straight-line stop of scenarios/default.toml: mode 1 (brake test),
 v0 = plant.v0 = 100 km/h, a 100 bar master-pressure ramp over 0.1 s from
 t = 0.1 s, steering held at 0, and T_drive_max = 0 so that the car coasts
 before the brake (the master's straight-line stops have always coasted; the
@@ -47,6 +47,7 @@ from xml.sax.saxutils import quoteattr
 from fmpy import read_model_description
 
 from .results import atomic_write_bytes
+from .signals import COMMAND_SIGNALS, DRIVER_SIGNALS, IMU_SIGNALS, PLANT_TO_DRIVER, SENSOR_SIGNALS
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -55,13 +56,6 @@ NS = {
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
     "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
-WHEELS = ("fl", "fr", "rl", "rr")
-SENSOR_SIGNALS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS]
-IMU_SIGNALS = ["yaw_rate", "a_y"]  # wired when the controller has these inputs (issue 10)
-COMMAND_SIGNALS = [f"u_valve_{w}" for w in WHEELS]
-DRIVER_SIGNALS = {"p_master": ("plant", "abs"), "steer": ("plant", "abs"), "T_drive_rl": ("plant",),
-                  "T_drive_rr": ("plant",)}
-PLANT_TO_DRIVER = ("x", "y", "psi", "v_x", "s")
 V0_DEFAULT = 100.0 / 3.6
 # the straight-line stop of scenarios/default.toml, as driver mode 1 (see the module docstring)
 DRIVER_BINDINGS: dict[str, float | int] = {"mode": 1, "v0": V0_DEFAULT, "t_brake": 0.1, "p_brake": 100e5,
@@ -197,7 +191,7 @@ def default_connections(specs: Mapping[str, ComponentSpec]) -> list[Connection]:
     def link(a: str, av: str, b: str, bv: str) -> Connection:
         if have[a].get(av) != "output" or have[b].get(bv) != "input":
             raise ValueError(f"cannot connect {a}.{av} -> {b}.{bv}: the FMUs do not declare "
-                             f"that output and input (interface contract of issues 2 and 3)")
+                             f"that output and input (the wiring in co_sim/signals.py)")
         return Connection(a, av, b, bv)
 
     conns = [link("plant", s, "abs", s) for s in SENSOR_SIGNALS]

@@ -1,4 +1,4 @@
-"""`make bench` rows of the sweep (issue 13): throughput on a local cluster with 1 and 2 worker processes,
+"""`make bench` rows of the sweep: throughput on a local cluster with 1 and 2 worker processes,
 and what shipping the files to the workers costs per case of the default stop.
 
 Each measurement runs the sweep machinery as `co_sim sweep --scheduler` does (client, package upload, files

@@ -29,8 +29,8 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
 Value = float | int | bool | str
 
 
-class SystemError_(RuntimeError):
-    """The SSP file cannot be used (missing, invalid, references missing FMUs)."""
+class SystemFileError(RuntimeError):
+    """The SSP system file cannot be used (missing, invalid, references missing FMUs)."""
 
 
 @dataclass
@@ -69,6 +69,12 @@ class Component:
         return self.md.coSimulation.modelIdentifier
 
 
+def start_value(comp: Component, name: str) -> float:
+    """A numeric variable's start value as a float (0 when it declares none)."""
+    sv = comp.variables[name]
+    return float(sv.start) if sv.start is not None else 0.0
+
+
 @dataclass(frozen=True)
 class Link:
     src: str
@@ -90,16 +96,11 @@ class System:
     def variable(self, comp: str, var: str) -> ScalarVariable:
         return self.components[comp].variables[var]
 
-    def source_of(self, comp: str, var: str) -> Link | None:
-        for k in self.links:
-            if k.dst == comp and k.dst_var == var:
-                return k
-        return None
 
 
 def _convert(typ: str | None, text: str | None) -> Value:
     if text is None:
-        raise SystemError_(f"parameter value missing (type {typ})")
+        raise SystemFileError(f"parameter value missing (type {typ})")
     if typ == "Real":
         return float(text)
     if typ in ("Integer", "Enumeration"):
@@ -140,14 +141,14 @@ def load_system(path: str | os.PathLike) -> System:
     """Read the SSP (cached per process by path and mtime; FMUs extracted once)."""
     p = Path(path).resolve()
     if not p.is_file():
-        raise SystemError_(f"{path}: system file not found (build it with `make` or `python -m co_sim build-ssp`)")
+        raise SystemFileError(f"{path}: system file not found (build it with `make` or `python -m co_sim build-ssp`)")
     key = (str(p), p.stat().st_mtime)
     if key in _CACHE:
         return _CACHE[key]
     try:
         ssd = read_ssd(str(p), validate=True)
     except Exception as e:  # lxml/schema errors carry the detail
-        raise SystemError_(f"{path}: not a valid SSP 1.0 file: {e}") from e
+        raise SystemFileError(f"{path}: not a valid SSP 1.0 file: {e}") from e
     tmp = tempfile.mkdtemp(prefix="co_sim_ssp_")
     _TMPDIRS.append(tmp)
     comps: dict[str, Component] = {}
@@ -157,7 +158,7 @@ def load_system(path: str | os.PathLike) -> System:
             if not hasattr(el, "source") or el.source is None:
                 continue
             if el.source not in names:
-                raise SystemError_(f"{path}: component '{el.name}' refers to '{el.source}', not in the archive")
+                raise SystemFileError(f"{path}: component '{el.name}' refers to '{el.source}', not in the archive")
             fmu_file = Path(tmp) / el.name / Path(el.source).name
             fmu_file.parent.mkdir(parents=True)
             with zf.open(el.source) as src, open(fmu_file, "wb") as dst:
@@ -165,7 +166,7 @@ def load_system(path: str | os.PathLike) -> System:
             unzip = extract(str(fmu_file), unzipdir=str(Path(tmp) / el.name / "fmu"))
             md = read_model_description(str(unzip))
             if md.coSimulation is None:
-                raise SystemError_(f"{path}: component '{el.name}' ({el.source}) is not a co-simulation FMU")
+                raise SystemFileError(f"{path}: component '{el.name}' ({el.source}) is not a co-simulation FMU")
             comp = Component(el.name, el.source, str(unzip), md)
             known = comp.variables
             for b in el.parameterBindings:
@@ -173,7 +174,7 @@ def load_system(path: str | os.PathLike) -> System:
                     for prm in pset.parameters:
                         name = (b.prefix or "") + prm.name
                         if name not in known:
-                            raise SystemError_(f"{path}: parameter binding of '{el.name}' names '{name}', "
+                            raise SystemFileError(f"{path}: parameter binding of '{el.name}' names '{name}', "
                                                f"which {md.modelName} does not have")
                         comp.bindings[name] = _convert(prm.type, prm.value)
             comps[el.name] = comp
@@ -181,10 +182,10 @@ def load_system(path: str | os.PathLike) -> System:
     for c in ssd.system.connections:
         for elem, conn in ((c.startElement, c.startConnector), (c.endElement, c.endConnector)):
             if elem not in comps:
-                raise SystemError_(f"{path}: connection refers to element '{elem}', not a component "
+                raise SystemFileError(f"{path}: connection refers to element '{elem}', not a component "
                                    f"(system-level connectors are not supported)")
             if conn not in comps[elem].variables:
-                raise SystemError_(f"{path}: connection refers to '{elem}.{conn}', which does not exist")
+                raise SystemFileError(f"{path}: connection refers to '{elem}.{conn}', which does not exist")
         links.append(Link(c.startElement, c.startConnector, c.endElement, c.endConnector))
     start, stop, step = _default_experiment(p)
     system = System(p, ssd.name or p.stem, comps, links, start, stop, step)

@@ -1,4 +1,4 @@
-"""The targets of issue 10 (off the straight line), checked on the stability matrix.
+"""The ABS targets off the straight line, checked on the stability matrix.
 
 Every scenario runs once without ABS and once with ABS per algorithm (fuzzy, pid, threshold,
 sliding_mode); each ABS run is compared with the no-ABS run of the same scenario:

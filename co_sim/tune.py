@@ -59,7 +59,7 @@ def load_tune(path: str | os.PathLike) -> dict[str, Any]:
             try:
                 load_scenario(cases[0].scenario, overrides={**cases[0].overrides, f"parameters.{name}": float(x)})
             except ScenarioError as e:
-                reason = str(e).split("': ", 1)[-1]
+                reason = e.reason or str(e)
                 raise ScenarioError(f"{p}: key '{key}': bound {x!r}: {reason}") from None
     weights = {"distance": 1.0, "slip": 20.0, "lock": 50.0}
     wt = tu.get("weights", {})

@@ -68,9 +68,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # co_sim.road for the Burckhardt coefficients
 
 from co_sim.road import BURCKHARDT  # noqa: E402
+from co_sim.signals import WHEELS  # noqa: E402
 
 CONTROLLER_FMU = ROOT / "fmus" / "AbsController.fmu"
-WHEELS = ("fl", "fr", "rl", "rr")
 OPTIONAL_ZERO_INPUTS = ("yaw_rate", "a_y", "steer")  # set to 0 only if the model has them
 G = 9.81
 

@@ -1,4 +1,4 @@
-# Independent importers (issue 14, included by the Makefile): `make importers` builds the Modelica
+# Independent importers (included by the Makefile): `make importers` builds the Modelica
 # Association's fmusim (Reference-FMUs) and the FMU Compliance Checker with the FMI Library from the
 # source archives in $(IMPORTERS_SRC) (see its README.md), once, under build/importers/, and runs both
 # on every FMU (tests/importer_tools.py). `make test` calls it when that folder exists. Third-party

@@ -3,46 +3,28 @@ are captured, so tests can assert on what the FMU told the importer."""
 
 from __future__ import annotations
 
-from ctypes import byref
 from pathlib import Path
 
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import calloc, free
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy
+
+from co_sim.slave import FMU2NamedSlave
 
 
 class LoggedSlave:
-    """An instantiated FMU2Slave plus the list of (status, category, message) it logged."""
+    """An instantiated `co_sim.slave.FMU2NamedSlave` plus the list of (status, category, message) it logged."""
 
     def __init__(self, fmu: Path | str, name: str = "inst", unzip_dir: str | None = None,
                  logging_on: bool = True) -> None:
         self.md = read_model_description(str(fmu))
         self.unzip_dir = unzip_dir or extract(str(fmu))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.messages: list[tuple[int, str, str]] = []
-
-        def _log(_env, _name, status, category, message):  # noqa: ANN001
-            self.messages.append((status, category.decode(), message.decode()))
-
-        self._logger = fmi2CallbackLoggerTYPE(_log)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._logger
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self.callbacks))
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.slave.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
+        self.slave = FMU2NamedSlave(self.unzip_dir, self.md, name)
+        self.messages = self.slave.log
+        self.slave.instantiate(loggingOn=logging_on)
+        self.callbacks = self.slave.callbacks  # routed to `messages`, also for another instance given them
 
     def log_text(self) -> str:
-        return "\n".join(m for _, _, m in self.messages)
+        return self.slave.log_text()
 
     def initialize(self, tolerance: float | None = None, **start: float) -> None:
         self.slave.setupExperiment(tolerance=tolerance, startTime=0.0)
@@ -51,17 +33,7 @@ class LoggedSlave:
         self.slave.exitInitializationMode()
 
     def set(self, **values: float | int | bool | str) -> None:
-        types = {v.name: v.type for v in self.md.modelVariables}
-        for name, value in values.items():
-            t = types[name]
-            if t == "Real":
-                self.slave.setReal([self.vr[name]], [float(value)])
-            elif t == "Integer":
-                self.slave.setInteger([self.vr[name]], [int(value)])
-            elif t == "Boolean":
-                self.slave.setBoolean([self.vr[name]], [bool(value)])
-            else:
-                self.slave.setString([self.vr[name]], [str(value)])
+        self.slave.set_values(values)
 
     def real(self, *names: str) -> list[float]:
         return self.slave.getReal([self.vr[n] for n in names])

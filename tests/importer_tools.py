@@ -1,4 +1,4 @@
-"""`make importers`: two FMI tools nobody here wrote run every FMU (issue 14).
+"""`make importers`: two FMI tools nobody here wrote run every FMU.
 
 - the Modelica Association's `fmusim` (Reference-FMUs) runs each FMU's reference experiment (the FMU's own
   extra/org.fmi-standard.fmi-ls-ref: options, input CSV, SSV start values) and must reproduce the reference

@@ -30,7 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from plant_run import REPO, WHEELS, Plant, PlantFmu
+from co_sim.signals import WHEELS
+from plant_run import REPO, Plant, PlantFmu
 
 VALVES = [f"u_valve_{w}" for w in WHEELS]
 STATS = ("n_steps", "n_rhs", "n_jac", "n_reinit", "n_lsetups")  # the plant's own counters

@@ -11,21 +11,14 @@ import os
 import shutil
 import sys
 from collections.abc import Iterable, Sequence
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
+
+from co_sim.slave import FMU2NamedSlave
 
 REPO = Path(__file__).resolve().parent.parent
-WHEELS = ("fl", "fr", "rl", "rr")
 R25B_TIR = REPO / "src" / "plant_c" / "resources" / "Hoosier_18x7.5-10_R25B.tir"  # the plant's default tyre
 
 
@@ -53,60 +46,26 @@ class PlantFmu:
 
 
 class Plant:
-    """One plant instance stepped by hand (fmpy FMU2Slave), with its log captured."""
+    """One plant instance stepped by hand (a co_sim.slave.FMU2NamedSlave), with its log captured."""
 
     def __init__(self, fmu: PlantFmu, name: str = "plant", logging_on: bool = False) -> None:
-        from fmpy import calloc, free
-        from fmpy.logging import addLoggerProxy
-
         self.fmu = fmu
-        self.log: list[tuple[int, str, str]] = []
-        self._cb = fmi2CallbackFunctions()
-        self._cb.logger = fmi2CallbackLoggerTYPE(self._logger)
-        self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self._cb))
-        self.slave = FMU2Slave(
-            guid=fmu.md.guid,
-            unzipDirectory=fmu.dir,
-            modelIdentifier=fmu.md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        self.slave.instantiate(callbacks=self._cb, loggingOn=logging_on)
+        self.slave = FMU2NamedSlave(fmu.dir, fmu.md, name)
+        self.log = self.slave.log
+        self.slave.instantiate(loggingOn=logging_on)
         self.t = 0.0
 
-    def _logger(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
-        self.log.append((int(status), category.decode(errors="replace"), message.decode(errors="replace")))
-
     def messages(self) -> str:
-        return "\n".join(m for _, _, m in self.log)
+        return self.slave.log_text()
 
     def vr(self, names: Iterable[str]) -> list[int]:
-        return [self.fmu.vars[n].valueReference for n in names]
+        return [self.slave.vr(n) for n in names]
 
     def set(self, **values: float | int | str) -> None:
-        for name, value in values.items():
-            v = self.fmu.vars[name]
-            if v.type == "Real":
-                self.slave.setReal([v.valueReference], [float(value)])
-            elif v.type in ("Integer", "Enumeration"):
-                self.slave.setInteger([v.valueReference], [int(value)])
-            elif v.type == "Boolean":
-                self.slave.setBoolean([v.valueReference], [bool(value)])
-            else:
-                self.slave.setString([v.valueReference], [str(value)])
+        self.slave.set_values(values)
 
     def get(self, *names: str) -> list[float]:
-        out: list[float] = []
-        for name in names:
-            v = self.fmu.vars[name]
-            if v.type == "Real":
-                out.append(self.slave.getReal([v.valueReference])[0])
-            elif v.type == "Boolean":
-                out.append(float(self.slave.getBoolean([v.valueReference])[0]))
-            else:
-                out.append(float(self.slave.getInteger([v.valueReference])[0]))
-        return out
+        return self.slave.get(*names)
 
     def init(self, tolerance: float | None = None, **params: float | int | str) -> None:
         self.slave.setupExperiment(tolerance=tolerance, startTime=0.0)

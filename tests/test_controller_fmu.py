@@ -19,6 +19,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from test_controller_lib import Core
 
+from co_sim.signals import WHEELS
 from fmi_helpers import LoggedSlave, check_serialized_state
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,7 +27,6 @@ FMU = ROOT / "fmus" / "AbsController.fmu"
 FMI_HEADERS = Path(os.path.dirname(fmpy.__file__)) / "c-code"
 R = 0.229
 BAR = 1e5
-WHEELS = ("fl", "fr", "rl", "rr")
 OUTPUTS = (
     [f"u_valve_{w}" for w in WHEELS] + ["v_ref"] + [f"slip_est_{w}" for w in WHEELS] + [f"p_ref_{w}" for w in WHEELS]
 )

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import pytest
 
+from co_sim.signals import WHEELS
 from fmi_helpers import LoggedSlave
 from fmu_build import ROOT
 
 FMU = ROOT / "fmus" / "AbsController.fmu"
 R = 0.229  # the controller's r_wheel
-WHEELS = ("fl", "fr", "rl", "rr")
 V0 = 100.0 / 3.6
 
 

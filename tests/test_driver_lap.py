@@ -17,11 +17,11 @@ import pytest
 from co_sim import master
 from co_sim.kpi import read_track
 from co_sim.scenario import load_scenario
+from co_sim.signals import WHEELS
 from co_sim.system import default_system_path, load_system
 
 ROOT = Path(__file__).resolve().parents[1]
 SSP = default_system_path()
-WHEELS = ("fl", "fr", "rl", "rr")
 
 
 def _has_driver() -> bool:
@@ -88,7 +88,7 @@ def test_wet_lap_locks_without_abs_and_not_with_it(wet):
         assert float(np.sum(np.diff(sig["time"])[locked[:-1]])) == pytest.approx(k["wheel_lock_time_s"], abs=1e-9)
     assert k_a["lap_completed"] and not k_a["off_track"]
     assert k_n["abs_active_time_s"] == 0.0 and k_a["abs_active_time_s"] > 0.0
-    # issue 10: the lap with ABS is no slower than without (the driver brakes to the apex speed, so the
+    # the lap with ABS is no slower than without (the driver brakes to the apex speed, so the
     # better brake does not end up slower at the apex)
     assert k_a["lap_time_s"] <= k_n["lap_time_s"]
 

@@ -276,6 +276,21 @@ def test_state_restored_in_another_process(fmu: Path, tmp_path: Path) -> None:
     assert eval(out.stdout.strip().splitlines()[-1]) == expected
 
 
+def test_each_instance_keeps_its_own_log(fmu: Path) -> None:
+    # fmpy's logger proxy has one global target: co_sim.slave routes the messages by componentEnvironment
+    a, b = LoggedSlave(fmu, "a"), LoggedSlave(fmu, "b")
+    nb = len(b.messages)
+    with pytest.raises(FMICallException):
+        a.set(k=20.0)
+    assert "variable 'k'" in a.log_text() and len(b.messages) == nb
+    na = len(a.messages)
+    with pytest.raises(FMICallException):
+        b.set(k=-1.0)
+    assert "variable 'k'" in b.log_text() and len(a.messages) == na
+    a.free()
+    b.free()
+
+
 def test_instances_are_independent_and_reset_repeats(fmu: Path) -> None:
     a, b = LoggedSlave(fmu, "a"), LoggedSlave(fmu, "b")
     a.initialize(k=1.0)

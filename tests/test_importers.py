@@ -146,7 +146,7 @@ def test_ssp_alone_expresses_the_default_scenario(runs):
 @pytest.mark.parametrize("importer", list(IMPORTERS))
 def test_default_stop_agrees_with_master_at_same_schedule(runs, importer: str):
     res, ref = common(_result(runs, importer), runs["master_delay1"][1:])
-    # The controller reads the yaw rate and lateral acceleration (issue 10): lateral signals that are
+    # The controller reads the yaw rate and lateral acceleration (braking in a turn): lateral signals that are
     # round-off-sized in this straight stop and differ between the importers' and the master's floating-point
     # paths; through the rear re-anchoring that moves a rear pressure cycle by a sample now and then.
     frac = outlier_fractions(res, ref, PHYSICAL)

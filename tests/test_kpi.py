@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from co_sim.kpi import KPI_NAMES, REQUIRED_SIGNALS, KpiError, compute_kpis, format_table, jsonable
+from co_sim.signals import WHEELS
 
-WHEELS = ("fl", "fr", "rl", "rr")
 DT = 1e-3
 
 

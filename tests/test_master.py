@@ -8,11 +8,11 @@ import pytest
 from co_sim import master
 from co_sim.master import SimulationError, run
 from co_sim.scenario import load_scenario
+from co_sim.signals import WHEELS
 from co_sim.system import default_system_path, load_system
 
 ROOT = Path(__file__).resolve().parent.parent
 SSP = default_system_path()
-WHEELS = ("fl", "fr", "rl", "rr")
 BASE = f'system = "{SSP}"\nv0_kmh = {{v0}}\n[road]\ntire_model = "mf"\n[driver]\nt_brake = 0.05\n'
 
 
@@ -94,7 +94,6 @@ def test_fresh_and_reused_instances_give_identical_runs(tmp_path, system, plain)
     c = run(s)                          # fresh instance
     for r in (a, b, c):
         np.testing.assert_array_equal(r.data.view(np.float64), plain.data.view(np.float64))
-    master.release_instances()
 
 
 def test_solver_failure_names_fmu_time_and_log_and_frees_instances(tmp_path, system):

@@ -16,12 +16,12 @@ import pytest
 from co_sim.master import run
 from co_sim.results import write_run
 from co_sim.scenario import load_scenario
+from co_sim.signals import WHEELS
 from co_sim.system import default_system_path, load_system
 
 ROOT = Path(__file__).resolve().parent.parent
 SSP = default_system_path()
 SCEN = ROOT / "scenarios"
-WHEELS = ("fl", "fr", "rl", "rr")
 CASES = {"dry": "dry_asphalt.toml", "wet": "wet_asphalt.toml", "snow": "snow.toml", "split": "split_mu.toml"}
 
 
@@ -42,7 +42,7 @@ def first_index(cond, start=0):
 
 
 def recompute(sig, v_stop=0.1):
-    """The KPI definitions of issue 4, written out again with loops and np.trapezoid."""
+    """The KPI definitions of co_sim/kpi.py, written out again with loops and np.trapezoid."""
     t, v = sig["time"], np.hypot(sig["plant.v_x"], sig["plant.v_y"])
     v0 = v[0]
     on = first_index(sig["plant.p_master"] > 0) or 0

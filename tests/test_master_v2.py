@@ -1,4 +1,4 @@
-"""Master v2 (issue 12): the compiled loop against the Python reference, streamed results, [output]."""
+"""Master v2: the compiled loop against the Python reference, streamed results, [output]."""
 
 import json
 import os

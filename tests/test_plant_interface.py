@@ -1,4 +1,4 @@
-"""The VehiclePlant interface contract of issue 2: names, causalities, units, capability
+"""The VehiclePlant interface contract: names, causalities, units, capability
 flags, and parameter start values equal to the physics modules' own defaults."""
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from plant_run import REPO, WHEELS, plant_fmu_path
+from co_sim.signals import WHEELS
+from plant_run import REPO, plant_fmu_path
 
 W = WHEELS
 INPUTS = {"p_master": "Pa", "steer": "rad", "T_drive_rl": "N.m", "T_drive_rr": "N.m",

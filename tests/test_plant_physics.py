@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from co_sim.signals import WHEELS
 from co_sim.tire import mf as tire_mf
-from plant_run import R25B_TIR, WHEELS, Plant, PlantFmu, simulate
+from plant_run import R25B_TIR, Plant, PlantFmu, simulate
 
 
 def par(fmu: PlantFmu, *names: str) -> list[float]:
@@ -166,7 +167,7 @@ def test_mf_peak_outputs_match_numpy(fmu: PlantFmu) -> None:
         mu_ref, slip_ref = mf_peak(c, fz, lmux * mu_r, mu_r**q)
         assert abs(r[f"mu_peak_{w}"][-1] - mu_ref) < 1e-5 * mu_ref
         assert abs(r[f"slip_peak_{w}"][-1] - slip_ref) < 2e-4
-    # the scaled R25B peaks near 1.6 (issue 2) at these loads; the road scale multiplies it
+    # the scaled R25B peaks near 1.6 at these loads; the road scale multiplies it
     assert 1.5 < r["mu_peak_fl"][-1] < 1.9
     assert abs(r["mu_peak_rr"][-1] / r["mu_peak_rl"][-1] - 0.5) < 0.02
 

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plant_run import REPO, WHEELS, Plant, PlantFmu
+from co_sim.signals import WHEELS
+from plant_run import REPO, Plant, PlantFmu
 
 OUT = ["v_x", "s", "a_x", "pitch"] + [f"{q}_{w}" for q in ("omega", "p", "Fx", "Fz", "slip") for w in WHEELS]
 STATS = ["n_steps", "n_rhs", "n_jac", "n_reinit", "n_roots"]

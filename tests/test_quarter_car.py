@@ -113,8 +113,8 @@ def test_abs_fault_recorded_iff_the_model_has_it(abs_dry: RigResult):
 
 def test_accelerometer_bias_falls_back_to_plain_braking(no_abs_dry: RigResult):
     """+0.5 m/s2 of accelerometer bias and a rig that cannot release a rear wheel for re-anchoring: the
-    estimate drifts high and the controller would keep the brake released (before issue 10: 78.5 m, not
-    stopped after 8 s). The plausibility monitor must see it within 0.5 s of the brake being released
+    estimate drifts high and the controller would keep the brake released (an earlier controller:
+    78.5 m, not stopped after 8 s). The plausibility monitor must see it within 0.5 s of the brake being released
     below 10 % of the driver's demand, and the stop must then be within 10 % of plain braking."""
     res = run(RigParams(ax_bias=0.5, t_max=8.0))
     k = res.kpi

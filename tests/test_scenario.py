@@ -6,7 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from co_sim.scenario import ScenarioError, load_scenario
@@ -219,14 +218,6 @@ def test_bad_scenarios_leave_earlier_output_intact(tmp_path):
     assert r.returncode == 2 and 'parameters."plant.tire_file"' in r.stderr, (r.stdout, r.stderr)
     assert "VehiclePlant FMU" in r.stderr and "broken.tir" in r.stderr
     assert digest(out) == before
-
-
-def test_driver_ramp_array_equals_pointwise():
-    from co_sim.scenario import Driver
-
-    t = np.linspace(0.0, 1.0, 1001)
-    for d in (Driver(100e5, 0.1, 0.1), Driver(50e5, 0.0, 0.0), Driver(80e5, 0.2, 0.05)):
-        np.testing.assert_array_equal(d.p_master_array(t), [d.p_master(float(x)) for x in t])
 
 
 def test_steering_ramp_keys_reach_the_driver(tmp_path, system):

@@ -34,7 +34,7 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
 HAS_DRIVER = (FMUS / "Driver.fmu").is_file()
 FMU_FILES = {"plant": "VehiclePlant.fmu", "abs": "AbsController.fmu", "driver": "Driver.fmu"}
 COMPONENTS = {"plant", "abs", "driver"} if HAS_DRIVER else {"plant", "abs"}
-# the wiring of issues 4 and 5, written out here
+# the wiring of co_sim/signals.py and the driver, written out here
 WIRING = ({("plant", s, "abs", s) for s in ["omega_fl", "omega_fr", "omega_rl", "omega_rr", "a_x",
                                            "p_fl", "p_fr", "p_rl", "p_rr"]}
           | {("abs", f"u_valve_{w}", "plant", f"u_valve_{w}") for w in ("fl", "fr", "rl", "rr")}

@@ -1,10 +1,10 @@
-"""Braking in a steady turn (issue 10): 100 km/h on dry asphalt, MF tyre, 100 bar, the steering held from t = 0
+"""Braking in a steady turn: 100 km/h on dry asphalt, MF tyre, 100 bar, the steering held from t = 0
 at a few degrees (the car near or beyond its lateral limit when the brake comes on at 0.1 s).
 
 The reference is the same stop without ABS (every wheel locks and the car slides on with the yaw it had).
 With ABS the stop must be no more than 0.5 % longer, the yaw deviation from the steering's neutral-steer
 yaw reference (co_sim.kpi) no more than 1 degree larger, no wheel may lock above 2 m/s, and the
-plausibility monitor must stay quiet. Before issue 10 every algorithm spun the car at 2 and 3 degrees
+plausibility monitor must stay quiet. An earlier controller spun the car with every algorithm at 2 and 3 degrees
 (130-190 degrees of yaw, 62-83 m); the threshold algorithm held only up to 1 degree until its build rate
 and -a threshold learnt about the car's own deceleration and a raised slip target.
 """

@@ -1,4 +1,4 @@
-"""Sweeps a team can run on its own cluster (issue 13): a real scheduler and two worker processes that cannot
+"""Sweeps a team can run on its own cluster: a real scheduler and two worker processes that cannot
 read the client's files, exact reruns after editing an included file, a tyre file and the SSP, a case that
 hangs inside an FMU call, Ctrl-C, and the HTML report in headless Chromium."""
 

@@ -1,5 +1,5 @@
-"""co_sim.targets: classification and the issue 10 rules on hand-made KPIs, the section splice, and one smoke run
-of the whole tool on two scenarios (the full matrix is `make targets`, not part of `make test`)."""
+"""co_sim.targets: classification and the off-straight-line rules on hand-made KPIs, the section splice, and one
+smoke run of the whole tool on two scenarios (the full matrix is `make targets`, not part of `make test`)."""
 
 from pathlib import Path
 

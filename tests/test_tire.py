@@ -595,7 +595,7 @@ def test_bad_tir_missing_required_key(lib: ct.CDLL, tmp_path: Path) -> None:
 
 
 def test_bad_tir_wrong_fittyp(lib: ct.CDLL, tmp_path: Path) -> None:
-    """An unsupported FITTYP names what it found and every supported format (issue 11)."""
+    """An unsupported FITTYP names what it found and every supported format."""
     text = R25B.read_text()
     n = _line_of(text, "FITTYP")
     p = _write(tmp_path, "mf4.tir", re.sub(r"FITTYP(\s*)= 61", r"FITTYP\1= 4", text))

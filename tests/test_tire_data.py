@@ -1,4 +1,4 @@
-"""Issue 11: the tyre data toolkit (co_sim/tire) and the fitted tyre models in the plant.
+"""The tyre data toolkit (co_sim/tire) and the fitted tyre models in the plant.
 
 Synthetic run files in the TTC layouts are generated from a known tyre (the shipped Hoosier R25B
 MF 6.1 file) with TTC-like sweeps, camber and pressure steps, warm-up, load transitions, noise and
@@ -374,7 +374,7 @@ def test_tir_format_variants_and_refusals(lib: ct.CDLL, tmp_path: Path) -> None:
                                                                             r"UNLOADED_RADIUS\1= 400 ", mm)))
     rc, mf, err = load(lib, p)
     assert rc == 0 and mf.UNLOADED_RADIUS == pytest.approx(0.4) and mf.LONGVL == pytest.approx(15.0), err
-    p.write_text(mm)  # 0.4 mm and 15 mm/s: implausible once in SI, refused (issue 15's ranges)
+    p.write_text(mm)  # 0.4 mm and 15 mm/s: implausible once in SI, refused (the reader's plausible ranges)
     rc, _, err = load(lib, p)
     assert rc == -1 and "plausible range" in err and "SI units" in err
     p.write_text(re.sub(r"FITTYP(\s*)=\s*6 ", "$", src))

@@ -40,10 +40,10 @@ def plant_step_cost(ov: dict, reps: int = 3) -> tuple[float, dict]:
     """(CPU seconds per 1 ms step of the plant alone, KPIs): the default ABS stop with this tyre is
     run in the closed loop once, then its plant inputs are replayed to a fresh plant instance."""
     from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
 
     from ..master import run
     from ..scenario import load_scenario
+    from ..slave import FMU2NamedSlave
 
     scn = load_scenario(DEFAULT, overrides=ov)
     res = run(scn)
@@ -53,26 +53,16 @@ def plant_step_cost(ov: dict, reps: int = 3) -> tuple[float, dict]:
     h = float(np.median(np.diff(t)))
     fmu_path = str(ROOT / "fmus" / "VehiclePlant.fmu")
     md = read_model_description(fmu_path)
-    var = {v.name: v for v in md.modelVariables}
-    vr = {n: v.valueReference for n, v in var.items()}
+    vr = {v.name: v.valueReference for v in md.modelVariables}
     unzip = extract(fmu_path)
     best = np.inf
     try:
         for _ in range(reps):
-            f = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="VehiclePlant", instanceName="bench")
+            f = FMU2NamedSlave(unzip, md, "bench")
             f.instantiate()
             f.setupExperiment(startTime=0.0)
             f.enterInitializationMode()
-            for name, val in scn.parameters["plant"].items():  # the scenario's parameters, as the master sets them
-                typ = var[name].type
-                if typ == "Real":
-                    f.setReal([vr[name]], [float(val)])
-                elif typ in ("Integer", "Enumeration"):
-                    f.setInteger([vr[name]], [int(val)])
-                elif typ == "Boolean":
-                    f.setBoolean([vr[name]], [bool(val)])
-                else:
-                    f.setString([vr[name]], [str(val)])
+            f.set_values(scn.parameters["plant"])  # the scenario's parameters
             f.exitInitializationMode()
             n = len(PLANT_INPUTS)
             vra = (ctypes.c_uint * n)(*[vr[p] for p in PLANT_INPUTS])

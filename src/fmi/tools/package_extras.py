@@ -8,9 +8,10 @@
           extra/org.fmi-standard.fmi-ls-ref/{fmi-ls-manifest.xml, experiments.xml,
               <id>_ref.csv, <id>_ref.opt, <id>_in.csv (when the model has inputs),
               <id>_ref.ssv (when the experiment sets parameters)}
-        The reference result comes from this file's own ctypes driver of the unzipped
-        binary (not fmpy's simulate_fmu), with the fmi-cross-check input rules: Real
-        continuous inputs interpolate linearly between rows, discrete ones hold.
+        The reference result comes from this file's own driver of the unzipped binary
+        (co_sim.slave on fmpy's FMU2Slave, not fmpy's simulate_fmu), with the
+        fmi-cross-check input rules: Real continuous inputs interpolate linearly
+        between rows, discrete ones hold.
 
     package_extras.py cross-check [--fmus DIR] [--out DIR]
         Copies each built FMU and its reference files into
@@ -22,7 +23,6 @@ Model folders are found by `model_identifier` in src/*/doc/reference.toml.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import hashlib
 import html
 import math
@@ -36,6 +36,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+
+from co_sim.slave import FMU2NamedSlave  # the one FMU wrapper (co_sim is installed into .venv by `make`)
 
 ROOT = Path(__file__).resolve().parents[3]
 LS_DIR = "extra/org.fmi-standard.fmi-ls-ref"
@@ -170,107 +173,55 @@ def input_values(ex: Experiment, md, t: float) -> dict[str, float]:
     return out
 
 
-# ------------------------------------------------------------------ reference run (ctypes)
-_LOGGER_T = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
-_ALLOC_T = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t)
-_FREE_T = ctypes.CFUNCTYPE(None, ctypes.c_void_p)
-_STEP_T = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int)
-
-
-class _Callbacks(ctypes.Structure):
-    _fields_ = [("logger", _LOGGER_T), ("allocateMemory", _ALLOC_T), ("freeMemory", _FREE_T),
-                ("stepFinished", _STEP_T), ("componentEnvironment", ctypes.c_void_p)]
-
-
-_libc = ctypes.CDLL(None)
-_libc.calloc.restype = ctypes.c_void_p
-_libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
-_libc.free.argtypes = [ctypes.c_void_p]
-
-
+# ------------------------------------------------------------------ reference run
 def reference_run(fmu_dir: Path, md, ex: Experiment) -> tuple[list[str], np.ndarray]:
     """Drive binaries/linux64/<id>.so in fmu_dir through the experiment; rows = output times."""
     model = md.coSimulation.modelIdentifier
     so = fmu_dir / "binaries" / "linux64" / f"{model}.so"
-    lib = ctypes.CDLL(str(so.resolve()))
-    P, D, N, S = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_size_t
+    slave = FMU2NamedSlave(fmu_dir, md, "reference")
 
-    def fn(name: str, args: list, res: type = ctypes.c_int) -> ctypes._CFuncPtr:
-        f = getattr(lib, name)
-        f.argtypes, f.restype = args, res
-        return f
+    def log_tail() -> str:
+        return "; ".join(f"[{st}] {m}" for st, _, m in list(slave.log)[-5:])
 
-    inst = fn("fmi2Instantiate", [ctypes.c_char_p, N, ctypes.c_char_p, ctypes.c_char_p, P, N, N], P)
-    free = fn("fmi2FreeInstance", [P], None)
-    setup = fn("fmi2SetupExperiment", [P, N, D, D, N, D])
-    enter, exit_, term = fn("fmi2EnterInitializationMode", [P]), fn("fmi2ExitInitializationMode", [P]), \
-        fn("fmi2Terminate", [P])
-    get = {"Real": fn("fmi2GetReal", [P, P, S, P]), "Integer": fn("fmi2GetInteger", [P, P, S, P]),
-           "Boolean": fn("fmi2GetBoolean", [P, P, S, P])}
-    setf = {"Real": fn("fmi2SetReal", [P, P, S, P]), "Integer": fn("fmi2SetInteger", [P, P, S, P]),
-            "Boolean": fn("fmi2SetBoolean", [P, P, S, P]), "String": fn("fmi2SetString", [P, P, S, P])}
-    do_step = fn("fmi2DoStep", [P, D, D, N])
-    log: list[str] = []
+    try:
+        slave.instantiate()
+    except Exception:  # fmpy: "Failed to instantiate model"
+        raise ExtrasError(f"{so}: fmi2Instantiate failed: {log_tail()}") from None
 
-    def logger(env, name, status, category, message) -> None:
-        log.append(f"[{status}] {(message or b'').decode('utf-8', 'replace')}")
-
-    cb = _Callbacks(_LOGGER_T(logger), _ALLOC_T(lambda n, s: _libc.calloc(n, s)), _FREE_T(lambda p: _libc.free(p)),
-                    _STEP_T(0), None)
-    by_name = {v.name: v for v in md.modelVariables}
-    uri = (fmu_dir / "resources").resolve().as_uri() if (fmu_dir / "resources").is_dir() else ""
-    c = inst(b"reference", 1, md.guid.encode(), uri.encode(), ctypes.addressof(cb), 0, 0)
-    if not c:
-        raise ExtrasError(f"{so}: fmi2Instantiate failed: {'; '.join(log[-5:])}")
-
-    def check(call: str, st: int, t: float | None = None) -> None:
-        if st > 1:
+    def checked(call: str, f, *args: object, t: float | None = None) -> object:
+        try:
+            return f(*args)
+        except FMICallException as e:
             when = f" at t = {t:g} s" if t is not None else ""
-            raise ExtrasError(f"{model}: reference run ({ex.path}): {call} returned {st}{when}: {'; '.join(log[-5:])}")
+            raise ExtrasError(f"{model}: reference run ({ex.path}): {call} returned {e.status}{when}: "
+                              f"{log_tail()}") from None
 
-    def set_value(name: str, value: object) -> None:
-        v = by_name[name]
-        vr = (ctypes.c_uint * 1)(v.valueReference)
-        if v.type == "Real":
-            buf = (ctypes.c_double * 1)(float(value))
-        elif v.type == "String":
-            buf = (ctypes.c_char_p * 1)(str(value).encode())
-        else:
-            buf = (ctypes.c_int * 1)(int(value))
-        check(f"setting {name}", setf[v.type](c, vr, 1, buf))
+    def set_inputs(values: dict[str, object]) -> None:
+        for name, value in values.items():
+            checked(f"setting {name}", slave.set_value, name, value)
 
     def read(names: list[str]) -> list[float]:
-        out = []
-        for name in names:
-            v = by_name[name]
-            vr = (ctypes.c_uint * 1)(v.valueReference)
-            buf = (ctypes.c_double * 1)() if v.type == "Real" else (ctypes.c_int * 1)()
-            check(f"reading {name}", get[v.type](c, vr, 1, buf))
-            out.append(float(buf[0]))
-        return out
+        return [checked(f"reading {name}", slave.get_value, name) for name in names]
 
     rows: list[list[float]] = []
     n = int(round((ex.stop - ex.start) / ex.step))
     every = int(round(ex.output_interval / ex.step))
     try:
-        check("fmi2SetupExperiment", setup(c, 1, ex.rel_tol, ex.start, 1, ex.stop))
-        for name, value in ex.parameters.items():
-            set_value(name, value)
-        check("fmi2EnterInitializationMode", enter(c))
-        for name, value in input_values(ex, md, ex.start).items():
-            set_value(name, value)
-        check("fmi2ExitInitializationMode", exit_(c))
+        checked("fmi2SetupExperiment", slave.setupExperiment, ex.rel_tol, ex.start, ex.stop)
+        set_inputs(ex.parameters)
+        checked("fmi2EnterInitializationMode", slave.enterInitializationMode)
+        set_inputs(input_values(ex, md, ex.start))
+        checked("fmi2ExitInitializationMode", slave.exitInitializationMode)
         rows.append([ex.start] + read(ex.outputs))
         for k in range(n):
             t = ex.start + k * ex.step  # as fmpy: t_k = t0 + k h, not accumulated
-            for name, value in input_values(ex, md, t).items():
-                set_value(name, value)
-            check("fmi2DoStep", do_step(c, t, (ex.start + (k + 1) * ex.step) - t, 1), t)
+            set_inputs(input_values(ex, md, t))
+            checked("fmi2DoStep", slave.doStep, t, (ex.start + (k + 1) * ex.step) - t, t=t)
             if (k + 1) % every == 0 or k + 1 == n:
                 rows.append([ex.start + (k + 1) * ex.step] + read(ex.outputs))
-        check("fmi2Terminate", term(c))
+        checked("fmi2Terminate", slave.terminate)
     finally:
-        free(c)
+        slave.freeInstance()
     return ["time"] + ex.outputs, np.array(rows)
 
 
@@ -431,10 +382,10 @@ def ls_ref_html(md, ex: Experiment) -> str:
 every related file with its role and SHA3-256 checksum; <code>experiments.xml</code> describes one experiment
 ({html.escape(ex.title)}) with its stimuli and reference result. The same files, renamed by the fmi-cross-check
 rules, are <code>{md.modelName}_ref.csv</code>, <code>_ref.opt</code> and <code>_in.csv</code>.</p>
-<p>The reference result was computed by the project's own ctypes driver of the linux64 binary (not by an
-importing tool). Expect an importer to match it within the fmi-cross-check band (10 % of each signal's range,
-20 of 1000 samples in time); running the FMU alone with the given inputs and tolerance reproduces it to
-rounding. <a href="index.html">Model documentation</a>.</p>
+<p>The reference result was computed by the project's own driver of the linux64 binary (fmpy's FMU2Slave
+calls, not an importing tool's simulation loop). Expect an importer to match it within the fmi-cross-check
+band (10 % of each signal's range, 20 of 1000 samples in time); running the FMU alone with the given inputs
+and tolerance reproduces it to rounding. <a href="index.html">Model documentation</a>.</p>
 </body></html>
 """
 
