@@ -1,7 +1,7 @@
 """One co-simulation FMU as the master uses it: a `slave.FMU2NamedSlave` plus raw FMI calls for the loop.
 
 The FMU2NamedSlave (fmpy's FMU2Slave) loads the binary, instantiates the FMU with its log routed
-here and sets parameters by name; the initialisation and the step loop call the
+into `FmuInstance.log` and sets parameters by name; the initialisation and the step loop call the
 binary's functions through ctypes handles that take preallocated buffers and return
 the status (fmpy's own methods build lists and raise on each call). A failing call
 becomes a SimulationError naming the FMU, the call, the status, the time and the log.

@@ -1,7 +1,8 @@
 """One FMU instance on fmpy's FMU2Slave, addressed by variable name, its log captured.
 
 Every Python caller that drives an FMU (the master's FmuInstance, the reference run of
-src/fmi/tools/package_extras.py, the test helpers and the bench's bare loops) builds on
+src/fmi/tools/package_extras.py, the test helpers, the bench's bare loops and the tyre
+comparison's plant replay) builds on
 `FMU2NamedSlave`, so the set-by-type switch and the log routing exist once.
 
 fmpy's native logger proxy formats the variadic message but keeps one global target
@@ -20,6 +21,7 @@ from pathlib import Path
 
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as _fmpy_callbacks
+from fmpy.model_description import ModelDescription
 
 STATUS = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending"]
 LogEntry = tuple[int, str, str]   # (status, category, message)
@@ -66,7 +68,7 @@ class FMU2NamedSlave(FMU2Slave):  # fmpy loads the fmi2* functions only for a cl
     Failing calls raise fmpy's FMICallException (with `.function` and `.status`); `log` holds
     every message the instance logged."""
 
-    def __init__(self, unzip_dir: str | Path, md, name: str = "inst",  # md: fmpy's ModelDescription
+    def __init__(self, unzip_dir: str | Path, md: ModelDescription, name: str = "inst",
                  log: MutableSequence[LogEntry] | None = None) -> None:
         super().__init__(guid=md.guid, unzipDirectory=str(Path(unzip_dir).resolve()),
                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
@@ -80,7 +82,7 @@ class FMU2NamedSlave(FMU2Slave):  # fmpy loads the fmi2* functions only for a cl
         weakref.finalize(self, _ROUTES.pop, self.env, None)
 
     def instantiate(self, visible: bool = False, callbacks: fmi2CallbackFunctions | None = None,
-                    loggingOn: bool = False) -> None:  # noqa: N803 (fmpy's signature)
+                    loggingOn: bool = False) -> None:
         """fmpy's instantiate with this instance's routed logger unless other callbacks are given."""
         super().instantiate(visible, _callbacks(self.env) if callbacks is None else callbacks, loggingOn)
 
