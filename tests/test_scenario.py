@@ -96,6 +96,19 @@ def err(tmp_path, text, system, name="s.toml"):
     return str(e.value), p
 
 
+def test_errors_carry_file_key_and_reason(tmp_path, system):
+    # a road error reaches the scenario's message whole: file, key, then the road's reason
+    p = write(tmp_path, '[road]\nsegments = [{start = 0, surface = "snow"}, {start = 5, left = 0.4, right = "mud"}]\n')
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p, system=system)
+    assert (e.value.file, e.value.key) == (p, "road.segments[1].right")
+    assert e.value.reason.startswith("unknown surface 'mud'; allowed: dry_asphalt")
+    assert str(e.value) == f"{p}: key 'road.segments[1].right': {e.value.reason}"
+    with pytest.raises(ScenarioError) as e:   # a key the schema checks
+        load_scenario(write(tmp_path, "v0_kmh = -3\n"), system=system)
+    assert e.value.key == "v0_kmh" and e.value.reason.startswith("-3 is out of range; allowed: 0 < value <= 300")
+
+
 def test_unknown_key_names_file_key_and_allowed(tmp_path, system):
     msg, p = err(tmp_path, "v0_kph = 100\n", system)
     assert str(p) in msg and "'v0_kph'" in msg and "v0_kmh" in msg and "allowed here:" in msg

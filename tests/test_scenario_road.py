@@ -102,6 +102,17 @@ def test_road_from_dict_and_errors():
         road_from_dict({"reference": "mud"})
 
 
+def test_road_errors_carry_key_and_reason_apart():
+    # the scenario loader reports e.key and e.reason; a reason holding ':' or ']' stays whole
+    with pytest.raises(RoadError) as e:
+        road_from_dict({"segments": [{"start": 0, "surface": "snow"}, {"start": 5, "left": "mud", "right": 0.4}]})
+    assert e.value.key == "road.segments[1].left"
+    assert e.value.reason == f"unknown surface 'mud'; allowed: {', '.join(BURCKHARDT)}"
+    with pytest.raises(RoadError) as e:
+        RoadMap(segments=(), checkerboard=Checkerboard(0.0, "snow", "ice"))
+    assert (e.value.key, e.value.reason) == ("road.checkerboard.length", "must be > 0")
+
+
 @pytest.mark.parametrize("road", [
     RoadMap(segments=(Segment(0.0, "dry_asphalt", "snow"), Segment(15.0, 0.4, "ice"), Segment(30.0, 1.0, 1.0))),
     RoadMap(segments=(), checkerboard=Checkerboard(5.0, "dry_asphalt", "snow", split=True, start=1.0)),
