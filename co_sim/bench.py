@@ -72,13 +72,13 @@ def _bare_loop(scn, steps: int, raw: bool) -> float:
     drv = fmus.get("driver")
     sens, cmds = SENSOR_SIGNALS, COMMAND_SIGNALS
     d_in, d_out = list(PLANT_TO_DRIVER), list(DRIVER_SIGNALS)
-    vr_p_out = [plant.vr(n) for n in sens + (d_in if drv else [])]
-    vr_a_in = [ctrl.vr(n) for n in sens] + [ctrl.vr("p_master")]
-    vr_a_out = [ctrl.vr(n) for n in cmds]
-    vr_p_in = [plant.vr(n) for n in cmds + (d_out if drv else ["p_master"])]
+    vr_plant_out = [plant.vr(n) for n in sens + (d_in if drv else [])]
+    vr_ctrl_in = [ctrl.vr(n) for n in sens] + [ctrl.vr("p_master")]
+    vr_ctrl_out = [ctrl.vr(n) for n in cmds]
+    vr_plant_in = [plant.vr(n) for n in cmds + (d_out if drv else ["p_master"])]
     if drv:
-        vr_d_in = [drv.vr(n) for n in d_in]
-        vr_d_out = [drv.vr(n) for n in d_out]
+        vr_drv_in = [drv.vr(n) for n in d_in]
+        vr_drv_out = [drv.vr(n) for n in d_out]
     h = scn.step
     ramp = scn.driver
     ns, nd, nc = len(sens), len(d_out), len(cmds)
@@ -89,79 +89,79 @@ def _bare_loop(scn, steps: int, raw: bool) -> float:
             f.enterInitializationMode()
         # same initialisation order as the master: each FMU starts from its sources' initial outputs
         plant.exitInitializationMode()
-        y0 = plant.getReal(vr_p_out)
+        y0 = plant.getReal(vr_plant_out)
         if drv:
-            drv.setReal(vr_d_in, y0[ns:])
+            drv.setReal(vr_drv_in, y0[ns:])
             drv.exitInitializationMode()
-            p0 = drv.getReal(vr_d_out)[0]
+            p0 = drv.getReal(vr_drv_out)[0]
         else:
             p0 = ramp.p_master(0.0)
-        ctrl.setReal(vr_a_in, y0[:ns] + [p0])
+        ctrl.setReal(vr_ctrl_in, y0[:ns] + [p0])
         ctrl.exitInitializationMode()
         p_master = [ramp.p_master(k * h) for k in range(steps)]  # only without a driver component
         t0 = time.perf_counter()
         if not raw:
             for k in range(steps):
                 t = k * h
-                y = plant.getReal(vr_p_out)
+                y = plant.getReal(vr_plant_out)
                 if drv:
-                    drv.setReal(vr_d_in, y[ns:])
+                    drv.setReal(vr_drv_in, y[ns:])
                     drv.doStep(t, h)
-                    dcmd = drv.getReal(vr_d_out)
+                    dcmd = drv.getReal(vr_drv_out)
                 else:
                     dcmd = [p_master[k]]
-                ctrl.setReal(vr_a_in, y[:ns] + dcmd[:1])
+                ctrl.setReal(vr_ctrl_in, y[:ns] + dcmd[:1])
                 ctrl.doStep(t, h)
-                u = ctrl.getReal(vr_a_out)
-                plant.setReal(vr_p_in, u + dcmd)
+                u = ctrl.getReal(vr_ctrl_out)
+                plant.setReal(vr_plant_in, u + dcmd)
                 plant.doStep(t, h)
         else:
             # preallocated buffers and value-reference arrays; the calls bound to locals
             D, U = ctypes.c_double, ctypes.c_uint
-            plant_out = (D * len(vr_p_out))()    # sensors, then the driver's view of the car
-            ctrl_in = (D * len(vr_a_in))()       # sensors, then p_master
-            plant_in = (D * len(vr_p_in))()      # valve commands, then the driver's commands
-            vrs_plant_out, vrs_ctrl_in, vrs_ctrl_out, vrs_plant_in = (
-                (U * len(x))(*x) for x in (vr_p_out, vr_a_in, vr_a_out, vr_p_in))
+            plant_out = (D * len(vr_plant_out))()  # sensors, then the driver's view of the car
+            ctrl_in = (D * len(vr_ctrl_in))()      # sensors, then p_master
+            plant_in = (D * len(vr_plant_in))()    # valve commands, then the driver's commands
+            vr_plant_out_c, vr_ctrl_in_c, vr_ctrl_out_c, vr_plant_in_c = (
+                (U * len(x))(*x) for x in (vr_plant_out, vr_ctrl_in, vr_ctrl_out, vr_plant_in))
             plant_get, plant_set, plant_step = plant.fmi2GetReal, plant.fmi2SetReal, plant.fmi2DoStep
             ctrl_set, ctrl_step, ctrl_get = ctrl.fmi2SetReal, ctrl.fmi2DoStep, ctrl.fmi2GetReal
             plant_c, ctrl_c = plant.component, ctrl.component
-            n_plant_out, n_ctrl_in, n_plant_in = len(vr_p_out), len(vr_a_in), len(vr_p_in)
+            n_plant_out, n_ctrl_in, n_plant_in = len(vr_plant_out), len(vr_ctrl_in), len(vr_plant_in)
             sz = ctypes.sizeof(D)
             addr_plant_out, addr_ctrl_in = ctypes.addressof(plant_out), ctypes.addressof(ctrl_in)
             memmove = ctypes.memmove
             if drv:
-                drv_in = (D * len(vr_d_in))()
-                vrs_drv_in, vrs_drv_out = ((U * len(x))(*x) for x in (vr_d_in, vr_d_out))
+                drv_in = (D * len(vr_drv_in))()
+                vr_drv_in_c, vr_drv_out_c = ((U * len(x))(*x) for x in (vr_drv_in, vr_drv_out))
                 drv_set, drv_step, drv_get, drv_c = drv.fmi2SetReal, drv.fmi2DoStep, drv.fmi2GetReal, drv.component
                 addr_drv_in = ctypes.addressof(drv_in)
                 # the driver writes its commands straight behind the valve commands in the plant's inputs
                 drv_cmds = ctypes.cast(ctypes.addressof(plant_in) + nc * sz, ctypes.POINTER(D))
                 for k in range(steps):
                     t = k * h
-                    plant_get(plant_c, vrs_plant_out, n_plant_out, plant_out)
+                    plant_get(plant_c, vr_plant_out_c, n_plant_out, plant_out)
                     memmove(addr_drv_in, addr_plant_out + ns * sz, len(d_in) * sz)
-                    drv_set(drv_c, vrs_drv_in, len(d_in), drv_in)
+                    drv_set(drv_c, vr_drv_in_c, len(d_in), drv_in)
                     drv_step(drv_c, t, h, 1)
-                    drv_get(drv_c, vrs_drv_out, nd, drv_cmds)
+                    drv_get(drv_c, vr_drv_out_c, nd, drv_cmds)
                     memmove(addr_ctrl_in, addr_plant_out, ns * sz)
                     ctrl_in[ns] = plant_in[nc]  # p_master
-                    ctrl_set(ctrl_c, vrs_ctrl_in, n_ctrl_in, ctrl_in)
+                    ctrl_set(ctrl_c, vr_ctrl_in_c, n_ctrl_in, ctrl_in)
                     ctrl_step(ctrl_c, t, h, 1)
-                    ctrl_get(ctrl_c, vrs_ctrl_out, nc, plant_in)
-                    plant_set(plant_c, vrs_plant_in, n_plant_in, plant_in)
+                    ctrl_get(ctrl_c, vr_ctrl_out_c, nc, plant_in)
+                    plant_set(plant_c, vr_plant_in_c, n_plant_in, plant_in)
                     plant_step(plant_c, t, h, 1)
             else:
                 for k in range(steps):
                     t = k * h
-                    plant_get(plant_c, vrs_plant_out, n_plant_out, plant_out)
+                    plant_get(plant_c, vr_plant_out_c, n_plant_out, plant_out)
                     memmove(addr_ctrl_in, addr_plant_out, ns * sz)
                     ctrl_in[ns] = p_master[k]
-                    ctrl_set(ctrl_c, vrs_ctrl_in, n_ctrl_in, ctrl_in)
+                    ctrl_set(ctrl_c, vr_ctrl_in_c, n_ctrl_in, ctrl_in)
                     ctrl_step(ctrl_c, t, h, 1)
-                    ctrl_get(ctrl_c, vrs_ctrl_out, nc, plant_in)
+                    ctrl_get(ctrl_c, vr_ctrl_out_c, nc, plant_in)
                     plant_in[nc] = p_master[k]
-                    plant_set(plant_c, vrs_plant_in, n_plant_in, plant_in)
+                    plant_set(plant_c, vr_plant_in_c, n_plant_in, plant_in)
                     plant_step(plant_c, t, h, 1)
         wall = time.perf_counter() - t0
         for f in fmus.values():
