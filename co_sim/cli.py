@@ -268,8 +268,8 @@ def parser() -> argparse.ArgumentParser:
                                                      "cases; not with --workers)")
     p.add_argument("--save-csv", action="store_true", help="keep each case's result.csv under OUT/cases/")
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("targets", help="the stability targets: every stability scenario without ABS and with each "
-                                       "algorithm; exit 1 when a target is missed")
+    p = sub.add_parser("targets", help="the off-straight-line targets: every stability scenario without ABS and "
+                                       "with each algorithm; exit 1 when a target is missed")
     p.add_argument("scenarios", nargs="*", help="scenario files [the stability matrix and the Burckhardt jumps]")
     p.add_argument("--matrix", default=None, help="take the scenarios of this sweep file instead")
     p.add_argument("--algorithms", default="fuzzy,pid,threshold,sliding_mode", help="comma-separated")
