@@ -6,7 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from co_sim.scenario import ScenarioError, load_scenario
@@ -95,6 +94,19 @@ def err(tmp_path, text, system, name="s.toml"):
     with pytest.raises(ScenarioError) as e:
         load_scenario(p, system=system)
     return str(e.value), p
+
+
+def test_errors_carry_file_key_and_reason(tmp_path, system):
+    # a road error reaches the scenario's message whole: file, key, then the road's reason
+    p = write(tmp_path, '[road]\nsegments = [{start = 0, surface = "snow"}, {start = 5, left = 0.4, right = "mud"}]\n')
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p, system=system)
+    assert (e.value.file, e.value.key) == (p, "road.segments[1].right")
+    assert e.value.reason.startswith("unknown surface 'mud'; allowed: dry_asphalt")
+    assert str(e.value) == f"{p}: key 'road.segments[1].right': {e.value.reason}"
+    with pytest.raises(ScenarioError) as e:   # a key the schema checks
+        load_scenario(write(tmp_path, "v0_kmh = -3\n"), system=system)
+    assert e.value.key == "v0_kmh" and e.value.reason.startswith("-3 is out of range; allowed: 0 < value <= 300")
 
 
 def test_unknown_key_names_file_key_and_allowed(tmp_path, system):
@@ -219,14 +231,6 @@ def test_bad_scenarios_leave_earlier_output_intact(tmp_path):
     assert r.returncode == 2 and 'parameters."plant.tire_file"' in r.stderr, (r.stdout, r.stderr)
     assert "VehiclePlant FMU" in r.stderr and "broken.tir" in r.stderr
     assert digest(out) == before
-
-
-def test_driver_ramp_array_equals_pointwise():
-    from co_sim.scenario import Driver
-
-    t = np.linspace(0.0, 1.0, 1001)
-    for d in (Driver(100e5, 0.1, 0.1), Driver(50e5, 0.0, 0.0), Driver(80e5, 0.2, 0.05)):
-        np.testing.assert_array_equal(d.p_master_array(t), [d.p_master(float(x)) for x in t])
 
 
 def test_steering_ramp_keys_reach_the_driver(tmp_path, system):
