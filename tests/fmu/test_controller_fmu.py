@@ -16,6 +16,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from co_sim.signals import WHEELS
 from controller_core import Core
 from fmi_helpers import LoggedSlave, check_serialized_state
 from fmu_build import compile_c
@@ -24,7 +25,6 @@ ROOT = Path(__file__).resolve().parents[2]
 FMU = ROOT / "fmus" / "AbsController.fmu"
 R = 0.229
 BAR = 1e5
-WHEELS = ("fl", "fr", "rl", "rr")
 OUTPUTS = (
     [f"u_valve_{w}" for w in WHEELS] + ["v_ref"] + [f"slip_est_{w}" for w in WHEELS] + [f"p_ref_{w}" for w in WHEELS]
 )
