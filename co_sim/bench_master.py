@@ -1,11 +1,13 @@
 """`make bench`, the issue 12 targets (master v2): python -m co_sim.bench_master [--quick] [--out BENCHMARKS.md].
 
 1. co_sim against ecos (ecospy) and libcosim (libcosimpy) on fmus/AbsSystem.ssp: the first 1.0 s of the
-   default ABS stop (plant, driver, controller, 1 ms), instantiate + initialise + step, interleaved
-   repetitions, best of each; target co_sim <= 0.5 x ecos.
-2. co_sim's stepping against a C harness doing the same exchange with no recording: the compiled loop
+   default ABS stop (plant, driver, controller, 1 ms); co_sim's whole run() call (instantiate,
+   initialise, step, record) against ecos's init + step and libcosim's simulate_until; interleaved
+   repetitions, ratios per repetition, median and spread of wall and CPU time; target co_sim <= 0.5 x ecos.
+2. co_sim against a C harness doing the same exchange with no recording: the compiled loop
    (co_sim/csrc/step_loop.c) driven with only the connected outputs read (no discrete outputs, no
-   record, no KPIs, no stop test) over the same steps of the default ABS stop; target co_sim <= 1.3 x.
+   record, no KPIs, no stop test) over the same steps of the default ABS stop; co_sim's whole run() call
+   and its stepping (loop_s), interleaved, ratios per repetition; target co_sim <= 1.3 x.
    Also the Python reference loop on the same steps.
 3. The endurance run (scenarios/endurance_fsg.toml, 22 km) in a fresh process: peak resident memory
    (resource.getrusage), result bytes per recorded row; targets < 400 MB and <= 0.3 kB per row.
@@ -32,24 +34,45 @@ ENDURANCE = ROOT / "scenarios" / "endurance_fsg.toml"
 
 
 # ------------------------------------------------------------------ 1. ecos, libcosim
-def _ecos_once(ssp: str, steps: int) -> tuple[float, float]:
+def _clocks() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def _since(t: tuple[float, float]) -> tuple[float, float]:
+    """Wall and process CPU seconds since `t` (CPU: every thread of this process)."""
+    return time.perf_counter() - t[0], time.process_time() - t[1]
+
+
+def _ours_once(scn) -> tuple[tuple[float, float], float]:
+    """One whole co_sim run() call: instantiate, parameters, initialise, step, record, terminate, free."""
+    from .master import run
+
+    t = _clocks()
+    r = run(scn, compute=False)
+    return _since(t), float(r.data["plant.v_x"][-1])
+
+
+def _ecos_once(ssp: str, steps: int) -> tuple[tuple[float, float], float]:
+    """ecos's init() (setup, parameter set, initialisation) and step(steps); its constructor (SSP read,
+    FMUs extracted, loaded and instantiated) comes before the clock starts, terminate and free after."""
     from ecospy import EcosSimulation
 
     sim = EcosSimulation(ssp_path=ssp, step_size=1e-3)
     try:
-        t0 = time.perf_counter()
+        t = _clocks()
         if not sim.init(parameter_set="default"):
             raise RuntimeError("ecos: init failed")
         sim.step(steps)
-        wall = time.perf_counter() - t0
+        took = _since(t)
         v = float(sim.get_real("plant::v_x"))
         sim.terminate()
     finally:
         sim.free()
-    return wall, v
+    return took, v
 
 
-def _libcosim_once(ssp: str, steps: int) -> tuple[float, float]:
+def _libcosim_once(ssp: str, steps: int) -> tuple[tuple[float, float], float]:
+    """libcosim's simulate_until (initialisation and stepping); the execution is built from the SSP before."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -58,18 +81,28 @@ def _libcosim_once(ssp: str, steps: int) -> tuple[float, float]:
     ex.add_observer(obs)
     pi = ex.slave_index_from_instance_name("plant")
     vx = next(v.reference for v in ex.slave_variables(pi) if v.name.decode() == "v_x")
-    t0 = time.perf_counter()
+    t = _clocks()
     if not ex.simulate_until(int(steps * 1e6)):
         raise RuntimeError("libcosim simulation failed")
-    wall = time.perf_counter() - t0
-    return wall, float(obs.last_real_values(pi, [vx])[0])
+    took = _since(t)
+    return took, float(obs.last_real_values(pi, [vx])[0])
+
+
+def _stats(xs: list[float]) -> dict:
+    import numpy as np
+
+    q = np.percentile(xs, [0, 25, 50, 75, 100])
+    return {"min": q[0], "q1": q[1], "median": q[2], "q3": q[3], "max": q[4], "n": len(xs)}
 
 
 def bench_importers(reps: int, t_end: float = 1.0) -> dict:
+    """co_sim, ecos and libcosim on the same SSP and interval, interleaved: each repetition runs the three
+    once, in a rotating order, so that load on the shared machine hits them alike; ratios are taken per
+    repetition (co_sim's time over the other's in the same repetition) and summarised by median and
+    spread, for wall and for CPU time."""
     from ecospy import EcosLib
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
-    from .master import run
     from .scenario import load_scenario
     from .system import default_system_path
 
@@ -78,32 +111,40 @@ def bench_importers(reps: int, t_end: float = 1.0) -> dict:
     ssp = str(default_system_path())
     steps = int(round(t_end / 1e-3))
     scn = load_scenario(ROOT / "scenarios" / "default.toml", overrides={"stop.t_max": t_end, "stop.v_min": 1e-6})
-    run(scn, compute=False)
-    ours, ec, lc = [], [], []
-    for _ in range(reps):  # interleaved: load on the shared machine hits all three alike
-        r = run(scn, compute=False)
-        ours.append((r.meta["init_s"] + r.meta["loop_s"], float(r.data["plant.v_x"][-1])))
-        ec.append(_ecos_once(ssp, steps))
-        lc.append(_libcosim_once(ssp, steps))
-    o, e, m = min(ours), min(ec), min(lc)
-    return {"t_end": t_end, "steps": r.meta["steps"], "ours_s": o[0], "ecos_s": e[0], "libcosim_s": m[0],
-            "v_ours": o[1], "v_ecos": e[1], "v_libcosim": m[1], "ratio_ecos": o[0] / e[0],
-            "ratio_libcosim": o[0] / m[0]}
+    tools = {"co_sim": lambda: _ours_once(scn), "ecos": lambda: _ecos_once(ssp, steps),
+             "libcosim": lambda: _libcosim_once(ssp, steps)}
+    for f in tools.values():      # warm-up: binaries loaded, caches filled
+        f()
+    res: dict[str, list] = {k: [] for k in tools}
+    names = list(tools)
+    for i in range(reps):
+        for k in names[i % 3:] + names[:i % 3]:
+            res[k].append(tools[k]())
+    out: dict = {"t_end": t_end, "steps": steps, "reps": reps}
+    for k, rs in res.items():
+        out[k] = {"wall": _stats([w for (w, _), _ in rs]), "cpu": _stats([c for (_, c), _ in rs]),
+                  "v_x": rs[-1][1]}
+    for k in ("ecos", "libcosim"):
+        for clock, j in (("wall", 0), ("cpu", 1)):
+            out[f"ratio_{k}_{clock}"] = _stats([o[0][j] / e[0][j] for o, e in zip(res["co_sim"], res[k],
+                                                                                   strict=True)])
+    return out
 
 
 # ------------------------------------------------------------------ 2. C harness
-def harness_loop(scn, steps: int) -> float:
+def harness_loop(scn, steps: int) -> tuple[float, float]:
     """The exchange of `steps` steps in C with no recording: only the connected outputs are read, no
-    Boolean/Integer outputs, no stop test; returns the stepping time (instances set up as in a run)."""
+    Boolean/Integer outputs, no stop test; returns the stepping's wall and CPU seconds (instances set up
+    as in a run, before the clocks start)."""
     from .cloop import CompiledLoop
     from .fmu import instance
-    from .layout import layout
-    from .master import _initialise, _plan
+    from .master import _initialise, _plan, _static
     from .stepping import END
 
-    lay = layout(scn.system)
+    st = _static(scn.system)
+    lay = st.lay
     insts = {n: instance(scn.system, n) for n in ["plant", *lay.order]}
-    p = _plan(scn, lay, insts)
+    p = _plan(scn, st, insts, scn.road.compile(scn.tire_model, scn.road_reference))
     try:
         _initialise(scn, lay, insts, p, reuse=False)
         for s in [*p.stages, p.plant]:
@@ -113,21 +154,23 @@ def harness_loop(scn, steps: int) -> float:
             s.vr_int = s.vr_int[:0]
         p.stop.col_vx, p.stop.laps, p.stop.k_last = -1, 0, steps
         loop = CompiledLoop(p)
-        t0 = time.perf_counter()
+        t = _clocks()
         k = 0
         while True:
             status, k = loop.step(k)
             if status == END:
                 break
             p.buf.roll()
-        wall = time.perf_counter() - t0
+        took = _since(t)
     finally:
         for f in insts.values():
             f.finish(keep=False)
-    return wall
+    return took
 
 
 def bench_harness(reps: int) -> dict:
+    """co_sim's run of the default ABS stop (every output recorded in memory, KPIs from every step) and
+    the C harness on the same steps, interleaved (alternating which goes first), ratios per repetition."""
     from .bench import _copy_with
     from .master import run
     from .scenario import load_scenario
@@ -135,16 +178,32 @@ def bench_harness(reps: int) -> dict:
     scn = load_scenario(ROOT / "scenarios" / "default.toml", overrides={"abs.enabled": True})
     n = run(scn, compute=False).meta["steps"]
     fixed = _copy_with(scn, t_max=n * scn.step, v_stop=1e-9)
-    c, py, hn, wall = [], [], [], []
-    for _ in range(reps):
-        r = run(fixed, loop="c")                   # recording every output in memory, KPIs from every step
-        c.append(r.meta["loop_s"])
-        wall.append(r.meta["wall_s"])
-        hn.append(harness_loop(fixed, n))
+    loop, whole, hn, py = [], [], [], []
+
+    def ours() -> None:
+        m = run(fixed, loop="c").meta
+        loop.append((m["loop_s"], m["loop_cpu_s"]))
+        whole.append((m["wall_s"], m["cpu_s"]))
+
+    ours()
+    harness_loop(fixed, n)           # warm-up
+    loop.clear(), whole.clear()
+    for i in range(reps):
+        if i % 2:
+            hn.append(harness_loop(fixed, n))
+            ours()
+        else:
+            ours()
+            hn.append(harness_loop(fixed, n))
     for _ in range(max(1, reps // 3)):
         py.append(run(fixed, loop="python").meta["loop_s"])
-    return {"steps": n, "c_us": min(c) / n * 1e6, "harness_us": min(hn) / n * 1e6, "py_us": min(py) / n * 1e6,
-            "wall_us": min(wall) / n * 1e6, "ratio": min(c) / min(hn), "ratio_wall": min(wall) / min(hn)}
+    out: dict = {"steps": n, "reps": reps, "py_us": _stats([x / n * 1e6 for x in py])}
+    for name, xs in (("loop", loop), ("whole", whole), ("harness", hn)):
+        for clock, j in (("wall", 0), ("cpu", 1)):
+            out[f"{name}_{clock}_us"] = _stats([x[j] / n * 1e6 for x in xs])
+            if name != "harness":
+                out[f"ratio_{name}_{clock}"] = _stats([a[j] / b[j] for a, b in zip(xs, hn, strict=True)])
+    return out
 
 
 # ------------------------------------------------------------------ 3. endurance
@@ -211,20 +270,35 @@ def bench_sweeps(n_cases: int) -> dict:
 
 
 # ------------------------------------------------------------------ report
+def _spread(st: dict, scale: float = 1.0, fmt: str = ".2f") -> str:
+    """median (quartiles, min-max)"""
+    v = {k: st[k] * scale for k in ("median", "q1", "q3", "min", "max")}
+    return (f"{v['median']:{fmt}} (quartiles {v['q1']:{fmt}}-{v['q3']:{fmt}}, range {v['min']:{fmt}}-"
+            f"{v['max']:{fmt}})")
+
+
 def section(imp: dict, har: dict, end: dict | None, sw: dict | None) -> str:
+    o, e, lc = imp["co_sim"], imp["ecos"], imp["libcosim"]
     rows = [
-        (f"co_sim vs ecos, first {imp['t_end']:.1f} s of the default ABS stop (3 FMUs, 1 ms), instantiate + "
-         "initialise + step", f"{imp['ours_s'] * 1e3:.1f} ms vs {imp['ecos_s'] * 1e3:.1f} ms -> co_sim/ecos = "
-         f"**{imp['ratio_ecos']:.2f}** (target <= 0.5); v_x at the end {imp['v_ours']:.4f} vs {imp['v_ecos']:.4f} "
-         "m/s"),
-        ("co_sim vs libcosim, the same", f"{imp['ours_s'] * 1e3:.1f} ms vs {imp['libcosim_s'] * 1e3:.1f} ms -> "
-         f"co_sim/libcosim = **{imp['ratio_libcosim']:.2f}**; v_x at the end {imp['v_libcosim']:.4f} m/s"),
-        (f"co_sim stepping vs the C harness, default ABS stop ({har['steps']} steps)",
-         f"{har['c_us']:.2f} us/step (recording all {150} columns in memory, KPIs from every step) vs "
-         f"{har['harness_us']:.2f} us/step -> **{har['ratio']:.2f}** (target <= 1.3); whole run() call "
-         f"{har['wall_us']:.2f} us/step ({har['ratio_wall']:.2f}x)"),
-        ("Python reference loop, the same steps", f"{har['py_us']:.1f} us/step ({har['py_us'] / har['c_us']:.1f}x "
-         "the compiled loop; bit-identical results)"),
+        (f"co_sim / ecos, first {imp['t_end']:.1f} s of the default ABS stop (3 FMUs, 1 ms), wall time, "
+         f"{imp['reps']} interleaved repetitions", f"**{_spread(imp['ratio_ecos_wall'])}** (target <= 0.5); "
+         f"co_sim {_spread(o['wall'], 1e3, '.1f')} ms, ecos {_spread(e['wall'], 1e3, '.1f')} ms"),
+        ("co_sim / ecos, the same, process CPU time", f"**{_spread(imp['ratio_ecos_cpu'])}**; co_sim "
+         f"{_spread(o['cpu'], 1e3, '.1f')} ms, ecos {_spread(e['cpu'], 1e3, '.1f')} ms; v_x at the end "
+         f"{o['v_x']:.4f} vs {e['v_x']:.4f} m/s"),
+        ("co_sim / libcosim, the same, wall time (CPU time)", f"**{_spread(imp['ratio_libcosim_wall'])}** "
+         f"({_spread(imp['ratio_libcosim_cpu'])}); libcosim {_spread(lc['wall'], 1e3, '.1f')} ms; v_x at the end "
+         f"{lc['v_x']:.4f} m/s"),
+        (f"co_sim / C harness, default ABS stop ({har['steps']} steps), whole run() call, wall time (CPU time), "
+         f"{har['reps']} interleaved repetitions", f"**{_spread(har['ratio_whole_wall'])}** (target <= 1.3) "
+         f"({_spread(har['ratio_whole_cpu'])}); {_spread(har['whole_wall_us'])} us/step vs "
+         f"{_spread(har['harness_wall_us'])} us/step"),
+        ("co_sim / C harness, the stepping alone (loop_s: compiled loop, recording, KPIs), wall time (CPU time)",
+         f"**{_spread(har['ratio_loop_wall'])}** ({_spread(har['ratio_loop_cpu'])}); "
+         f"{_spread(har['loop_wall_us'])} us/step"),
+        ("Python reference loop, the same steps (loop_s)", f"{har['py_us']['median']:.1f} us/step "
+         f"({har['py_us']['median'] / har['loop_wall_us']['median']:.1f}x the compiled loop; bit-identical "
+         "results)"),
     ]
     if end is not None:
         rows.append((f"Endurance (scenarios/endurance_fsg.toml: {end['kpi']['distance_m'] / 1e3:.1f} km, "
@@ -241,16 +315,33 @@ def section(imp: dict, har: dict, end: dict | None, sw: dict | None) -> str:
                          f"(x{a[w]['cases_per_s'] / b[w]['cases_per_s']:.2f})"))
     md = [SECTION, "",
           f"`make bench` (`python -m co_sim.bench_master`) on {platform.node()}, {os.cpu_count()} CPU(s), "
-          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; best of interleaved repetitions (the machine is "
-          "shared: expect noise).", "", "| measurement | result |", "|---|---|"]
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Ratios are taken per repetition (the two "
+          "timings of one repetition run back to back) and given as median (quartiles, range); the machine is "
+          "shared, so the wall-time spread shows its load, the CPU time much less so.", "",
+          "| measurement | result |", "|---|---|"]
     md += [f"| {k} | {v} |" for k, v in rows]
-    md += ["", "Notes:",
+    md += ["", "What each timing includes:",
+           "- co_sim: one whole `run(scenario, compute=False)` call in a process that has read the SSP and loaded "
+           "the three binaries (fmpy, once per process): fmi2Instantiate of the three FMUs, SetupExperiment, the "
+           "scenario's parameters, initialisation along the signal flow, the steps in the compiled loop with every "
+           "output of every FMU (150 columns) recorded in memory at every step, fmi2Terminate, fmi2FreeInstance, the "
+           "run's information; the record is returned as RunResult.data. No KPIs (`compute=False`), no files.",
+           "- ecos (ecospy): `init(parameter_set=\"default\")` and `step(1000)`; its constructor "
+           "(`EcosSimulation(ssp_path=..., step_size=1e-3)`: SSP read, FMUs extracted, loaded and instantiated) "
+           "runs before the clocks start, `terminate()` and `free()` after them. So ecos's time excludes the "
+           "instantiation that co_sim's includes. No observers: ecos records nothing.",
+           "- libcosim (libcosimpy): `simulate_until(1 s)` (initialisation and stepping); `from_ssp_file` "
+           "(SSP read, FMUs loaded and instantiated) and a last-value observer set up before.",
+           "- Order within a repetition rotates (co_sim, ecos, libcosim; ecos, libcosim, co_sim; ...); one "
+           "warm-up run of each first. Wall: time.perf_counter; CPU: time.process_time (every thread of the "
+           "process; all three step on the calling thread here).",
+           "- C harness: cs_run of co_sim/csrc/step_loop.c on instances set up by co_sim (same parameters and "
+           "initialisation, before the clocks start), reading only the connected Real outputs: no Boolean/Integer "
+           "outputs, no record, no KPIs, no stop test: the three FMUs' own cost plus the exchange. co_sim's whole "
+           "run() call (as above but with KPIs) and its stepping (loop_s: the compiled loop reading every output "
+           "into the record, the record's blocks, the KPIs from every step) against it.",
            "- ecos and libcosim run the SSP as it is (its `default` parameter set, the driver's brake test); they "
            "step Jacobi-style, so their end speeds differ slightly from co_sim's Gauss-Seidel.",
-           "- The C harness is cs_run of co_sim/csrc/step_loop.c set up by co_sim (same instances, parameters, "
-           "initialisation) but reading only the connected Real outputs: the three FMUs' own cost plus the "
-           "exchange. co_sim's stepping additionally reads every output (Real, Boolean, Integer) of every FMU "
-           "into the record, copies each chunk to the recorder and to the KPIs.",
            "- Endurance default recording (its `[output]`): MAT-file, 30 signals (positions, speeds, "
            "accelerations, wheel speeds, caliper pressures, brake and drive torques, master pressure, steering, "
            "ABS activity, lap count) every 10 ms; `data` is signals x samples. KPIs come from every 1 ms step.",
@@ -266,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, no endurance run, no sweeps")
     ap.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
     a = ap.parse_args(argv)
-    reps = 3 if a.quick else 7
+    reps = 5 if a.quick else 21
     print("issue 12 1/4: co_sim, ecos and libcosim on the SSP ...", flush=True)
     imp = bench_importers(reps)
     print("issue 12 2/4: compiled loop, C harness, Python loop ...", flush=True)

@@ -9,12 +9,13 @@ binaries fmpy loaded, so fmpy stays the FMI layer.
 from __future__ import annotations
 
 import ctypes
+import weakref
 from ctypes import POINTER, c_double, c_int, c_int32, c_int64, c_void_p
 from pathlib import Path
 
 import numpy as np
 
-from .fmu import SimulationError, last_ok
+from .fmu import FmuInstance, SimulationError, last_ok
 from .stepping import CALLS, Plan, Stage
 
 LIBRARY = Path(__file__).resolve().parent.parent / "build" / "co_sim" / "libstep_loop.so"
@@ -68,8 +69,16 @@ def library() -> ctypes.CDLL:
     return _LIB
 
 
-def _fn(f, name: str) -> int:
-    return ctypes.cast(f.slave.dll[name], c_void_p).value or 0
+_FNS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetBoolean", "fmi2GetInteger")
+_ADDRESSES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _fns(f: FmuInstance) -> tuple[int, ...]:
+    """The addresses of the loop's FMI functions in the binary fmpy loaded (looked up once per instance)."""
+    a = _ADDRESSES.get(f)
+    if a is None:
+        a = _ADDRESSES[f] = tuple(ctypes.cast(f.slave.dll[n], c_void_p).value or 0 for n in _FNS)
+    return a
 
 
 def _copies(c: list[tuple[int, int, int]]) -> np.ndarray:
@@ -119,8 +128,7 @@ class CompiledLoop:
         copies, late = _copies(s.copies), _copies(s.late)
         self.keep += [copies, late]
         cs.inst = f.c
-        cs.set_real, cs.do_step, cs.get_real = _fn(f, "fmi2SetReal"), _fn(f, "fmi2DoStep"), _fn(f, "fmi2GetReal")
-        cs.get_bool, cs.get_int = _fn(f, "fmi2GetBoolean"), _fn(f, "fmi2GetInteger")
+        cs.set_real, cs.do_step, cs.get_real, cs.get_bool, cs.get_int = _fns(f)
         cs.vr_in, cs.vr_out = s.vr_in.ctypes.data, s.vr_out.ctypes.data
         cs.vr_bool, cs.vr_int = s.vr_bool.ctypes.data, s.vr_int.ctypes.data
         cs.n_in, cs.n_out, cs.n_bool, cs.n_int = len(s.vr_in), len(s.vr_out), len(s.vr_bool), len(s.vr_int)

@@ -105,6 +105,7 @@ class FmuInstance:
         self.env = next(_ENV_IDS)
         self.log: deque = deque(maxlen=400)
         _ROUTES[self.env] = self.log
+        self.uri = Path(comp.unzip_dir, "resources").resolve().as_uri().encode()
         self.c: int | None = None
         self.state = "none"      # none | instantiated | initialized | failed
         self.time = 0.0
@@ -139,8 +140,7 @@ class FmuInstance:
         cb.componentEnvironment = self.env
         _add_logger_proxy(cb)
         self._callbacks = cb
-        uri = Path(self.comp.unzip_dir, "resources").resolve().as_uri()
-        c = self.f_instantiate(self.name.encode(), fmi2CoSimulation, self.comp.md.guid.encode(), uri.encode(),
+        c = self.f_instantiate(self.name.encode(), fmi2CoSimulation, self.comp.md.guid.encode(), self.uri,
                                ctypes.addressof(cb), 0, 0)
         if not c:
             self.fail("fmi2Instantiate", 3)

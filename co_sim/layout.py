@@ -45,7 +45,12 @@ def changed_params(comp: Component, values: dict[str, object]) -> dict[str, obje
     out = {}
     starts = comp.starts
     for name, value in values.items():
-        typ, start = comp.variables[name].type, starts[name]
+        start = starts[name]
+        if type(value) is type(start):     # already the start's Python type: a plain comparison
+            if value != start:
+                out[name] = value
+            continue
+        typ = comp.variables[name].type
         if typ == "Real":
             same = start is not None and start == float(value)
         elif typ in ("Integer", "Enumeration"):

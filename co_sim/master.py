@@ -2,8 +2,9 @@
 
 The system has a component `plant` (the vehicle, continuous states) and any
 others (here `driver` and `abs`), connected as the SSP says. Per run each FMU
-is instantiated once (or, in sweep workers, an instance kept from the previous
-case is fmi2Reset), the scenario's parameters are applied, and the FMUs are
+is instantiated once (or an instance kept from the previous case of a sweep, or
+from the preflight check, is fmi2Reset and taken over), the scenario's
+parameters are applied, and the FMUs are
 initialised along the signal flow (plant, then the others, each seeing its
 sources' initial outputs). Then, with h = abs.Ts and t_k = t0 + k h
 (Gauss-Seidel along the signal flow):
@@ -54,6 +55,7 @@ from .kpi import WHEELBASE, LapKpis, StopKpis, read_track
 from .layout import Layout, changed_params, copy_runs, layout, start_value
 from .recording import Recorder
 from .results import write_kpi_timing
+from .road import CompiledRoad
 from .scenario import Scenario
 from .stepping import CHUNK, END, Buffer, Plan, Sensors, Stage, Stop, step_python, vr_array
 from .system import System
@@ -76,34 +78,34 @@ class RunResult:
 
 
 # ------------------------------------------------------------------ plan
-def _stage(lay: Layout, f: FmuInstance, name: str, disc0: int, sensors: bool = False) -> Stage:
-    lc = lay.comps[name]
-    return Stage(name, f, vr_array([f.vr(n) for n in lc.r_in]), vr_array([f.vr(n) for n in lc.r_out]),
-                 vr_array([f.vr(n) for n in lc.bools]), vr_array([f.vr(n) for n in lc.ints]),
-                 lc.c_in, lc.c_out, lc.c_disc - disc0, [(d, s, n) for d, s, n, _ in copy_runs(lc.feeds)],
-                 sensors=sensors)
+@dataclass
+class _Static:
+    """What a run needs from its system alone, worked out once per system (sweeps and repeated runs share
+    it): the layout, each component's value references, and a record row with the start values of the
+    inputs no connection drives (the plant's mu_* columns are the road's, filled per run)."""
+    lay: Layout
+    vrs: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]   # r_in, r_out, bools, ints
+    row: np.ndarray
+    mu_cols: list[int | None]          # the plant's mu_fl ... mu_rr inputs
+    road_fill: list[int]               # those no connection drives: the road's friction at the start
+    ndisc: int
 
 
-def _plan(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance]) -> Plan:
-    """Buffers, stages, sensor model, road map and stop rules of one run (checks what the loop needs)."""
-    system = scn.system
-    h, t0 = scn.step, system.start_time
-    n_max = int(math.floor(scn.t_max / h + 1e-9)) + 1
-    P = lay.comps["plant"]
-    pin = {n: P.c_in + i for i, n in enumerate(P.r_in)}
-    pout = {n: P.c_out + i for i, n in enumerate(P.r_out)}
-    sens = scn.sensors
-    delay = sens.ecu_delay_samples
-    chunk = min(CHUNK, n_max)
-    disc0 = lay.comps["plant"].c_disc
-    ndisc = sum(len(c.bools) + len(c.ints) for c in lay.comps.values())
-    buf = Buffer(np.zeros((delay + chunk + 1, len(lay.names))), np.zeros((delay + chunk + 1, max(1, ndisc)),
-                                                                        dtype=np.int32), delay)
+_STATIC: dict[int, tuple[System, _Static]] = {}
 
-    # unconnected inputs: the road friction from the road map, everything else at its start value
-    road = scn.road.compile(scn.tire_model, scn.road_reference)
-    mu_cols = [pin.get(f"mu_{w}") for w in WHEELS]
-    dyn_road = not road.uniform and all(c is not None for c in mu_cols)
+
+def _static(system: System) -> _Static:
+    hit = _STATIC.get(id(system))
+    if hit is not None and hit[0] is system:
+        return hit[1]
+    lay = layout(system)
+    vrs = {}
+    for name, lc in lay.comps.items():
+        var = system.components[name].variables
+        vrs[name] = tuple(vr_array([int(var[n].valueReference) for n in names])
+                          for names in (lc.r_in, lc.r_out, lc.bools, lc.ints))
+    row = np.zeros(len(lay.names))
+    road_fill = []
     for name, lc in lay.comps.items():
         fed = {d for d, _, _ in lc.feeds}
         for i, n in enumerate(lc.r_in):
@@ -111,9 +113,46 @@ def _plan(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance]) -> Plan:
             if j in fed:
                 continue
             if name == "plant" and n.startswith("mu_") and n[3:] in WHEELS:
-                buf.rec[:, j] = road.left[0]
+                road_fill.append(j)
             else:
-                buf.rec[:, j] = start_value(system.components[name], n)
+                row[j] = start_value(system.components[name], n)
+    P = lay.comps["plant"]
+    pin = {n: P.c_in + i for i, n in enumerate(P.r_in)}
+    mu_cols = [pin.get(f"mu_{w}") for w in WHEELS]
+    ndisc = sum(len(c.bools) + len(c.ints) for c in lay.comps.values())
+    st = _Static(lay, vrs, row, mu_cols, road_fill, ndisc)
+    if len(_STATIC) > 16:
+        _STATIC.clear()
+    _STATIC[id(system)] = (system, st)
+    return st
+
+
+def _stage(st: _Static, f: FmuInstance, name: str, disc0: int, sensors: bool = False) -> Stage:
+    lc = st.lay.comps[name]
+    return Stage(name, f, *st.vrs[name], lc.c_in, lc.c_out, lc.c_disc - disc0,
+                 [(d, s, n) for d, s, n, _ in copy_runs(lc.feeds)], sensors=sensors)
+
+
+def _plan(scn: Scenario, st: _Static, insts: dict[str, FmuInstance], road: CompiledRoad) -> Plan:
+    """Buffers, stages, sensor model, road map and stop rules of one run (checks what the loop needs)."""
+    lay = st.lay
+    h, t0 = scn.step, scn.system.start_time
+    n_max = int(math.floor(scn.t_max / h + 1e-9)) + 1
+    P = lay.comps["plant"]
+    pout = {n: P.c_out + i for i, n in enumerate(P.r_out)}
+    sens = scn.sensors
+    delay = sens.ecu_delay_samples
+    chunk = min(CHUNK, n_max)
+    disc0 = P.c_disc
+    # every row starts as the template: unconnected inputs at their start values, the road friction
+    # at the mu_* inputs from the road map, zeros elsewhere
+    row = st.row.copy()
+    row[st.road_fill] = road.left[0]
+    rec = np.empty((delay + chunk + 1, len(lay.names)))
+    rec[:] = row
+    buf = Buffer(rec, np.zeros((delay + chunk + 1, max(1, st.ndisc)), dtype=np.int32), delay)
+    mu_cols = st.mu_cols
+    dyn_road = not road.uniform and all(c is not None for c in mu_cols)
     road_cols = None
     if dyn_road:
         xcols, ycols = [pout.get(f"x_{w}") for w in WHEELS], [pout.get(f"y_{w}") for w in WHEELS]
@@ -145,8 +184,8 @@ def _plan(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance]) -> Plan:
         D = lay.comps["driver"]
         stop.disc_lap = D.c_disc - disc0 + len(D.bools) + D.ints.index("lap_count")
 
-    stages = [_stage(lay, insts[n], n, disc0, sensors=(n == "abs")) for n in lay.order]
-    plant = _stage(lay, insts["plant"], "plant", disc0)
+    stages = [_stage(st, insts[n], n, disc0, sensors=(n == "abs")) for n in lay.order]
+    plant = _stage(st, insts["plant"], "plant", disc0)
     # the controller's commands may reach the plant `delay` samples late (ECU delay)
     runs = copy_runs(P.feeds)
     plant.copies = [(d, s, n) for d, s, n, src in runs if not (delay and src == "abs")]
@@ -156,14 +195,17 @@ def _plan(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance]) -> Plan:
 
 
 # ------------------------------------------------------------------ initialisation
-def _initialise(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance], p: Plan, reuse: bool) -> None:
-    """Instantiate (or reuse), parameters, and initialisation along the signal flow into the step-0 row:
-    the plant first, each other component from its sources' initial outputs."""
+def _initialise(scn: Scenario, lay: Layout, insts: dict[str, FmuInstance], p: Plan, reuse: bool,
+                changed: dict[str, dict[str, object]] | None = None) -> None:
+    """Instantiate (or reuse), parameters (`changed`: those that differ from the start values, per
+    component), and initialisation along the signal flow into the step-0 row: the plant first, each
+    other component from its sources' initial outputs."""
     system, t0, buf = scn.system, p.t0, p.buf
+    changed = changed if changed is not None else _changed_all(scn)
     for f in insts.values():
         f.start(reuse)
         f.check("fmi2SetupExperiment", f.f_setup(f.c, 0, 0.0, t0, 0, 0.0))
-        f.set_values(changed_params(f.comp, scn.parameters[f.name]))
+        f.set_values(changed[f.name])
         f.check("fmi2EnterInitializationMode", f.f_enter(f.c))
     r, row = buf.hist, buf.rec[buf.hist]
     P = lay.comps["plant"]
@@ -237,30 +279,35 @@ def default_loop() -> str:
 def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop: str | None = None,
         out_dir: str | os.PathLike | None = None, keep_data: bool = True, progress: bool = False) -> RunResult:
     """Run one scenario. `loop`: "c" (compiled, default) or "python" (the reference, bit-identical).
+    `reuse_instances`: keep the instances (terminated and reset) for the next run, else free them; a run
+    takes over the reset instances the pool holds (kept by an earlier run or by the preflight check).
     With `out_dir` the recorded signals stream into its result file as the run goes and kpi.json and
     timing.json are written at the end; `keep_data` keeps them in memory too (RunResult.data).
     `progress`: a progress bar in simulated seconds, shown only when stderr is a terminal."""
+    wall0, cpu0 = _time.perf_counter(), _time.process_time()
     loop = loop or default_loop()
     if loop not in LOOPS:
         raise SimulationError(f"unknown stepping loop {loop!r}; allowed: {', '.join(LOOPS)}")
     system = scn.system
-    lay = layout(system)
+    st = _static(system)
+    lay = st.lay
     insts = {n: instance(system, n) for n in ["plant", *lay.order]}
     rec = Recorder(lay.names, scn.output, out_dir, keep_data)
+    road = scn.road.compile(scn.tire_model, scn.road_reference)
+    changed = _changed_all(scn)
     bar = kpi = None
     ok = False
-    wall0 = _time.perf_counter()
     try:
-        p = _plan(scn, lay, insts)
-        _initialise(scn, lay, insts, p, reuse_instances)
+        p = _plan(scn, st, insts, road)
+        _initialise(scn, lay, insts, p, True, changed)    # takes over reset instances the pool holds
         kpi = _kpi_sink(scn, lay) if compute else None   # after the FMUs had their say about their inputs
         sinks = [rec.add_block] + ([kpi.add_block] if kpi is not None else [])
         bar = _Progress(scn.t_max, scn.name) if progress else None
         if bar is not None:
             sinks.append(bar.add_block)
-        loop0 = _time.perf_counter()
+        loop0, loop_cpu0 = _time.perf_counter(), _time.process_time()
         k = _step_all(p, lay, loop, sinks)
-        loop_s = _time.perf_counter() - loop0
+        loop_s, loop_cpu = _time.perf_counter() - loop0, _time.process_time() - loop_cpu0
         ok = True
     finally:
         for f in reversed(list(insts.values())):
@@ -272,8 +319,9 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
             rec.abort()
         if bar is not None:
             bar.close()
-    wall = _time.perf_counter() - wall0
-    meta = _meta(scn, lay, system, k, wall, loop_s, loop0 - wall0, rec)
+    wall, cpu = _time.perf_counter() - wall0, _time.process_time() - cpu0
+    meta = _meta(scn, lay, system, k, wall, loop_s, loop0 - wall0, rec, road, changed)
+    meta["cpu_s"], meta["loop_cpu_s"] = cpu, loop_cpu     # process CPU time of wall_s, loop_s
     meta["loop"] = loop
     meta["record_s"] = p.sink_s   # recording, KPIs and progress, part of loop_s
     meta["stepping_real_time_factor"] = meta["simulated_s"] / max(loop_s - p.sink_s, 1e-12)
@@ -346,10 +394,9 @@ _LAP_NEED = frozenset(["time", "driver.lap_count", "plant.v_x", "plant.v_y", "pl
 
 
 def _meta(scn: Scenario, lay: Layout, system: System, k: int, wall: float, loop_s: float, init_s: float,
-          rec: Recorder) -> dict[str, object]:
+          rec: Recorder, road: CompiledRoad, changed: dict[str, dict[str, object]]) -> dict[str, object]:
     n, h = k + 1, scn.step
     pa = scn.parameters.get("abs", {})
-    road = scn.road.compile(scn.tire_model, scn.road_reference)
     meta: dict[str, object] = {
         "scenario": scn.name,
         "description": scn.description,
@@ -370,7 +417,7 @@ def _meta(scn: Scenario, lay: Layout, system: System, k: int, wall: float, loop_
         "wheel_radius": float(scn.parameters["plant"].get("R_wheel", pa.get("r_wheel", 0.229))),
         "slip_target": pa.get("slip_target"),
         "sensors": dict(vars(scn.sensors)),
-        "parameters": _changed_all(scn),
+        "parameters": changed,
         "output": {"file": scn.output.file_name, "format": scn.output.format, "interval_steps": scn.output.interval,
                    "signals": len(rec.names), "rows": rec.rows},
     }

@@ -6,15 +6,16 @@ unsprung masses against the total mass, the membership peaks of the fuzzy
 controller in order, the rear axle behind the CG). Here every FMU is
 instantiated with the scenario's parameters and initialised once; a refusal
 becomes a ScenarioError naming the scenario file, the key that set the
-parameters the FMU names, and the FMU's own message.
+parameters the FMU names, and the FMU's own message. The instances are the
+master's pooled ones: after the check each is terminated and reset, and the
+run that follows takes it over instead of instantiating it again.
 """
 
 from __future__ import annotations
 
 import re
 
-from . import fmu
-from .fmu import FmuInstance, SimulationError
+from .fmu import SimulationError, instance
 from .layout import changed_params
 from .scenario import SECTION_PARAMS, Scenario, ScenarioError
 
@@ -45,14 +46,16 @@ def _keys_for(scn: Scenario, comp: str, message: str) -> list[str]:
 def check_initialisation(scn: Scenario) -> None:
     """Initialise each FMU with the scenario's parameters; ScenarioError with the FMU's reason if one refuses."""
     for name, comp in scn.system.components.items():
-        inst = FmuInstance(comp)
+        inst = instance(scn.system, name)
+        ok = False
         try:
-            inst.start(reuse=False)
+            inst.start(reuse=True)
             inst.check("fmi2SetupExperiment", inst.f_setup(inst.c, 0, 0.0, scn.system.start_time, 0, 0.0))
             inst.set_values(changed_params(comp, scn.parameters[name]))
             inst.check("fmi2EnterInitializationMode", inst.f_enter(inst.c))
             inst.check("fmi2ExitInitializationMode", inst.f_exit(inst.c))
             inst.state = "initialized"
+            ok = True
         except SimulationError as e:
             errors = [m for s, _, m in inst.log if s >= 2] or [str(e)]
             reason = "; ".join(errors)
@@ -61,5 +64,4 @@ def check_initialisation(scn: Scenario) -> None:
             raise ScenarioError(f"{scn.path}: {where}: the {comp.model_identifier} FMU ({name}) refuses these "
                                 f"parameters at initialisation: {reason}") from None
         finally:
-            inst.finish(keep=False)
-            fmu._ROUTES.pop(inst.env, None)
+            inst.finish(keep=ok)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import errno
 import fnmatch
+import functools
 import io
 import os
 import struct
@@ -53,7 +54,14 @@ class Output:
 
 def select_columns(names: list[str], patterns: tuple[str, ...]) -> list[int]:
     """Indices of `time` and of every column matching a pattern, in record order."""
+    if "*" in patterns:
+        return list(range(len(names)))
     return [0] + [i for i, n in enumerate(names) if i and any(fnmatch.fnmatchcase(n, p) for p in patterns)]
+
+
+@functools.lru_cache(maxsize=32)
+def _record_dtype(names: tuple[str, ...]) -> np.dtype:
+    return np.dtype([(n, "f8") for n in names])
 
 
 def unmatched(names: list[str], patterns: tuple[str, ...]) -> list[str]:
@@ -179,7 +187,8 @@ class Recorder:
         self.rows = 0
 
     def add_block(self, block: np.ndarray, k0: int, last: bool) -> None:
-        """Rows of steps k0, k0 + 1, ...; `last`: the block ends the run (its last row is recorded)."""
+        """Rows of steps k0, k0 + 1, ...; `last`: the block ends the run (its last row is recorded, and
+        the caller writes no more into it, so it is kept without a copy)."""
         first = (-k0) % self.every
         pick = np.arange(first, len(block), self.every)
         if last and len(block) and (not len(pick) or pick[-1] != len(block) - 1):
@@ -187,8 +196,10 @@ class Recorder:
         if self.writer is None and self.kept is None:
             self.rows += len(pick)
             return
-        rows = block[np.ix_(pick, self.cols)] if self.every > 1 or len(self.cols) < block.shape[1] \
-            else block.copy()
+        if self.every > 1 or len(self.cols) < block.shape[1]:
+            rows = block[np.ix_(pick, self.cols)]
+        else:
+            rows = block if last else block.copy()
         self.rows += len(rows)
         if self.writer is not None:
             self.writer.write(rows)
@@ -199,8 +210,11 @@ class Recorder:
         """The kept rows as a structured array, one float field per column."""
         if self.kept is None:
             return None
-        m = np.concatenate(self.kept) if self.kept else np.zeros((0, len(self.names)))
-        return np.ascontiguousarray(m).view(np.dtype([(n, "f8") for n in self.names])).reshape(len(m))
+        if len(self.kept) == 1:
+            m = self.kept[0]
+        else:
+            m = np.concatenate(self.kept) if self.kept else np.zeros((0, len(self.names)))
+        return np.ascontiguousarray(m).view(_record_dtype(tuple(self.names))).reshape(len(m))
 
     def commit(self) -> None:
         if self.writer is not None:

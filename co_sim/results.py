@@ -117,7 +117,8 @@ def read_kpi_json(path: str | os.PathLike) -> dict[str, object]:
 
 # Wall-clock figures and the stepping loop used: kept out of kpi.json so that running a scenario
 # twice (or with either loop) gives byte-identical result files.
-TIMING_KEYS = ("wall_s", "loop_s", "init_s", "real_time_factor", "loop", "record_s", "stepping_real_time_factor")
+TIMING_KEYS = ("wall_s", "loop_s", "init_s", "real_time_factor", "loop", "record_s", "stepping_real_time_factor",
+               "cpu_s", "loop_cpu_s")
 
 
 def _kpi_timing_docs(kpis: Mapping[str, object], meta: Mapping[str, object]) -> tuple[str, str]:

@@ -91,6 +91,7 @@ def test_fresh_and_reused_instances_give_identical_runs(tmp_path, system, plain)
     s = scenario(tmp_path, "[stop]\nt_max = 0.6\n", system)
     a = run(s, reuse_instances=True)
     b = run(s, reuse_instances=True)    # reset instance from the previous run
+    master.release_instances()
     c = run(s)                          # fresh instance
     for r in (a, b, c):
         np.testing.assert_array_equal(r.data.view(np.float64), plain.data.view(np.float64))

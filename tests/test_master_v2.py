@@ -132,6 +132,28 @@ def test_missing_library_and_bad_loop_are_clear_errors(tmp_path, system, monkeyp
         run(scn)
 
 
+def test_a_run_takes_over_the_instances_the_preflight_check_initialised(tmp_path, system, monkeypatch):
+    """The preflight check leaves its instances reset in the pool; the run uses them (no second
+    fmi2Instantiate) and records what a run on new instances records, bit for bit."""
+    from co_sim.preflight import check_initialisation
+
+    scn = load_scenario(_write(tmp_path, "s.toml", BASE + "[stop]\nt_max = 0.3\n"), system=system)
+    master.release_instances()
+    fresh = run(scn)
+    check_initialisation(scn)
+    ours = [i for (path, _), i in master._POOL.items() if path == str(system.path)]
+    assert len(ours) == 3 and all(i.state == "instantiated" for i in ours)
+    calls: list[str] = []
+    for inst in ours:
+        monkeypatch.setattr(inst, "f_instantiate", lambda *a, _f=inst.f_instantiate: calls.append(a[0]) or _f(*a))
+    taken = run(scn)
+    assert calls == []
+    np.testing.assert_array_equal(taken.data.view(np.float64), fresh.data.view(np.float64))
+    assert all(i.c is None for i in ours)        # a run that does not keep its instances frees them
+    run(scn)                                     # and the next one instantiates anew
+    assert sorted(calls) == [b"abs", b"driver", b"plant"]
+
+
 def test_lap_kpis_accumulated_in_blocks_equal_one_block():
     """Block by block (any block sizes) the lap KPIs are those of the whole run at once."""
     tr = read_track(SCEN / "tracks" / "fsg.csv")
