@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import subprocess
@@ -112,30 +113,32 @@ def bench_importers(reps: int, t_end: float = 1.0) -> dict:
     steps = int(round(t_end / 1e-3))
     scn = load_scenario(ROOT / "scenarios" / "default.toml", overrides={"stop.t_max": t_end, "stop.v_min": 1e-6})
     tools = {"co_sim": lambda: _ours_once(scn), "ecos": lambda: _ecos_once(ssp, steps),
-             "libcosim": lambda: _libcosim_once(ssp, steps)}
+             "libcosim": lambda: _libcosim_once(ssp, steps),
+             "harness": lambda: (harness_loop(scn, steps, with_setup=True), math.nan)}
     for f in tools.values():      # warm-up: binaries loaded, caches filled
         f()
     res: dict[str, list] = {k: [] for k in tools}
     names = list(tools)
     for i in range(reps):
-        for k in names[i % 3:] + names[:i % 3]:
+        for k in names[i % len(names):] + names[:i % len(names)]:
             res[k].append(tools[k]())
     out: dict = {"t_end": t_end, "steps": steps, "reps": reps}
     for k, rs in res.items():
         out[k] = {"wall": _stats([w for (w, _), _ in rs]), "cpu": _stats([c for (_, c), _ in rs]),
                   "v_x": rs[-1][1]}
-    for k in ("ecos", "libcosim"):
+    out["ecos_within"] = sum(o[0][0] <= 0.5 * e[0][0] for o, e in zip(res["co_sim"], res["ecos"], strict=True))
+    for a, b in (("co_sim", "ecos"), ("co_sim", "libcosim"), ("harness", "ecos"), ("co_sim", "harness")):
         for clock, j in (("wall", 0), ("cpu", 1)):
-            out[f"ratio_{k}_{clock}"] = _stats([o[0][j] / e[0][j] for o, e in zip(res["co_sim"], res[k],
-                                                                                   strict=True)])
+            key = f"ratio_{b}_{clock}" if a == "co_sim" else f"ratio_{a}_{b}_{clock}"
+            out[key] = _stats([x[0][j] / y[0][j] for x, y in zip(res[a], res[b], strict=True)])
     return out
 
 
 # ------------------------------------------------------------------ 2. C harness
-def harness_loop(scn, steps: int) -> tuple[float, float]:
+def harness_loop(scn, steps: int, with_setup: bool = False) -> tuple[float, float]:
     """The exchange of `steps` steps in C with no recording: only the connected outputs are read, no
     Boolean/Integer outputs, no stop test; returns the stepping's wall and CPU seconds (instances set up
-    as in a run, before the clocks start)."""
+    as in a run, before the clocks start; `with_setup`: instantiation and initialisation timed too)."""
     from .cloop import CompiledLoop
     from .fmu import instance
     from .master import _initialise, _plan, _static
@@ -145,6 +148,7 @@ def harness_loop(scn, steps: int) -> tuple[float, float]:
     lay = st.lay
     insts = {n: instance(scn.system, n) for n in ["plant", *lay.order]}
     p = _plan(scn, st, insts, scn.road.compile(scn.tire_model, scn.road_reference))
+    t = _clocks()
     try:
         _initialise(scn, lay, insts, p, reuse=False)
         for s in [*p.stages, p.plant]:
@@ -154,7 +158,8 @@ def harness_loop(scn, steps: int) -> tuple[float, float]:
             s.vr_int = s.vr_int[:0]
         p.stop.col_vx, p.stop.laps, p.stop.k_last = -1, 0, steps
         loop = CompiledLoop(p)
-        t = _clocks()
+        if not with_setup:
+            t = _clocks()
         k = 0
         while True:
             status, k = loop.step(k)
@@ -281,11 +286,16 @@ def section(imp: dict, har: dict, end: dict | None, sw: dict | None) -> str:
     o, e, lc = imp["co_sim"], imp["ecos"], imp["libcosim"]
     rows = [
         (f"co_sim / ecos, first {imp['t_end']:.1f} s of the default ABS stop (3 FMUs, 1 ms), wall time, "
-         f"{imp['reps']} interleaved repetitions", f"**{_spread(imp['ratio_ecos_wall'])}** (target <= 0.5); "
+         f"{imp['reps']} interleaved repetitions", f"**{_spread(imp['ratio_ecos_wall'])}** (target <= 0.5; "
+         f"{imp['ecos_within']} of {imp['reps']} repetitions within it); "
          f"co_sim {_spread(o['wall'], 1e3, '.1f')} ms, ecos {_spread(e['wall'], 1e3, '.1f')} ms"),
         ("co_sim / ecos, the same, process CPU time", f"**{_spread(imp['ratio_ecos_cpu'])}**; co_sim "
          f"{_spread(o['cpu'], 1e3, '.1f')} ms, ecos {_spread(e['cpu'], 1e3, '.1f')} ms; v_x at the end "
          f"{o['v_x']:.4f} vs {e['v_x']:.4f} m/s"),
+        ("C harness / ecos, the same: the floor (the FMUs' own cost: instantiate, initialise, the steps with "
+         "the connected outputs exchanged, nothing recorded), wall time (CPU time)",
+         f"{_spread(imp['ratio_harness_ecos_wall'])} ({_spread(imp['ratio_harness_ecos_cpu'])}); co_sim / C "
+         f"harness {_spread(imp['ratio_harness_wall'])} ({_spread(imp['ratio_harness_cpu'])})"),
         ("co_sim / libcosim, the same, wall time (CPU time)", f"**{_spread(imp['ratio_libcosim_wall'])}** "
          f"({_spread(imp['ratio_libcosim_cpu'])}); libcosim {_spread(lc['wall'], 1e3, '.1f')} ms; v_x at the end "
          f"{lc['v_x']:.4f} m/s"),
@@ -359,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     reps = 5 if a.quick else 21
     print("issue 12 1/4: co_sim, ecos and libcosim on the SSP ...", flush=True)
-    imp = bench_importers(reps)
+    imp = bench_importers(reps + 10)
     print("issue 12 2/4: compiled loop, C harness, Python loop ...", flush=True)
     har = bench_harness(reps)
     end = sw = None

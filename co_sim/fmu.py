@@ -16,14 +16,17 @@ from collections import deque
 from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
+from fmpy import calloc as _calloc
+from fmpy import free as _free
 from fmpy.fmi2 import (
     FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
     fmi2CoSimulation,
     fmi2LastSuccessfulTime,
 )
-from fmpy.fmi2 import defaultCallbacks as _fmpy_callbacks
 
 from .system import Component, System
 
@@ -54,6 +57,9 @@ def _py_logger(env, instance_name, status, category, message) -> None:
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_py_logger)
+# the C library's calloc and free themselves (fmpy's defaults wrap them in Python callbacks)
+_ALLOCATE = ctypes.cast(_calloc, fmi2CallbackAllocateMemoryTYPE)
+_FREE = ctypes.cast(_free, fmi2CallbackFreeMemoryTYPE)
 
 
 def _add_logger_proxy(cb: fmi2CallbackFunctions) -> None:
@@ -132,14 +138,16 @@ class FmuInstance:
         if self.c is not None and reuse and self.state == "instantiated":
             return
         self.free()
-        cb = fmi2CallbackFunctions()
-        cb.logger = _LOGGER
-        cb.allocateMemory = _fmpy_callbacks.allocateMemory
-        cb.freeMemory = _fmpy_callbacks.freeMemory
-        cb.stepFinished = ctypes.cast(None, type(cb.stepFinished))
-        cb.componentEnvironment = self.env
-        _add_logger_proxy(cb)
-        self._callbacks = cb
+        cb = self._callbacks
+        if cb is None:   # the same for every instance of this FMU: set up once
+            cb = fmi2CallbackFunctions()
+            cb.logger = _LOGGER
+            cb.allocateMemory = _ALLOCATE
+            cb.freeMemory = _FREE
+            cb.stepFinished = ctypes.cast(None, type(cb.stepFinished))
+            cb.componentEnvironment = self.env
+            _add_logger_proxy(cb)
+            self._callbacks = cb
         c = self.f_instantiate(self.name.encode(), fmi2CoSimulation, self.comp.md.guid.encode(), self.uri,
                                ctypes.addressof(cb), 0, 0)
         if not c:
