@@ -293,11 +293,11 @@ def run(scn: Scenario, reuse_instances: bool = False, compute: bool = True, loop
     lay = st.lay
     insts = {n: instance(system, n) for n in ["plant", *lay.order]}
     rec = Recorder(lay.names, scn.output, out_dir, keep_data)
-    road = scn.road.compile(scn.tire_model, scn.road_reference)
-    changed = _changed_all(scn)
     bar = kpi = None
     ok = False
     try:
+        road = scn.road.compile(scn.tire_model, scn.road_reference)
+        changed = _changed_all(scn)
         p = _plan(scn, st, insts, road)
         _initialise(scn, lay, insts, p, True, changed)    # takes over reset instances the pool holds
         kpi = _kpi_sink(scn, lay) if compute else None   # after the FMUs had their say about their inputs
