@@ -14,6 +14,8 @@ APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
 APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
 # headless Chromium for the sweep report test (tests/test_sweep_report.py)
 APT_PACKAGES += chromium chromium-driver
+# the controller core cross-compiled for a Cortex-M4F and run under QEMU (make ecu, tests/test_ecu.py)
+APT_PACKAGES += gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 # The stamp names the package list, so adding a package re-runs the check.
 APT_STAMP := $(BUILD)/.apt-ok-$(shell echo $(APT_PACKAGES) | md5sum | cut -c1-8)
 
@@ -79,39 +81,47 @@ $(1)_DIR := $(BUILD)/$(1)/fmu
 
 $(BUILD)/$(1)/$(1).so: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(GLIBC_COMPAT) $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(CFLAGS_FMU) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
+	gcc $$(CFLAGS_FMU) $$(CFLAGS_$(1)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(GLIBC_COMPAT) $(LDFLAGS_FMU) $(GLIBC_WRAP) $(3) -lm
 
 $(BUILD)/$(1)/gen_md: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) src/fmi/tools/gen_md.c $(VENV) $(APT_STAMP) $(call sundials_deps,$(3))
 	@mkdir -p $$(@D)
-	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
+	gcc $$(filter-out -fvisibility=hidden,$$(CFLAGS_FMU)) $$(CFLAGS_$(1)) $(call sundials_cflags,$(3)) -I$(2) -o $$@ src/fmi/tools/gen_md.c $(FRAMEWORK_SRC) $$($(1)_SRC) $(3) -lm
 
 $(BUILD)/$(1)/$(1).dll: $$($(1)_SRC) $$($(1)_HDR) $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $(VENV) $(APT_STAMP) $(call win64_deps,$(3))
 	@mkdir -p $$(@D)
 	$(WIN64_CC) $$(CFLAGS_W64) $(call win64_cflags,$(3)) -I$(2) -o $$@ $(FRAMEWORK_SRC) $$($(1)_SRC) $(LDFLAGS_W64) $(call win64_libs,$(3)) -lm
 
-fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md $$($(1)_RES) $$(wildcard src/fmi/tools/*.py) $$(wildcard $(2)/doc/*)
+fmus/$(1).fmu: $(BUILD)/$(1)/$(1).so $(BUILD)/$(1)/$(1).dll $(BUILD)/$(1)/gen_md $$($(1)_RES) $$(wildcard src/fmi/tools/*.py) $$(wildcard $(2)/doc/*) co_sim/slave.py | $(EDITABLE)
 	@rm -rf $$($(1)_DIR) && mkdir -p $$($(1)_DIR)/binaries/linux64 $$($(1)_DIR)/binaries/win64 fmus
 	$(BUILD)/$(1)/gen_md $$($(1)_DIR)/modelDescription.xml
 	cp $(BUILD)/$(1)/$(1).so $$($(1)_DIR)/binaries/linux64/
 	cp $(BUILD)/$(1)/$(1).dll $$($(1)_DIR)/binaries/win64/
 	@if [ -n "$$($(1)_RES)" ]; then mkdir -p $$($(1)_DIR)/resources && cp $$($(1)_RES) $$($(1)_DIR)/resources/; fi
 	@if [ "$(4)" = yes ]; then mkdir -p $$($(1)_DIR)/sources && cp $(FRAMEWORK_SRC) $(FRAMEWORK_HDR) $$($(1)_SRC) $$($(1)_HDR) $$($(1)_DIR)/sources/; fi
-	@if [ -f src/fmi/tools/package_extras.py ]; then $(PY) src/fmi/tools/package_extras.py $(1) $$($(1)_DIR); fi
+	$(PY) src/fmi/tools/package_extras.py $(1) $$($(1)_DIR)
 	$(PY) -m zipfile -c $$@.tmp $$($(1)_DIR)/* && mv $$@.tmp $$@
 	@echo "built $$@"
 endef
+
+# the controller core compiles for a single-precision ECU too (make ecu): no silent float/double mixing
+# (Linux build; mingw-w64's isfinite macro trips -Wfloat-conversion in the framework)
+CFLAGS_AbsController := -Wdouble-promotion -Wfloat-conversion
+
+# The Burckhardt surfaces: one CSV, shipped in the plant FMU's resources; the plant's C table and co_sim's
+# are generated from it (committed: C builds need no Python, sweep workers no CSV; tests/test_surfaces.py).
+src/plant_c/burckhardt_table.h co_sim/burckhardt_table.py &: src/plant_c/resources/burckhardt_surfaces.csv \
+  co_sim/surfaces.py | $(VENV)
+	$(PY) -m co_sim.surfaces --c-header src/plant_c/burckhardt_table.h --py-module co_sim/burckhardt_table.py
 
 $(eval $(call FMU_template,VehiclePlant,src/plant_c,$(SUNDIALS_LIBS),no))
 $(eval $(call FMU_template,AbsController,src/controller_c,,yes))
 $(eval $(call FMU_template,Driver,src/driver_c,,no))
 
-FMUS := $(if $(wildcard src/plant_c/model.c),fmus/VehiclePlant.fmu) \
-        $(if $(wildcard src/controller_c/model.c),fmus/AbsController.fmu) \
-        $(if $(wildcard src/driver_c/model.c),fmus/Driver.fmu)
+FMUS := fmus/VehiclePlant.fmu fmus/AbsController.fmu fmus/Driver.fmu
 
 fmus: $(FMUS)
 
-# co_sim's compiled stepping loop (issue 12), called through ctypes on the FMI functions fmpy loaded;
+# co_sim's compiled stepping loop, called through ctypes on the FMI functions fmpy loaded;
 # no FP contraction, so that it computes exactly what the Python reference loop computes.
 CLOOP := $(BUILD)/co_sim/libstep_loop.so
 cloop: $(CLOOP)
@@ -121,11 +131,10 @@ $(CLOOP): $(wildcard co_sim/csrc/*.c) $(wildcard co_sim/csrc/*.h) $(VENV)
 
 ssp: fmus/AbsSystem.ssp
 fmus/AbsSystem.ssp: $(FMUS) $(wildcard co_sim/*.py) $(VENV)
-	@if [ -f co_sim/ssp.py ]; then $(PY) -m co_sim build-ssp --out $@; else echo "co_sim not built yet: no SSP"; fi
+	$(PY) -m co_sim build-ssp --out $@
 
 default: fmus ssp cloop
-	@if [ -f co_sim/__main__.py ]; then $(PY) -m co_sim default; \
-	else $(PY) tests/plant_run.py; fi
+	$(PY) -m co_sim default
 
 test: $(EDITABLE) fmus ssp cloop
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
@@ -136,12 +145,18 @@ test: $(EDITABLE) fmus ssp cloop
 lint: $(VENV)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
 
+# issue 17: the float core for a Cortex-M4F: no double helpers, size, RAM, stack, QEMU replay against double
+.PHONY: ecu
+ecu: $(EDITABLE) fmus ssp cloop
+	$(PY) tests/ecu_target.py --out $(BUILD)/ecu
+	$(PY) tests/ecu_fmu.py
+
 bench: fmus ssp cloop
 	$(PY) -m co_sim.bench
 	$(PY) tests/plant_bench.py --append-md BENCHMARKS.md
 	$(PY) -m co_sim.bench_master
 
-# Issue 11: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
+# The tyre models compared: MF 6.1, Burckhardt and NN fitted to synthetic TTC-layout runs of the R25B, each in the
 # default stop and a dry->snow jump; table in out/tire_compare/compare.md.
 TIRE_REF := src/plant_c/resources/Hoosier_18x7.5-10_R25B.tir
 tire-compare: fmus ssp
@@ -155,7 +170,7 @@ cross-check: fmus
 	  p = [x for d in glob.glob("$(BUILD)/cross-check/fmus/2.0/cs/linux64/*/*/*") for x in v(d)]; print("\n".join(p) or "cross-check layout: no problems"); sys.exit(bool(p))'
 
 # Long checks, not part of `make test`.
-# Issue 10's targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
+# The off-straight-line targets on the stability matrix; the table replaces the section "## Off the straight line (issue 10
 # targets)" of BENCHMARKS.md (written also when a target is missed; then make reports the failure).
 targets: fmus ssp cloop
 	$(PY) -m co_sim targets --workers 2 --out out/targets --benchmarks BENCHMARKS.md

@@ -52,6 +52,21 @@ def test_model_description_is_valid_and_complete(fmu: Path) -> None:
     assert md.guid.startswith("{") and len(md.guid) == 38
 
 
+def test_log_categories_are_the_framework_s_with_the_model_s_descriptions(fmu: Path) -> None:
+    """Every FMU lists the four categories fmi2SetDebugLogging accepts; what a model logs under
+    logEvents and logSolver is its own text (FmuModel), generic when it gives none."""
+    def categories(path: Path) -> dict[str, str]:
+        return {c.name: c.description for c in read_model_description(str(path)).logCategories}
+    generic = categories(fmu)
+    assert list(generic) == ["logStatusError", "logStatusWarning", "logEvents", "logSolver"]
+    assert (generic["logEvents"], generic["logSolver"]) == ("Discrete events", "Solver messages")
+    plant = categories(ROOT / "fmus" / "VehiclePlant.fmu")
+    assert "wheel lock/unlock" in plant["logEvents"] and "re-initialisations" in plant["logSolver"]
+    for other in ("AbsController", "Driver"):
+        c = categories(ROOT / "fmus" / f"{other}.fmu")
+        assert list(c) == list(generic) and "wheel lock" not in c["logEvents"], other
+
+
 def test_result_matches_closed_form(fmu: Path) -> None:
     u = np.array([(0.0, 1.5)], dtype=[("time", float), ("u", float)])
     r = simulate_fmu(str(fmu), stop_time=0.5, step_size=0.01, output_interval=0.01, start_values={"k": 3.0}, input=u)
@@ -274,6 +289,21 @@ def test_state_restored_in_another_process(fmu: Path, tmp_path: Path) -> None:
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert eval(out.stdout.strip().splitlines()[-1]) == expected
+
+
+def test_each_instance_keeps_its_own_log(fmu: Path) -> None:
+    # fmpy's logger proxy has one global target: co_sim.slave routes the messages by componentEnvironment
+    a, b = LoggedSlave(fmu, "a"), LoggedSlave(fmu, "b")
+    nb = len(b.messages)
+    with pytest.raises(FMICallException):
+        a.set(k=20.0)
+    assert "variable 'k'" in a.log_text() and len(b.messages) == nb
+    na = len(a.messages)
+    with pytest.raises(FMICallException):
+        b.set(k=-1.0)
+    assert "variable 'k'" in b.log_text() and len(a.messages) == na
+    a.free()
+    b.free()
 
 
 def test_instances_are_independent_and_reset_repeats(fmu: Path) -> None:

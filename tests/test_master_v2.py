@@ -1,4 +1,4 @@
-"""Master v2 (issue 12): the compiled loop against the Python reference, streamed results, [output]."""
+"""Master v2: the compiled loop against the Python reference, streamed results, [output]."""
 
 import json
 import os
@@ -138,20 +138,22 @@ def test_a_run_takes_over_the_instances_the_preflight_check_initialised(tmp_path
     from co_sim.preflight import check_initialisation
 
     scn = load_scenario(_write(tmp_path, "s.toml", BASE + "[stop]\nt_max = 0.3\n"), system=system)
-    master.release_instances()
+    for inst in master._POOL.values():   # fresh instances for the next run
+        inst.free()
     fresh = run(scn)
     check_initialisation(scn)
     ours = [i for (path, _), i in master._POOL.items() if path == str(system.path)]
     assert len(ours) == 3 and all(i.state == "instantiated" for i in ours)
     calls: list[str] = []
     for inst in ours:
-        monkeypatch.setattr(inst, "f_instantiate", lambda *a, _f=inst.f_instantiate: calls.append(a[0]) or _f(*a))
+        monkeypatch.setattr(inst.slave, "instantiate",
+                            lambda *a, _f=inst.slave.instantiate, _n=inst.name: calls.append(_n) or _f(*a))
     taken = run(scn)
     assert calls == []
     np.testing.assert_array_equal(taken.data.view(np.float64), fresh.data.view(np.float64))
     assert all(i.c is None for i in ours)        # a run that does not keep its instances frees them
     run(scn)                                     # and the next one instantiates anew
-    assert sorted(calls) == [b"abs", b"driver", b"plant"]
+    assert sorted(calls) == ["abs", "driver", "plant"]
 
 
 def test_lap_kpis_accumulated_in_blocks_equal_one_block():

@@ -11,9 +11,9 @@ typedef struct {
     abs_real vss, vsf;      /* weighted variance of slip, covariance of slip and force */
     abs_real s_pk;          /* this wheel's slip target from the search [1] */
     abs_real elast;         /* d ln Fx / d ln slip measured now (1 linear, 0 at the peak) */
-    abs_real t_on;          /* time the window has been filling [s] */
-    abs_real t_gap;         /* settling time left before samples enter the window again [s] */
-    abs_real t_dith;        /* dither clock [s] */
+    int n_on;               /* ticks the window has been filling */
+    int n_gap;              /* settling ticks left before samples enter the window again */
+    int n_dith;             /* dither clock [ticks] */
     int fresh;              /* next sample restarts the filters */
     int valid;              /* enough slip excitation for a slope */
 } AbsPeakWheel;
