@@ -14,7 +14,7 @@
 /* Default TSK consequent constant of rule (i, j): the classic diagonal
  * (MacVicar-Whelan) PD table, output level L_i + L_j with L = -1..1, saturated. */
 #define ABS_SAT1(x) ((x) > 1.0 ? 1.0 : ((x) < -1.0 ? -1.0 : (x)))
-#define ABS_TSK_R0(i, j) ABS_SAT1(0.5 * ((i) - 2) + 0.5 * ((j) - 2))
+#define ABS_TSK_R0(i, j) ABS_SAT1(-2.0 + 0.5 * (i) + 0.5 * (j))
 
 /* Rule rows of one consequent coefficient `c` (r, p or q) for e-term i. */
 #define ABS_TSK_ROW(XR, c, dflt, desc, i, I)                                                     \
