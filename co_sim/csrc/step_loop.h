@@ -29,13 +29,13 @@ typedef struct {
     fmi2GetIntegerTYPE *get_int;
     const fmi2ValueReference *vr_in, *vr_out, *vr_bool, *vr_int;
     int32_t n_in, n_out, n_bool, n_int;
-    int32_t col_in, col_out;   /* first record column of the Real inputs / outputs */
-    int32_t disc_col;          /* first column of the Boolean then Integer outputs in the int32 buffer */
-    const cs_copy *copies;     /* inputs from outputs of the same row */
+    int32_t col_in, col_out; /* first record column of the Real inputs / outputs */
+    int32_t disc_col;        /* first column of the Boolean then Integer outputs in the int32 buffer */
+    const cs_copy *copies;   /* inputs from outputs of the same row */
     int32_t n_copies;
-    const cs_copy *late;       /* inputs from row k - delay (the plant's controller commands) */
+    const cs_copy *late; /* inputs from row k - delay (the plant's controller commands) */
     int32_t n_late;
-    int32_t sensors;           /* apply the sensor model to this component's inputs */
+    int32_t sensors; /* apply the sensor model to this component's inputs */
 } cs_stage;
 
 enum { CS_ROAD_UNIFORM = 0, CS_ROAD_SEGMENTS = 1, CS_ROAD_CHECKERBOARD = 2 };
@@ -45,18 +45,18 @@ enum { CS_FULL = 0, CS_END = 1, CS_FAILED = -1 };
 typedef struct {
     /* record: rows x ncol doubles; row `hist` holds step k_base; rows before it the last `hist` steps */
     double *rec;
-    int32_t *disc;               /* rows x ndisc Boolean/Integer outputs */
+    int32_t *disc; /* rows x ndisc Boolean/Integer outputs */
     int64_t ncol, ndisc, rows, hist, k_base;
     double t0, h;
-    int64_t k_last;              /* the last step index (t_max) */
-    const cs_stage *stages;      /* the components other than the plant, in stepping order */
+    int64_t k_last;         /* the last step index (t_max) */
+    const cs_stage *stages; /* the components other than the plant, in stepping order */
     int32_t n_stages;
     const cs_stage *plant;
     /* sensor model (controller inputs) */
-    int32_t col_ax;              /* accelerometer column or -1 */
-    const double *accel_err;     /* per record row: bias + noise, or NULL */
-    double quant;                /* wheel-speed resolution, 0 = ideal */
-    int32_t col_w0, n_w;         /* contiguous wheel-speed input columns */
+    int32_t col_ax;          /* accelerometer column or -1 */
+    const double *accel_err; /* per record row: bias + noise, or NULL */
+    double quant;            /* wheel-speed resolution, 0 = ideal */
+    int32_t col_w0, n_w;     /* contiguous wheel-speed input columns */
     /* road friction map at the contact patches */
     int32_t road_kind;
     const double *edges, *left, *right;
@@ -65,9 +65,9 @@ typedef struct {
     int32_t cb_split;
     int32_t xcol[4], ycol[4], mucol[4];
     /* stop conditions */
-    int32_t col_vx, col_vy;      /* -1: no speed stop */
+    int32_t col_vx, col_vy; /* -1: no speed stop */
     double v_min2;
-    int32_t laps, disc_lap;      /* laps 0: no lap stop */
+    int32_t laps, disc_lap; /* laps 0: no lap stop */
     /* out: the step reached; on failure the stage (n_stages = the plant), call, status, time */
     int64_t k;
     int32_t err_stage, err_call, err_status;

@@ -9,12 +9,12 @@
 /* Rows in the order of ABS_PARAM_LIST. The casts make the float build's table exact compile-time
  * constants (no conversion at run time, no -Wfloat-conversion on the literals). */
 #define ROW_R(n, f, d, lo, hi, u, du, desc) \
-    {n, offsetof(AbsParams, f), ABS_PARAM_REAL, (abs_real)(d), (abs_real)(lo), (abs_real)(hi), u},
+    { n, offsetof(AbsParams, f), ABS_PARAM_REAL, (abs_real)(d), (abs_real)(lo), (abs_real)(hi), u },
 #define ROW_I(n, f, d, lo, hi, desc) \
-    {n, offsetof(AbsParams, f), ABS_PARAM_INT, (abs_real)(d), (abs_real)(lo), (abs_real)(hi), NULL},
+    { n, offsetof(AbsParams, f), ABS_PARAM_INT, (abs_real)(d), (abs_real)(lo), (abs_real)(hi), NULL },
 #define ROW_B(n, f, d, tun, desc) \
-    {n, offsetof(AbsParams, f), ABS_PARAM_BOOL, (abs_real)(d), ABS_R(0.0), ABS_R(1.0), NULL},
-static const AbsParamRow param_rows[] = {ABS_PARAM_LIST(ROW_R, ROW_I, ROW_B)};
+    { n, offsetof(AbsParams, f), ABS_PARAM_BOOL, (abs_real)(d), ABS_R(0.0), ABS_R(1.0), NULL },
+static const AbsParamRow param_rows[] = { ABS_PARAM_LIST(ROW_R, ROW_I, ROW_B) };
 #define NROWS ((int)(sizeof param_rows / sizeof param_rows[0]))
 
 static abs_real clampd(abs_real x, abs_real lo, abs_real hi) { return x < lo ? lo : (x > hi ? hi : x); }
@@ -52,7 +52,10 @@ static void row_set(AbsParams *p, const AbsParamRow *r, abs_real v)
 
 /* 1 - exp(-Ts / tau): the gain of a first-order low-pass exact for an input constant over the tick
  * (1 without a lag, where the filters pass their input through) */
-static abs_real lag_gain(abs_real Ts, abs_real tau) { return tau > ABS_R(0.0) ? ABS_R(1.0) - abs_exp(-Ts / tau) : ABS_R(1.0); }
+static abs_real lag_gain(abs_real Ts, abs_real tau)
+{
+    return tau > ABS_R(0.0) ? ABS_R(1.0) - abs_exp(-Ts / tau) : ABS_R(1.0);
+}
 
 /* Whole ticks of a duration, rounded up; within 1e-3 of a tick counts as reached (as the sum of
  * ticks in double did) */
@@ -67,7 +70,7 @@ void abs_derive_params(AbsParams *p)
 {
     AbsDerived *k = &p->k;
     const abs_real wc = ABS_R(2.0) * ABS_PI * p->est_fc;
-    const abs_real gains[ABS_CF_N] = {ABS_R(1.0), p->est_up_gain, p->est_down_gain, p->est_down_gain_abs};
+    const abs_real gains[ABS_CF_N] = { ABS_R(1.0), p->est_up_gain, p->est_down_gain, p->est_down_gain_abs };
     int i;
     k->a_pd = lag_gain(p->Ts, p->pd_tau_d);
     k->a_wacc = lag_gain(p->Ts, p->est_wacc_tau);
@@ -263,8 +266,10 @@ abs_real abs_inner_step(const AbsParams *p, AbsInnerState *s, abs_real p_ref, ab
     u = p->pd_kp * (e + p->pd_td * s->d_filt);
     if (abs_fabs(e) < p->pd_hold_band || !(u == u)) return ABS_R(0.0);
     /* Skip the valve dead-band so small corrections still move fluid. */
-    if (u > ABS_R(0.0)) u = p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u < ABS_R(1.0) ? u : ABS_R(1.0));
-    else if (u < ABS_R(0.0)) u = -(p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u > -ABS_R(1.0) ? -u : ABS_R(1.0)));
+    if (u > ABS_R(0.0))
+        u = p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u < ABS_R(1.0) ? u : ABS_R(1.0));
+    else if (u < ABS_R(0.0))
+        u = -(p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u > -ABS_R(1.0) ? -u : ABS_R(1.0)));
     return clampd(u, -ABS_R(1.0), ABS_R(1.0));
 }
 
@@ -412,7 +417,10 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
 /* The peak search is on, and the slip it learns from can be trusted: a re-anchoring release that
  * could not empty its caliper leaves the estimate unverifiable (the plausibility monitor's case),
  * and a slip read against a drifting estimate would steer the search anywhere. */
-static int peak_on(const AbsParams *p, const AbsState *s) { return p->tgt_peak && !(p->est_anchor && s->anc.fails > 0); }
+static int peak_on(const AbsParams *p, const AbsState *s)
+{
+    return p->tgt_peak && !(p->est_anchor && s->anc.fails > 0);
+}
 
 static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking)
 {
@@ -420,7 +428,9 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
     const abs_real r = in->yaw_rate;
     /* the turn's direction is the path's (a_y), not the body's: a car swinging back
      * from oversteer yaws against its turn, and is recovering, not oversteering the other way */
-    const abs_real c = abs_fabs(in->a_y) > STAB_AY_DIR ? (in->a_y > ABS_R(0.0) ? ABS_R(1.0) : -ABS_R(1.0)) : (r > ABS_R(0.0) ? ABS_R(1.0) : (r < ABS_R(0.0) ? -ABS_R(1.0) : ABS_R(0.0)));
+    const abs_real c = abs_fabs(in->a_y) > STAB_AY_DIR
+                           ? (in->a_y > ABS_R(0.0) ? ABS_R(1.0) : -ABS_R(1.0))
+                           : (r > ABS_R(0.0) ? ABS_R(1.0) : (r < ABS_R(0.0) ? -ABS_R(1.0) : ABS_R(0.0)));
     const abs_real e_path = c * (r - in->a_y / v); /* > 0: rotating faster than the path */
     abs_real ds = ABS_R(0.0), e_b, s_rear, s_base = p->slip_target;
     int i;
@@ -438,15 +448,17 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
     }
     /* the outer front of the turn: braking it harder turns the car back */
     if (c != ABS_R(0.0)) s->stab_outer = c > ABS_R(0.0) ? ABS_FR : ABS_FL;
-    s_rear = p->stab ? ABS_R(1.0) - p->stab_ay_rear * clampd(abs_fabs(in->a_y) / p->stab_ay_ref, ABS_R(0.0), ABS_R(1.0)) : ABS_R(1.0);
+    s_rear = p->stab ? ABS_R(1.0) - p->stab_ay_rear * clampd(abs_fabs(in->a_y) / p->stab_ay_ref, ABS_R(0.0), ABS_R(1.0))
+                     : ABS_R(1.0);
     if (p->tgt_mu_sched && s->mu_hat >= ABS_R(0.0) && s->mu_hat < p->tgt_mu_ref) {
         const abs_real r_mu = s->mu_hat > ABS_R(0.01) * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : ABS_R(0.01);
         s_base = clampd(p->slip_target * abs_exp(p->tgt_mu_exp * abs_log(r_mu)), p->tgt_min, p->slip_target);
     }
     for (i = 0; i < ABS_NW; i++)
-        s->w[i].s_tgt = (peak_on(p, s) && s->w[i].active ? abs_peak_target(p, &s->w[i].pk, i, s->v_hat) : s_base) *
-                            (i < ABS_RL ? ABS_R(1.0) : s_rear) +
-                        (i == s->stab_outer ? (s->stab_ds < p->stab_slip_max ? s->stab_ds : p->stab_slip_max) : ABS_R(0.0));
+        s->w[i].s_tgt =
+            (peak_on(p, s) && s->w[i].active ? abs_peak_target(p, &s->w[i].pk, i, s->v_hat) : s_base) *
+                (i < ABS_RL ? ABS_R(1.0) : s_rear) +
+            (i == s->stab_outer ? (s->stab_ds < p->stab_slip_max ? s->stab_ds : p->stab_slip_max) : ABS_R(0.0));
 }
 
 /* The peak search learns only from a wheel the slip controller modulates: a wheel released for
@@ -535,8 +547,8 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
         if (!p->abs_enabled || s->fault) {
             w->active = 0;
         } else if (w->active) {
-            if (released || v_hb < p->v_min || (p->act_exit_time > ABS_R(0.0) && w->n_full >= p->k.n_exit &&
-                                                 s->anc.wheel != i))
+            if (released || v_hb < p->v_min ||
+                (p->act_exit_time > ABS_R(0.0) && w->n_full >= p->k.n_exit && s->anc.wheel != i))
                 w->active = 0;
         } else if (wants_entry(p, v_hb, w, in->p_master)) {
             enter(p, w, in->p[i]);
@@ -604,8 +616,10 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             }
     }
     /* GMA is for split friction; in a turn the load difference is why the fronts differ */
-    if (p->gma && !turning) gma_limit(p, s);
-    else s->gma_dp = p->gma_dp0;
+    if (p->gma && !turning)
+        gma_limit(p, s);
+    else
+        s->gma_dp = p->gma_dp0;
     monitor(p, s, in, released);
 
     for (i = 0; i < ABS_NW; i++) {

@@ -37,8 +37,14 @@ static void refer_wheels(const AbsParams *p, AbsState *s, const AbsInputs *in, i
     /* cos and sin of the road-wheel angle by their Taylor series (|d| <= 0.7 rad: errors
      * below 2e-6): no libm trigonometry in the tick */
     const abs_real d = clampd(in->steer, -ABS_R(0.7), ABS_R(0.7)), d2 = d * d;
-    const abs_real c = ABS_R(1.0) - d2 / ABS_R(2.0) * (ABS_R(1.0) - d2 / ABS_R(12.0) * (ABS_R(1.0) - d2 / ABS_R(30.0) * (ABS_R(1.0) - d2 / ABS_R(56.0))));
-    const abs_real sn = d * (ABS_R(1.0) - d2 / ABS_R(6.0) * (ABS_R(1.0) - d2 / ABS_R(20.0) * (ABS_R(1.0) - d2 / ABS_R(42.0) * (ABS_R(1.0) - d2 / ABS_R(72.0)))));
+    const abs_real c =
+        ABS_R(1.0) -
+        d2 / ABS_R(2.0) *
+            (ABS_R(1.0) - d2 / ABS_R(12.0) * (ABS_R(1.0) - d2 / ABS_R(30.0) * (ABS_R(1.0) - d2 / ABS_R(56.0))));
+    const abs_real sn =
+        d * (ABS_R(1.0) -
+             d2 / ABS_R(6.0) *
+                 (ABS_R(1.0) - d2 / ABS_R(20.0) * (ABS_R(1.0) - d2 / ABS_R(42.0) * (ABS_R(1.0) - d2 / ABS_R(72.0)))));
     int i;
     for (i = 0; i < ABS_NW; i++) {
         const abs_real ci = i < ABS_RL ? c : ABS_R(1.0), si = i < ABS_RL ? sn : ABS_R(0.0);
@@ -118,8 +124,9 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
                  * after all): correct the speed, do not learn. */
                 if (abs_fabs(a->best) <= ABS_R(2.0) * p->est_bias_unc * T) {
                     /* within the measurement band the correction is noise, not bias */
-                    const abs_real dv_b = dv > ABS_R(0.0) ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : ABS_R(0.0))
-                                                 : (dv < -p->est_anchor_eps ? dv + p->est_anchor_eps : ABS_R(0.0));
+                    const abs_real dv_b = dv > ABS_R(0.0)
+                                              ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : ABS_R(0.0))
+                                              : (dv < -p->est_anchor_eps ? dv + p->est_anchor_eps : ABS_R(0.0));
                     s->b_hat -= clampd(p->est_anchor_gain * dv_b / T, -a->sig_b, a->sig_b);
                     a->sig_b *= ABS_R(1.0) - p->est_anchor_gain;
                     if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
@@ -192,7 +199,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
         /* Plausibility: no tyre decelerates the car beyond mu_max g, and a
          * braked car does not speed up. */
         const abs_real a = clampd(in->a_x - s->b_hat + in->yaw_rate * s->v_y, -p->est_a_max,
-                                braking ? ABS_R(0.0) : p->est_a_max); /* dv_x/dt = a_x + r v_y */
+                                  braking ? ABS_R(0.0) : p->est_a_max); /* dv_x/dt = a_x + r v_y */
         const abs_real wc = ABS_R(2.0) * ABS_PI * p->est_fc;
         abs_real e;
         int cf = ABS_CF_BASE; /* the correction gain factor, in the coefficient table */
@@ -295,6 +302,7 @@ void abs_friction_step(const AbsParams *p, AbsState *s, int braking)
         const abs_real v2 = s->v_hat * s->v_hat, k = ABS_R(0.5) * p->rho_air / p->mass;
         const abs_real mu = (-s->a_cg - k * p->CdA * v2) / (ABS_R(9.81) + k * p->ClA * v2);
         const abs_real a = p->tgt_mu_tau > ABS_R(0.0) ? p->k.a_mu : ABS_R(1.0);
-        s->mu_hat = s->mu_hat < ABS_R(0.0) ? p->tgt_mu_ref : s->mu_hat + a * (clampd(mu, ABS_R(0.0), ABS_R(3.0)) - s->mu_hat);
+        s->mu_hat =
+            s->mu_hat < ABS_R(0.0) ? p->tgt_mu_ref : s->mu_hat + a * (clampd(mu, ABS_R(0.0), ABS_R(3.0)) - s->mu_hat);
     }
 }

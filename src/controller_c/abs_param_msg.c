@@ -28,8 +28,8 @@ int abs_check_params(const AbsParams *p, char *msg, size_t n)
                  r->name, val(p, e.row), name(e.other), val(p, e.other));
         break;
     case ABS_PERR_ACT_P_ORDER:
-        snprintf(msg, n, "%s = %g Pa must not exceed %s = %g Pa (release below entry pressure)", r->name,
-                 val(p, e.row), name(e.other), val(p, e.other));
+        snprintf(msg, n, "%s = %g Pa must not exceed %s = %g Pa (release below entry pressure)", r->name, val(p, e.row),
+                 name(e.other), val(p, e.other));
         break;
     case ABS_PERR_THR_ACC_ORDER:
     case ABS_PERR_BIAS_FLOOR:
@@ -37,12 +37,10 @@ int abs_check_params(const AbsParams *p, char *msg, size_t n)
                  val(p, e.other), abs_param_row(e.other)->unit);
         break;
     case ABS_PERR_THR_DUMP_SLIP:
-        snprintf(msg, n, "%s = %g makes the dump slip %s + %s = %g non-positive", r->name, val(p, e.row),
-                 name(e.other), r->name, (double)(p->slip_target + p->thr_slip_offset));
+        snprintf(msg, n, "%s = %g makes the dump slip %s + %s = %g non-positive", r->name, val(p, e.row), name(e.other),
+                 r->name, (double)(p->slip_target + p->thr_slip_offset));
         break;
-    default:
-        snprintf(msg, n, "%s: parameter error %d", r->name, (int)e.code);
-        break;
+    default: snprintf(msg, n, "%s: parameter error %d", r->name, (int)e.code); break;
     }
     return 1;
 }

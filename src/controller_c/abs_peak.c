@@ -89,8 +89,8 @@ void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip
     k->vss = (ABS_R(1.0) - a) * (k->vss + a * ds * ds);
     k->vsf = (ABS_R(1.0) - a) * (k->vsf + a * ds * df);
     k->n_on++;
-    k->valid = k->n_on >= p->k.n_pk_valid && k->vss > p->pk_ds_min * p->pk_ds_min && k->mf > ABS_R(0.0) &&
-               k->ms > p->tgt_min;
+    k->valid =
+        k->n_on >= p->k.n_pk_valid && k->vss > p->pk_ds_min * p->pk_ds_min && k->mf > ABS_R(0.0) && k->ms > p->tgt_min;
     if (!k->valid) return;
     k->elast = k->vsf / k->vss * k->ms / k->mf;
     k->s_pk *= ABS_R(1.0) + p->pk_rate * p->Ts * clampr(k->elast - p->pk_e_ref, ABS_R(-1.0), ABS_R(1.0));

@@ -80,15 +80,19 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, 
     case THR_DUMP:
         /* a wheel already twice past the dump threshold (a friction drop) is heading for lock:
          * dump several times faster, as an outlet valve held open would */
-        p_int_add(w, -(w->slip > ABS_R(2.0) * s_dump ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts, p_master);
+        p_int_add(w, -(w->slip > ABS_R(2.0) * s_dump ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts,
+                  p_master);
         /* Stop dumping once the wheel recovers: no longer decelerating hard and
          * back under the slip threshold, or clearly re-accelerating. */
         if ((a > -dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
         break;
     case THR_HOLD_REACC:
-        if (a > p->thr_acc_high) w->phase = THR_BUILD_FAST;
-        else if (w->slip > s_dump && a < p->thr_acc) w->phase = THR_DUMP;
-        else if (a < p->thr_acc && w->slip < s_dump) w->phase = THR_BUILD_SLOW;
+        if (a > p->thr_acc_high)
+            w->phase = THR_BUILD_FAST;
+        else if (w->slip > s_dump && a < p->thr_acc)
+            w->phase = THR_DUMP;
+        else if (a < p->thr_acc && w->slip < s_dump)
+            w->phase = THR_BUILD_SLOW;
         break;
     case THR_BUILD_FAST:
         p_int_add(w, p->thr_rate_fast * p->Ts, p_master);
@@ -99,12 +103,16 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, 
          * wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
          * decelerating that hard is running into lock on a low-friction road whatever its slip) */
         p_int_add(w, (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts, p_master);
-        if (w->slip > s_dump) w->phase = THR_DUMP;
-        else if (a < (far ? -ABS_R(2.0) * dec : -dec)) w->phase = THR_HOLD_DEC;
+        if (w->slip > s_dump)
+            w->phase = THR_DUMP;
+        else if (a < (far ? -ABS_R(2.0) * dec : -dec))
+            w->phase = THR_HOLD_DEC;
         break;
     default: /* THR_HOLD_DEC */
-        if (w->slip > s_dump) w->phase = THR_DUMP;
-        else if (a > (far ? -ABS_R(2.0) * dec : -dec)) w->phase = THR_BUILD_SLOW;
+        if (w->slip > s_dump)
+            w->phase = THR_DUMP;
+        else if (a > (far ? -ABS_R(2.0) * dec : -dec))
+            w->phase = THR_BUILD_SLOW;
         break;
     }
     p_int_add(w, ABS_R(0.0), p_master); /* hold phases too: p_master may have fallen */
@@ -129,13 +137,12 @@ static abs_real smc(const AbsParams *p, AbsWheelState *w, int wheel, abs_real v,
     sdot_des = -p->smc_k * clampd(sigma / p->smc_phi, -ABS_R(1.0), ABS_R(1.0)) - p->smc_lambda * err;
     /* The slip rate is low-pass filtered; the pressure it responds to must be
      * filtered alike, or the increment chases a stale rate and limit-cycles. */
-    w->p_filt = p->est_srate_tau > ABS_R(0.0) ? w->p_filt + (p_meas - w->p_filt) * p->k.a_srate
-                                       : p_meas;
+    w->p_filt = p->est_srate_tau > ABS_R(0.0) ? w->p_filt + (p_meas - w->p_filt) * p->k.a_srate : p_meas;
     return w->p_filt + (sdot_des - sdot) * p->smc_J * v / (p->r_wheel * kb);
 }
 
 abs_real abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, abs_real v, abs_real a_car, abs_real p_meas,
-                        abs_real p_master)
+                          abs_real p_master)
 {
     const abs_real sc = speed_scale(p, v);
     abs_real pr;

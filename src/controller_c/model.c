@@ -53,18 +53,22 @@ typedef char params_listed[offsetof(AbsParams, k) == (0 ABS_PARAM_LIST(CNT, CNT,
 static void params_in(const WireParams *w, AbsParams *c) { ABS_PARAM_LIST(CP_R, CP_I, CP_B) }
 
 #define IN_FIELDS(A, S) A(omega) S(a_x) A(p) S(p_master) S(yaw_rate) S(a_y) S(steer)
-#define OUT_FIELDS(A, S, AI, SI) \
-    A(u_valve) S(v_ref) A(slip) A(p_ref) AI(active) A(a_wheel) S(ax_bias) AI(phase) SI(anchor_wheel) S(gma_dp) \
-    S(v_y) S(stab_ds) A(s_tgt) S(mu_hat) SI(fault)
+#define OUT_FIELDS(A, S, AI, SI)                                                                                      \
+    A(u_valve)                                                                                                        \
+    S(v_ref) A(slip) A(p_ref) AI(active) A(a_wheel) S(ax_bias) AI(phase) SI(anchor_wheel) S(gma_dp) S(v_y) S(stab_ds) \
+        A(s_tgt) S(mu_hat) SI(fault)
 #define N_A(f) +ABS_NW
 #define N_S(f) +1
 typedef char inputs_listed[sizeof(AbsInputs) == (0 IN_FIELDS(N_A, N_S)) * 4 ? 1 : -1];
 typedef char outputs_listed[sizeof(AbsOutputs) == (0 OUT_FIELDS(N_A, N_S, N_A, N_S)) * 4 ? 1 : -1];
-#define IN_A(f) for (i = 0; i < ABS_NW; i++) c->f[i] = (abs_real)w->f[i];
+#define IN_A(f) \
+    for (i = 0; i < ABS_NW; i++) c->f[i] = (abs_real)w->f[i];
 #define IN_S(f) c->f = (abs_real)w->f;
-#define OUT_A(f) for (i = 0; i < ABS_NW; i++) w->f[i] = (double)c->f[i];
+#define OUT_A(f) \
+    for (i = 0; i < ABS_NW; i++) w->f[i] = (double)c->f[i];
 #define OUT_S(f) w->f = (double)c->f;
-#define OUT_AI(f) for (i = 0; i < ABS_NW; i++) w->f[i] = c->f[i];
+#define OUT_AI(f) \
+    for (i = 0; i < ABS_NW; i++) w->f[i] = c->f[i];
 #define OUT_SI(f) w->f = c->f;
 static void inputs_in(const WireInputs *w, AbsInputs *c)
 {
@@ -89,80 +93,89 @@ static void outputs_out(const AbsOutputs *c, WireOutputs *w)
 #define NOB FMU_NO_MIN, FMU_NO_MAX
 
 #define P_REAL(n, f, d, lo, hi, u, du, desc) \
-    {n, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, u, du, desc, NULL},
+    { n, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, u, du, desc, NULL },
 #define P_INT(n, f, d, lo, hi, desc) \
-    {n, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, NULL, NULL, desc, NULL},
-#define P_BOOL(n, f, d, tun, desc) \
-    {n, FMU_BOOLEAN, CAUS_PARAMETER, (tun) ? VAR_TUNABLE : VAR_FIXED, OFF(par.f), d, 0, 1, 0.0, NULL, NULL, desc, NULL},
+    { n, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, NULL, NULL, desc, NULL },
+#define P_BOOL(n, f, d, tun, desc)                                                                                \
+    {                                                                                                             \
+        n,    FMU_BOOLEAN, CAUS_PARAMETER, (tun) ? VAR_TUNABLE : VAR_FIXED, OFF(par.f), d, 0, 1, 0.0, NULL, NULL, \
+        desc, NULL                                                                                                \
+    },
 
-#define IN_REAL(n, f, nom, u, du, desc) {n, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, OFF(in.f), 0.0, NOB, nom, u, du, desc, NULL},
+#define IN_REAL(n, f, nom, u, du, desc) \
+    { n, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, OFF(in.f), 0.0, NOB, nom, u, du, desc, NULL },
 #define OUT_REAL(n, f, lo, hi, nom, u, du, desc) \
-    {n, FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, nom, u, du, desc, NULL},
-#define OUT_BOOL(n, f, desc) {n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, 0, 1, 0.0, NULL, NULL, desc, NULL},
+    { n, FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, nom, u, du, desc, NULL },
+#define OUT_BOOL(n, f, desc) \
+    { n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, 0, 1, 0.0, NULL, NULL, desc, NULL },
 #define OUT_INT(n, f, lo, hi, desc) \
-    {n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, 0.0, NULL, NULL, desc, NULL},
+    { n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, 0.0, NULL, NULL, desc, NULL },
 
 #define PER_WHEEL(M, ...) M(fl, 0, __VA_ARGS__) M(fr, 1, __VA_ARGS__) M(rl, 2, __VA_ARGS__) M(rr, 3, __VA_ARGS__)
 
 #define W_OMEGA(w, i, _) IN_REAL("omega_" #w, omega[i], 100.0, "rad/s", "rpm", "Wheel speed sensor " #w)
 #define W_P(w, i, _) IN_REAL("p_" #w, p[i], 5e6, "Pa", "bar", "Caliper pressure sensor " #w)
-#define W_U(w, i, _) \
+#define W_U(w, i, _)                                               \
     OUT_REAL("u_valve_" #w, u_valve[i], -1.0, 1.0, 0.0, "1", NULL, \
              "Modulator valve command " #w ": +1 apply, 0 hold, -1 dump, PWM duty between")
 #define W_SLIP(w, i, _) OUT_REAL("slip_est_" #w, slip[i], -1.0, 1.0, 0.0, "1", NULL, "Estimated longitudinal slip " #w)
-#define W_STGT(w, i, _) \
+#define W_STGT(w, i, _)                                                           \
     OUT_REAL("slip_target_" #w, s_tgt[i], FMU_NO_MIN, FMU_NO_MAX, 0.1, "1", NULL, \
              "Slip target of wheel " #w " now (friction schedule, stability logic, low-speed margin)")
-#define W_PREF(w, i, _) \
-    OUT_REAL("p_ref_" #w, p_ref[i], FMU_NO_MIN, FMU_NO_MAX, 5e6, "Pa", "bar", "Caliper pressure reference " #w " (p_master when ABS is inactive)")
+#define W_PREF(w, i, _)                                                       \
+    OUT_REAL("p_ref_" #w, p_ref[i], FMU_NO_MIN, FMU_NO_MAX, 5e6, "Pa", "bar", \
+             "Caliper pressure reference " #w " (p_master when ABS is inactive)")
 #define W_ACT(w, i, _) OUT_BOOL("abs_active_" #w, active[i], "ABS regulating wheel " #w)
-#define W_AW(w, i, _) \
-    OUT_REAL("a_wheel_" #w, a_wheel[i], FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Filtered wheel circumferential acceleration " #w)
-#define W_PH(w, i, _) \
+#define W_AW(w, i, _)                                                              \
+    OUT_REAL("a_wheel_" #w, a_wheel[i], FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, \
+             "Filtered wheel circumferential acceleration " #w)
+#define W_PH(w, i, _)                         \
     OUT_INT("thr_phase_" #w, phase[i], -1, 4, \
-            "Threshold algorithm phase " #w ": 0 hold (decel), 1 dump, 2 hold (reaccel), 3 fast build, 4 slow build; -1 none")
+            "Threshold algorithm phase " #w   \
+            ": 0 hold (decel), 1 dump, 2 hold (reaccel), 3 fast build, 4 slow build; -1 none")
 
 static const FmuVar vars[] = {
-    PER_WHEEL(W_OMEGA, 0)
-    IN_REAL("a_x", a_x, 10.0, "m/s2", "g", "Longitudinal accelerometer, dv_x/dt (negative while braking)")
-    PER_WHEEL(W_P, 0)
-    IN_REAL("p_master", p_master, 5e6, "Pa", "bar", "Driver master-cylinder pressure sensor")
-    IN_REAL("yaw_rate", yaw_rate, 1.0, "rad/s", "deg/s",
-            "Yaw rate gyro, positive turning left (IMU); leave at 0 without one: wheel speeds are then not referred to the CG")
-    IN_REAL("a_y", a_y, 10.0, "m/s2", "g",
-            "Lateral accelerometer at the CG, positive left (IMU); leave at 0 without one (no lateral-speed estimate, no rear slip reduction)")
-    IN_REAL("steer", steer, 0.1, "rad", "deg",
-            "Front road-wheel steering angle, positive left (steering sensor); leave at 0 without one")
-    PER_WHEEL(W_U, 0)
-    OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h", "Estimated vehicle speed")
-    PER_WHEEL(W_SLIP, 0)
-    PER_WHEEL(W_PREF, 0)
-    PER_WHEEL(W_STGT, 0)
-    PER_WHEEL(W_ACT, 0)
-    PER_WHEEL(W_AW, 0)
-    OUT_REAL("ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Learned accelerometer bias")
-    PER_WHEEL(W_PH, 0)
-    OUT_INT("anchor_wheel", anchor_wheel, -1, 3,
-            "Rear wheel released to re-anchor the speed estimate: 2 rl, 3 rr; -1 none")
-    OUT_REAL("gma_dp", gma_dp, 0.0, FMU_NO_MAX, 1e6, "Pa", "bar",
-             "Front pressure-reference difference the yaw-moment build-up limitation allows now")
-    OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h", "Estimated lateral speed at the CG (positive left)")
-    OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
-             "Outer-front slip-target increase the stability logic asks for now (oversteer; applied up to stab_slip_max)")
-    OUT_REAL("mu_est", mu_hat, FMU_NO_MIN, FMU_NO_MAX, 1.0, "1", NULL,
-             "Friction in use the slip-target schedule estimates from the deceleration while in ABS (-1 before)")
-    OUT_BOOL("abs_fault", fault,
-             "Plausibility monitor tripped: the speed estimate is implausible, ABS falls back to plain braking (driver's pressure) until the brake is released")
-    ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
+    PER_WHEEL(W_OMEGA, 0) IN_REAL("a_x", a_x, 10.0, "m/s2", "g",
+                                  "Longitudinal accelerometer, dv_x/dt (negative while braking)") PER_WHEEL(W_P, 0)
+        IN_REAL("p_master", p_master, 5e6, "Pa", "bar", "Driver master-cylinder pressure sensor")
+            IN_REAL("yaw_rate", yaw_rate, 1.0, "rad/s", "deg/s",
+                    "Yaw rate gyro, positive turning left (IMU); leave at 0 without one: wheel speeds are then not "
+                    "referred to the CG") IN_REAL("a_y", a_y, 10.0, "m/s2", "g",
+                                                  "Lateral accelerometer at the CG, positive left (IMU); leave at 0 "
+                                                  "without one (no lateral-speed estimate, no rear slip reduction)")
+                IN_REAL("steer", steer, 0.1, "rad", "deg",
+                        "Front road-wheel steering angle, positive left (steering sensor); leave at 0 without one")
+                    PER_WHEEL(W_U, 0) OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h",
+                                               "Estimated vehicle speed") PER_WHEEL(W_SLIP, 0) PER_WHEEL(W_PREF, 0)
+                        PER_WHEEL(W_STGT, 0) PER_WHEEL(W_ACT, 0) PER_WHEEL(W_AW, 0) OUT_REAL(
+                            "ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL,
+                            "Learned accelerometer bias") PER_WHEEL(W_PH, 0)
+                            OUT_INT("anchor_wheel", anchor_wheel, -1, 3,
+                                    "Rear wheel released to re-anchor the speed estimate: 2 rl, 3 rr; -1 none")
+                                OUT_REAL(
+                                    "gma_dp", gma_dp, 0.0, FMU_NO_MAX, 1e6, "Pa", "bar",
+                                    "Front pressure-reference difference the yaw-moment build-up limitation allows now")
+                                    OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h",
+                                             "Estimated lateral speed at the CG (positive left)")
+                                        OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
+                                                 "Outer-front slip-target increase the stability logic asks for now "
+                                                 "(oversteer; applied up to stab_slip_max)")
+                                            OUT_REAL("mu_est", mu_hat, FMU_NO_MIN, FMU_NO_MAX, 1.0, "1", NULL,
+                                                     "Friction in use the slip-target schedule estimates from the "
+                                                     "deceleration while in ABS (-1 before)")
+                                                OUT_BOOL("abs_fault", fault,
+                                                         "Plausibility monitor tripped: the speed estimate is "
+                                                         "implausible, ABS falls back to plain braking (driver's "
+                                                         "pressure) until the brake is released")
+                                                    ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
 };
 
 static const char *const source_files[] = {
-    "fmu_core.c", "fmu_md.c", "fmu_snapshot.c",
-    "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_peak.c", "abs_slipctl.c", "abs_param_msg.c", "model.c",
-    NULL,
+    "fmu_core.c",    "fmu_md.c",        "fmu_snapshot.c", "abs_core.c", "abs_estimator.c", "abs_fuzzy.c", "abs_peak.c",
+    "abs_slipctl.c", "abs_param_msg.c", "model.c",        NULL,
 };
 
-static const char *const wheel_name[ABS_NW] = {"fl", "fr", "rl", "rr"};
+static const char *const wheel_name[ABS_NW] = { "fl", "fr", "rl", "rr" };
 
 static FmuStatus exit_init(FmuInstance *inst)
 {
@@ -190,7 +203,10 @@ static FmuStatus exit_init(FmuInstance *inst)
  * pressure references pass the driver's pressure; the other outputs start from parameters. */
 static const char *const init_dependencies[] = {
     "v_ref omega_fl omega_fr omega_rl omega_rr",
-    "p_ref_fl p_master", "p_ref_fr p_master", "p_ref_rl p_master", "p_ref_rr p_master",
+    "p_ref_fl p_master",
+    "p_ref_fr p_master",
+    "p_ref_rl p_master",
+    "p_ref_rr p_master",
     NULL,
 };
 

@@ -67,7 +67,8 @@ static const FmuVar vars[] = {
     PAR("steer_ramp", steer_ramp, 0, 0, 10, "s", NULL,
         "mode 1: duration of the linear steering ramp from 0 to steer_hold (0: a step at steer_t0)"),
     PAR("preview_min", preview_min, 2.0, 0.5, 50, "m", NULL, "path follower look-ahead at standstill"),
-    PAR("preview_time", preview_time, 0.15, 0, 5, "s", NULL, "look-ahead growth with speed (look-ahead = "
+    PAR("preview_time", preview_time, 0.15, 0, 5, "s", NULL,
+        "look-ahead growth with speed (look-ahead = "
         "preview_min + preview_time v_x)"),
     PAR("stanley_gain", stanley_gain, 2.0, 0, 50, "1", NULL, "Stanley cross-track gain"),
     PAR("steer_max", steer_max, 0.45, 0.05, 1.0, "rad", "deg", "largest front road-wheel angle"),
@@ -114,7 +115,8 @@ static const FmuVar vars[] = {
     OUT("lateral_error", lateral_error, "m", NULL, "signed distance of the CG from the centre line, + = left"),
     OUT("v_target", v_target, "m/s", "km/h", "target speed at the preview point"),
     OUT("a_target", a_target, "m/s2", NULL, "target acceleration along the profile at the preview point"),
-    FMU_OUT_INT("lap_count", O(lap_count), FMU_NO_MIN, FMU_NO_MAX, "completed laps (open track: 1 once the end is passed)"),
+    FMU_OUT_INT("lap_count", O(lap_count), FMU_NO_MIN, FMU_NO_MAX,
+                "completed laps (open track: 1 once the end is passed)"),
     FMU_OUT_BOOL("finished", O(finished), "n_laps done: the driver brakes to a stop"),
     OUT("last_lap_time", last_lap_time, "s", NULL, "time of the last completed lap (0 before the first)"),
     OUT("track_length", track_length, "m", NULL, "lap length of the centre line"),
@@ -122,7 +124,8 @@ static const FmuVar vars[] = {
     OUT("v_profile_max", v_profile_max, "m/s", "km/h", "highest speed of the target profile"),
 };
 
-static FollowerParams follower(const DriverData *d) {
+static FollowerParams follower(const DriverData *d)
+{
     FollowerParams p;
     p.method = d->lateral_mode;
     p.wheelbase = d->wheelbase;
@@ -135,7 +138,8 @@ static FollowerParams follower(const DriverData *d) {
     return p;
 }
 
-static SpeedLimits limits(const DriverData *d) {
+static SpeedLimits limits(const DriverData *d)
+{
     SpeedLimits l;
     l.mu = d->mu;
     l.g = G0;
@@ -153,7 +157,8 @@ static SpeedLimits limits(const DriverData *d) {
     return l;
 }
 
-static LongParams long_params(const DriverData *d) {
+static LongParams long_params(const DriverData *d)
+{
     LongParams p;
     p.mass = d->mass;
     p.r_wheel = d->r_wheel;
@@ -173,7 +178,8 @@ static LongParams long_params(const DriverData *d) {
     return p;
 }
 
-static int readable(const char *path) {
+static int readable(const char *path)
+{
     FILE *f = fopen(path, "r");
     if (!f) return 0;
     fclose(f);
@@ -182,7 +188,8 @@ static int readable(const char *path) {
 
 /* Resolves track_file: absolute paths and file:// URIs as given, a relative name
  * first in resources/, then relative to the working directory. */
-static FmuStatus load_track(FmuInstance *inst, DriverData *d, int quiet) {
+static FmuStatus load_track(FmuInstance *inst, DriverData *d, int quiet)
+{
     char path[2 * FMU_STRLEN + 8], err[TRK_ERRLEN];
     const char *name = d->track_file, *res = fmu_view(inst)->resource_dir;
     int r;
@@ -190,17 +197,19 @@ static FmuStatus load_track(FmuInstance *inst, DriverData *d, int quiet) {
     if (*name == '\0') {
         if (!quiet)
             fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
-                "track_file is empty: give a track CSV (e.g. fsg.csv from the FMU's resources)");
+                    "track_file is empty: give a track CSV (e.g. fsg.csv from the FMU's resources)");
         return FMU_ERROR;
     }
     if (name[0] == '/' || name[0] == '\\' || (name[0] != '\0' && name[1] == ':') || !res || !*res)
         snprintf(path, sizeof path, "%s", name); /* absolute (POSIX, UNC or drive letter) */
     else {
         snprintf(path, sizeof path, "%s%s", res, name);
-        if (!readable(path) && readable(name)) snprintf(path, sizeof path, "%s", name);
+        if (!readable(path) && readable(name))
+            snprintf(path, sizeof path, "%s", name);
         else if (!readable(path)) {
             if (!quiet)
-                fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+                fmu_log(
+                    inst, FMU_ERROR, LOG_STATUS_ERROR,
                     "track_file '%s' not found: neither '%s' nor '%s' relative to the working directory can be read",
                     name, path, name);
             return FMU_ERROR;
@@ -213,11 +222,12 @@ static FmuStatus load_track(FmuInstance *inst, DriverData *d, int quiet) {
     }
     if (!quiet)
         fmu_log(inst, FMU_OK, LOG_EVENTS, "track '%s': %d points, %s, length %.1f m", path, d->track.n,
-            d->track.closed ? "closed" : "open", d->track.length);
+                d->track.closed ? "closed" : "open", d->track.length);
     return FMU_OK;
 }
 
-static void project(DriverData *d, int global) {
+static void project(DriverData *d, int global)
+{
     double s, lat;
     d->hint = track_project(&d->track, d->x, d->y, global ? -1 : d->hint, HINT_WINDOW, &s, &lat);
     d->lateral_error = lat;
@@ -236,7 +246,8 @@ static void project(DriverData *d, int global) {
     d->s_track = d->track.closed ? track_wrap(&d->track, d->s_prog) : d->s_prog;
 }
 
-static void count_laps(DriverData *d, double t) {
+static void count_laps(DriverData *d, double t)
+{
     double L = d->track.length;
     int laps = d->track.closed ? (int)floor(d->s_prog / L) : (d->s_prog >= L ? 1 : 0);
     if (laps > d->lap_count) {
@@ -254,7 +265,8 @@ static void count_laps(DriverData *d, double t) {
     }
 }
 
-static void lap_commands(DriverData *d, double dt) {
+static void lap_commands(DriverData *d, double dt)
+{
     FollowerParams fp = follower(d);
     LongParams lp = long_params(d);
     LongCmd cmd;
@@ -297,7 +309,8 @@ static void lap_commands(DriverData *d, double dt) {
     d->T_drive_rl = d->T_drive_rr = cmd.T_drive;
 }
 
-static void brake_test_commands(DriverData *d, double t, double dt) {
+static void brake_test_commands(DriverData *d, double t, double dt)
+{
     double c = cos(d->psi0), sn = sin(d->psi0);
     d->s_track = d->s;
     d->lateral_error = -(d->x - d->x0) * sn + (d->y - d->y0) * c;
@@ -328,13 +341,14 @@ static void brake_test_commands(DriverData *d, double t, double dt) {
 /* Loads the track, computes the profile and the outputs at the start time.
  * quiet: for outputs read in initialization mode, where errors are reported
  * later by fmi2ExitInitializationMode. */
-static FmuStatus setup(FmuInstance *inst, int quiet) {
+static FmuStatus setup(FmuInstance *inst, int quiet)
+{
     DriverData *d = fmu_data(inst);
     double t = fmu_time(inst);
     if (!(d->l_rear < d->wheelbase)) {
         if (!quiet)
             fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "l_rear = %g m must be smaller than wheelbase = %g m", d->l_rear,
-                d->wheelbase);
+                    d->wheelbase);
         return FMU_ERROR;
     }
     d->p_master = d->steer = d->T_drive_rl = d->T_drive_rr = 0.0;
@@ -361,7 +375,7 @@ static FmuStatus setup(FmuInstance *inst, int quiet) {
         }
         if (!quiet)
             fmu_log(inst, FMU_OK, LOG_EVENTS, "target speed %.2f..%.2f m/s (mu %.2f)", d->v_profile_min,
-                d->v_profile_max, d->mu);
+                    d->v_profile_max, d->mu);
     }
     d->track_length = d->track.length;
     project(d, 1);
@@ -374,7 +388,8 @@ static FmuStatus exit_init(FmuInstance *inst) { return setup(inst, 0); }
 
 /* Outputs in initialization mode; a bad setup leaves them at zero (the error is
  * reported by fmi2ExitInitializationMode). */
-static FmuStatus init_outputs(FmuInstance *inst) {
+static FmuStatus init_outputs(FmuInstance *inst)
+{
     DriverData *d = fmu_data(inst);
     if (setup(inst, 1) != FMU_OK) {
         d->p_master = d->steer = d->T_drive_rl = d->T_drive_rr = d->v_target = d->a_target = 0.0;
@@ -392,13 +407,13 @@ static FmuStatus init_outputs(FmuInstance *inst) {
  * may read every input. */
 #define ALL_INPUTS " x y psi v_x s"
 static const char *const init_dependencies[] = {
-    "p_master" ALL_INPUTS, "steer" ALL_INPUTS, "T_drive_rl" ALL_INPUTS, "T_drive_rr" ALL_INPUTS,
-    "s_track" ALL_INPUTS, "lateral_error" ALL_INPUTS, "v_target" ALL_INPUTS, "a_target" ALL_INPUTS,
-    "lap_count" ALL_INPUTS, "finished" ALL_INPUTS, "last_lap_time" ALL_INPUTS,
-    NULL,
+    "p_master" ALL_INPUTS,  "steer" ALL_INPUTS,         "T_drive_rl" ALL_INPUTS,    "T_drive_rr" ALL_INPUTS,
+    "s_track" ALL_INPUTS,   "lateral_error" ALL_INPUTS, "v_target" ALL_INPUTS,      "a_target" ALL_INPUTS,
+    "lap_count" ALL_INPUTS, "finished" ALL_INPUTS,      "last_lap_time" ALL_INPUTS, NULL,
 };
 
-static FmuStatus do_step(FmuInstance *inst, double t, double h) {
+static FmuStatus do_step(FmuInstance *inst, double t, double h)
+{
     DriverData *d = fmu_data(inst);
     if (!(h <= DRIVER_MAX_STEP)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,

@@ -4,7 +4,8 @@
 
 #define PF_PI 3.14159265358979323846
 
-static double wrap_pi(double a) {
+static double wrap_pi(double a)
+{
     a = fmod(a + PF_PI, 2.0 * PF_PI);
     if (a < 0.0) a += 2.0 * PF_PI;
     return a - PF_PI;
@@ -13,7 +14,8 @@ static double wrap_pi(double a) {
 double pf_preview(const FollowerParams *p, double v) { return p->preview_min + p->preview_time * (v > 0.0 ? v : 0.0); }
 
 static double pure_pursuit(const FollowerParams *p, const Track *t, double x, double y, double psi, double v,
-                           double s_cg) {
+                           double s_cg)
+{
     double c = cos(psi), sn = sin(psi);
     double xr = x - p->l_rear * c, yr = y - p->l_rear * sn;
     double tx, ty, dx, dy, lx, ly, d2;
@@ -30,7 +32,8 @@ static double pure_pursuit(const FollowerParams *p, const Track *t, double x, do
     return atan(p->wheelbase * 2.0 * ly / d2);
 }
 
-static double stanley(const FollowerParams *p, const Track *t, double x, double y, double psi, double v, int hint) {
+static double stanley(const FollowerParams *p, const Track *t, double x, double y, double psi, double v, int hint)
+{
     double lf = p->wheelbase - p->l_rear;
     double xf = x + lf * cos(psi), yf = y + lf * sin(psi), sf, lat, tx, ty, tpsi;
     track_project(t, xf, yf, hint, 8, &sf, &lat);
@@ -42,11 +45,13 @@ static double stanley(const FollowerParams *p, const Track *t, double x, double 
 }
 
 double pf_command(const FollowerParams *p, const Track *t, double x, double y, double psi, double v, double s_cg,
-                  int hint) {
+                  int hint)
+{
     return p->method == PF_STANLEY ? stanley(p, t, x, y, psi, v, hint) : pure_pursuit(p, t, x, y, psi, v, s_cg);
 }
 
-double pf_limit(const FollowerParams *p, double prev, double cmd, double dt) {
+double pf_limit(const FollowerParams *p, double prev, double cmd, double dt)
+{
     double dmax = p->steer_rate_max * dt;
     if (cmd > p->steer_max) cmd = p->steer_max;
     if (cmd < -p->steer_max) cmd = -p->steer_max;

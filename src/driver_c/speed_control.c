@@ -1,7 +1,8 @@
 #include "speed_control.h"
 
 void lc_command(const LongParams *p, double v, double v_target, double a_target, double p_prev, double dt,
-                double f_drive_cap, LongCmd *out) {
+                double f_drive_cap, LongCmd *out)
+{
     double a_cmd = a_target + p->kp * (v_target - v);
     double vv = v > 0.0 ? v : 0.0;
     double resist = 0.5 * p->rho * p->CdA * vv * vv + p->Crr * p->mass * p->g;

@@ -9,13 +9,13 @@
 typedef struct {
     double mass, r_wheel, CdA, rho, Crr, g;
     double brake_gain_front, brake_gain_rear; /* per wheel [N.m/Pa] */
-    double T_drive_max;    /* per rear wheel [N.m] */
-    double P_max;          /* total [W] */
-    double p_max;          /* [Pa] */
-    double p_rate_max;     /* pedal apply/release rate [Pa/s] */
-    double kp;             /* speed feedback [1/s] */
-    double brake_ff_gain;  /* brake feed-forward factor [1] */
-    double coast_band;     /* tyre deceleration demand below which the driver only lifts [m/s2] */
+    double T_drive_max;                       /* per rear wheel [N.m] */
+    double P_max;                             /* total [W] */
+    double p_max;                             /* [Pa] */
+    double p_rate_max;                        /* pedal apply/release rate [Pa/s] */
+    double kp;                                /* speed feedback [1/s] */
+    double brake_ff_gain;                     /* brake feed-forward factor [1] */
+    double coast_band;                        /* tyre deceleration demand below which the driver only lifts [m/s2] */
 } LongParams;
 
 typedef struct {

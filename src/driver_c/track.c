@@ -13,23 +13,24 @@
 #define TRK_MAX_COORD 1e6
 #define TRK_MAX_WIDTH 100.0
 
-static const char *const COLS[5] = {"s_m", "x_m", "y_m", "w_left_m", "w_right_m"};
+static const char *const COLS[5] = { "s_m", "x_m", "y_m", "w_left_m", "w_right_m" };
 
 typedef struct {
     Track *t;
     const char *name;
     int closed_mode;
-    int line;        /* current line number (1-based) */
+    int line; /* current line number (1-based) */
     int have_header;
-    int col[5];      /* field index of each required column */
-    int nfields;     /* fields in the header */
+    int col[5];  /* field index of each required column */
+    int nfields; /* fields in the header */
     double s_file_prev;
     int last_data_line;
     char *err;
     size_t errlen;
 } Parser;
 
-static int fail(Parser *p, int line, const char *fmt, ...) {
+static int fail(Parser *p, int line, const char *fmt, ...)
+{
     va_list ap;
     int k;
     if (line > 0)
@@ -45,7 +46,8 @@ static int fail(Parser *p, int line, const char *fmt, ...) {
     return line > 0 ? line : -1;
 }
 
-static char *trim(char *s) {
+static char *trim(char *s)
+{
     char *e;
     while (*s == ' ' || *s == '\t') s++;
     e = s + strlen(s);
@@ -54,7 +56,8 @@ static char *trim(char *s) {
 }
 
 /* Splits `line` in place at commas; returns the number of fields. */
-static int split(char *line, char *fields[MAX_FIELDS + 1]) {
+static int split(char *line, char *fields[MAX_FIELDS + 1])
+{
     int n = 0;
     char *c = line;
     fields[n++] = c;
@@ -68,7 +71,8 @@ static int split(char *line, char *fields[MAX_FIELDS + 1]) {
     return n;
 }
 
-static int parse_header(Parser *p, char *line) {
+static int parse_header(Parser *p, char *line)
+{
     char *f[MAX_FIELDS + 1];
     int n = split(line, f), i, j;
     if (n > MAX_FIELDS) return fail(p, p->line, "header has more than %d columns", MAX_FIELDS);
@@ -80,26 +84,27 @@ static int parse_header(Parser *p, char *line) {
     }
     for (j = 0; j < 5; j++)
         if (p->col[j] < 0)
-            return fail(p, p->line,
-                        "header lacks column '%s' (the header must name s_m,x_m,y_m,w_left_m,w_right_m)", COLS[j]);
+            return fail(p, p->line, "header lacks column '%s' (the header must name s_m,x_m,y_m,w_left_m,w_right_m)",
+                        COLS[j]);
     p->nfields = n;
     p->have_header = 1;
     return 0;
 }
 
-static int parse_data(Parser *p, char *line) {
+static int parse_data(Parser *p, char *line)
+{
     char *f[MAX_FIELDS + 1];
     double v[5];
     int n = split(line, f), j;
     Track *t = p->t;
-    if (n != p->nfields) return fail(p, p->line, "expected %d comma-separated fields as in the header, found %d",
-                                     p->nfields, n > MAX_FIELDS ? MAX_FIELDS : n);
+    if (n != p->nfields)
+        return fail(p, p->line, "expected %d comma-separated fields as in the header, found %d", p->nfields,
+                    n > MAX_FIELDS ? MAX_FIELDS : n);
     for (j = 0; j < 5; j++) {
         char *txt = trim(f[p->col[j]]), *end;
         errno = 0;
         v[j] = strtod(txt, &end);
-        if (*txt == '\0' || *end != '\0')
-            return fail(p, p->line, "column '%s': '%s' is not a number", COLS[j], txt);
+        if (*txt == '\0' || *end != '\0') return fail(p, p->line, "column '%s': '%s' is not a number", COLS[j], txt);
         if (!isfinite(v[j]) || errno == ERANGE)
             return fail(p, p->line, "column '%s': '%s' is not a finite number", COLS[j], txt);
     }
@@ -126,13 +131,15 @@ static int parse_data(Parser *p, char *line) {
     return 0;
 }
 
-static int feed_line(Parser *p, char *raw) {
+static int feed_line(Parser *p, char *raw)
+{
     char *line = trim(raw);
     if (*line == '\0' || *line == '#') return 0;
     return p->have_header ? parse_data(p, line) : parse_header(p, line);
 }
 
-static void parser_init(Parser *p, Track *t, const char *name, int closed_mode, char *err, size_t errlen) {
+static void parser_init(Parser *p, Track *t, const char *name, int closed_mode, char *err, size_t errlen)
+{
     memset(p, 0, sizeof *p);
     p->t = t;
     p->name = name;
@@ -143,7 +150,8 @@ static void parser_init(Parser *p, Track *t, const char *name, int closed_mode, 
     if (errlen) err[0] = '\0';
 }
 
-static int parser_end(Parser *p) {
+static int parser_end(Parser *p)
+{
     Track *t = p->t;
     double gap, mean;
     if (!p->have_header)
@@ -170,7 +178,8 @@ static int parser_end(Parser *p) {
     return 0;
 }
 
-int track_load(Track *t, const char *path, int closed_mode, char *err, size_t errlen) {
+int track_load(Track *t, const char *path, int closed_mode, char *err, size_t errlen)
+{
     Parser p;
     char buf[LINE_MAX_CHARS];
     FILE *f;
@@ -211,7 +220,8 @@ int track_load(Track *t, const char *path, int closed_mode, char *err, size_t er
     return r != 0 ? r : parser_end(&p);
 }
 
-void track_finish(Track *t) {
+void track_finish(Track *t)
+{
     int n = t->n, i;
     t->s[0] = 0.0;
     for (i = 1; i < n; i++) t->s[i] = t->s[i - 1] + hypot(t->x[i] - t->x[i - 1], t->y[i] - t->y[i - 1]);
@@ -219,8 +229,10 @@ void track_finish(Track *t) {
     for (i = 0; i < n; i++) {
         int j = i + 1;
         if (j == n) j = t->closed ? 0 : -1;
-        if (j >= 0) t->psi[i] = atan2(t->y[j] - t->y[i], t->x[j] - t->x[i]);
-        else t->psi[i] = t->psi[i - 1];
+        if (j >= 0)
+            t->psi[i] = atan2(t->y[j] - t->y[i], t->x[j] - t->x[i]);
+        else
+            t->psi[i] = t->psi[i - 1];
     }
     /* Menger curvature of the circle through each point and its neighbours. */
     for (i = 0; i < n; i++) {
@@ -247,7 +259,8 @@ void track_finish(Track *t) {
     }
 }
 
-double track_wrap(const Track *t, double s) {
+double track_wrap(const Track *t, double s)
+{
     if (t->closed) {
         s = fmod(s, t->length);
         if (s < 0.0) s += t->length;
@@ -258,24 +271,29 @@ double track_wrap(const Track *t, double s) {
 }
 
 /* Segment index i with s[i] <= s < s[i+1]; for open tracks -1 / n-1 beyond the ends. */
-static int find_seg(const Track *t, double s) {
+static int find_seg(const Track *t, double s)
+{
     int lo = 0, hi = t->n - 1;
     if (s < t->s[0]) return t->closed ? t->n - 1 : 0;
     if (s >= t->s[t->n - 1]) return t->closed ? t->n - 1 : t->n - 2;
     while (hi - lo > 1) {
         int mid = (lo + hi) / 2;
-        if (t->s[mid] <= s) lo = mid;
-        else hi = mid;
+        if (t->s[mid] <= s)
+            lo = mid;
+        else
+            hi = mid;
     }
     return lo;
 }
 
-static double seg_len(const Track *t, int i) {
+static double seg_len(const Track *t, int i)
+{
     int j = (i + 1) % t->n;
     return hypot(t->x[j] - t->x[i], t->y[j] - t->y[i]);
 }
 
-void track_at(const Track *t, double s, double *x, double *y, double *psi) {
+void track_at(const Track *t, double s, double *x, double *y, double *psi)
+{
     int i, j;
     double u, len;
     s = track_wrap(t, s);
@@ -288,7 +306,8 @@ void track_at(const Track *t, double s, double *x, double *y, double *psi) {
     if (psi) *psi = t->psi[i];
 }
 
-double track_kappa_at(const Track *t, double s) {
+double track_kappa_at(const Track *t, double s)
+{
     int i, j;
     double u;
     s = track_wrap(t, s);
@@ -300,7 +319,8 @@ double track_kappa_at(const Track *t, double s) {
     return t->kappa[i] + u * (t->kappa[j] - t->kappa[i]);
 }
 
-int track_project(const Track *t, double px, double py, int hint, int window, double *s, double *lat) {
+int track_project(const Track *t, double px, double py, int hint, int window, double *s, double *lat)
+{
     int nseg = t->closed ? t->n : t->n - 1;
     int k, kmin, kmax, best = 0;
     double best_d2 = HUGE_VAL, best_s = 0.0, best_lat = 0.0;
@@ -315,8 +335,10 @@ int track_project(const Track *t, double px, double py, int hint, int window, do
     for (k = kmin; k <= kmax; k++) {
         int i = k, j;
         double ex, ey, len2, u, qx, qy, d2;
-        if (t->closed) i = ((k % nseg) + nseg) % nseg;
-        else if (i < 0 || i >= nseg) continue;
+        if (t->closed)
+            i = ((k % nseg) + nseg) % nseg;
+        else if (i < 0 || i >= nseg)
+            continue;
         j = (i + 1) % t->n;
         ex = t->x[j] - t->x[i];
         ey = t->y[j] - t->y[i];

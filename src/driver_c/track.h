@@ -20,10 +20,10 @@
 enum { TRK_AUTO = 0, TRK_CLOSED = 1, TRK_OPEN = 2 };
 
 typedef struct {
-    int n;          /* number of points */
-    int closed;     /* 1: segment n-1 -> 0 exists */
-    double length;  /* closed: lap length incl. the closing segment; open: s[n-1] */
-    double s[TRK_MAX_PTS];     /* station of each point [m] */
+    int n;                 /* number of points */
+    int closed;            /* 1: segment n-1 -> 0 exists */
+    double length;         /* closed: lap length incl. the closing segment; open: s[n-1] */
+    double s[TRK_MAX_PTS]; /* station of each point [m] */
     double x[TRK_MAX_PTS], y[TRK_MAX_PTS];
     double w_left[TRK_MAX_PTS], w_right[TRK_MAX_PTS];
     double psi[TRK_MAX_PTS];   /* heading of the segment leaving the point [rad] */

@@ -9,8 +9,7 @@
 
 #define READABLE (PHASE_INIT_MODE | PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR)
 
-static const char *const log_category_names[] = {"logStatusError", "logEvents", "logSolver",
-                                                 "logStatusWarning"};
+static const char *const log_category_names[] = { "logStatusError", "logEvents", "logSolver", "logStatusWarning" };
 
 /* ---- accessors for model code ---------------------------------------- */
 
@@ -22,13 +21,15 @@ double fmu_time(const FmuInstance *inst) { return inst->view.time; }
 
 void *fmu_calloc(FmuInstance *inst, size_t n, size_t size) { return inst->cb.allocateMemory(n, size); }
 
-void fmu_free(FmuInstance *inst, void *p) {
+void fmu_free(FmuInstance *inst, void *p)
+{
     if (p) inst->cb.freeMemory(p);
 }
 
 /* ---- logging ------------------------------------------------------------ */
 
-static const char *category_of(int category, FmuStatus status) {
+static const char *category_of(int category, FmuStatus status)
+{
     if (status >= FMU_ERROR) return "logStatusError";
     if (status == FMU_WARNING) return "logStatusWarning";
     if (category & LOG_EVENTS) return "logEvents";
@@ -36,7 +37,8 @@ static const char *category_of(int category, FmuStatus status) {
     return "logStatusError";
 }
 
-void fmu_log(FmuInstance *inst, FmuStatus status, int category, const char *fmt, ...) {
+void fmu_log(FmuInstance *inst, FmuStatus status, int category, const char *fmt, ...)
+{
     char msg[2048], esc[4096];
     va_list ap;
     size_t i, j = 0;
@@ -52,11 +54,11 @@ void fmu_log(FmuInstance *inst, FmuStatus status, int category, const char *fmt,
         esc[j++] = msg[i];
     }
     esc[j] = '\0';
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status,
-                    category_of(category, status), esc);
+    inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category_of(category, status), esc);
 }
 
-static const char *phase_name(FmuPhase s) {
+static const char *phase_name(FmuPhase s)
+{
     switch (s) {
     case PHASE_INSTANTIATED: return "instantiated";
     case PHASE_INIT_MODE: return "initialization mode";
@@ -69,7 +71,8 @@ static const char *phase_name(FmuPhase s) {
     return "unknown";
 }
 
-int fmu_allowed(FmuInstance *inst, const char *fn, unsigned mask) {
+int fmu_allowed(FmuInstance *inst, const char *fn, unsigned mask)
+{
     if (!inst) return 0;
     if (inst->phase & mask) return 1;
     fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: illegal call sequence: not allowed in state '%s'", fn,
@@ -77,13 +80,15 @@ int fmu_allowed(FmuInstance *inst, const char *fn, unsigned mask) {
     return 0;
 }
 
-fmi2Status fmu_fail(FmuInstance *inst) {
+fmi2Status fmu_fail(FmuInstance *inst)
+{
     if (inst && inst->phase != PHASE_FATAL) inst->phase = PHASE_ERROR;
     return fmi2Error;
 }
 
 /* An error status moves the instance to the error state, as FMI 2.0 requires. */
-static fmi2Status finish(FmuInstance *inst, FmuStatus s) {
+static fmi2Status finish(FmuInstance *inst, FmuStatus s)
+{
     if (s == FMU_ERROR) inst->phase = PHASE_ERROR;
     if (s == FMU_FATAL) inst->phase = PHASE_FATAL;
     return (fmi2Status)s;
@@ -91,7 +96,8 @@ static fmi2Status finish(FmuInstance *inst, FmuStatus s) {
 
 /* ---- start values and strings ----------------------------------------- */
 
-void fmu_apply_start_values(const FmuModel *m, void *data) {
+void fmu_apply_start_values(const FmuModel *m, void *data)
+{
     size_t i;
     memset(data, 0, m->data_size);
     for (i = 0; i < m->nvars; i++) {
@@ -111,14 +117,16 @@ void fmu_apply_start_values(const FmuModel *m, void *data) {
     }
 }
 
-static char *dup_string(FmuInstance *inst, const char *s) {
+static char *dup_string(FmuInstance *inst, const char *s)
+{
     size_t n = strlen(s) + 1;
     char *d = fmu_calloc(inst, n, 1);
     if (d) memcpy(d, s, n);
     return d;
 }
 
-static int hexval(char c) {
+static int hexval(char c)
+{
     if (c >= '0' && c <= '9') return c - '0';
     if (c >= 'a' && c <= 'f') return c - 'a' + 10;
     if (c >= 'A' && c <= 'F') return c - 'A' + 10;
@@ -127,15 +135,19 @@ static int hexval(char c) {
 
 /* file:///a/b%20c/ -> /a/b c/ (always with a trailing slash); anything else -> "".
  * Percent-decoding comes first, so file:///C%3A/x works on Windows like file:///C:/x. */
-static char *resources_path(FmuInstance *inst, const char *uri) {
+static char *resources_path(FmuInstance *inst, const char *uri)
+{
     const char *p;
     char *out;
     size_t n, j = 0;
     if (!uri || strncmp(uri, "file:", 5) != 0) return dup_string(inst, "");
     p = uri + 5;
-    if (strncmp(p, "//localhost/", 12) == 0) p += 11;
-    else if (strncmp(p, "///", 3) == 0) p += 2;
-    else if (strncmp(p, "//", 2) == 0) p += 1; /* file://C:/x, seen in the wild: an authority that is a drive */
+    if (strncmp(p, "//localhost/", 12) == 0)
+        p += 11;
+    else if (strncmp(p, "///", 3) == 0)
+        p += 2;
+    else if (strncmp(p, "//", 2) == 0)
+        p += 1; /* file://C:/x, seen in the wild: an authority that is a drive */
     n = strlen(p);
     out = fmu_calloc(inst, n + 2, 1);
     if (!out) return NULL;
@@ -162,7 +174,8 @@ FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 
 FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                                           const fmi2String categories[]) {
+                                           const fmi2String categories[])
+{
     FmuInstance *inst = c;
     size_t i, k;
     if (!fmu_allowed(inst, "fmi2SetDebugLogging", PHASE_USABLE)) return fmu_fail(inst);
@@ -179,9 +192,14 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
         int found = 0;
         for (k = 0; k < sizeof log_category_names / sizeof *log_category_names; k++) {
             if (categories[i] && strcmp(categories[i], log_category_names[k]) == 0) {
-                unsigned bit = k == 0 ? LOG_STATUS_ERROR : k == 1 ? LOG_EVENTS : k == 2 ? LOG_SOLVER : LOG_STATUS_WARNING;
-                if (loggingOn) inst->log_mask |= bit;
-                else inst->log_mask &= ~bit;
+                unsigned bit = k == 0   ? LOG_STATUS_ERROR
+                               : k == 1 ? LOG_EVENTS
+                               : k == 2 ? LOG_SOLVER
+                                        : LOG_STATUS_WARNING;
+                if (loggingOn)
+                    inst->log_mask |= bit;
+                else
+                    inst->log_mask &= ~bit;
                 found = 1;
             }
         }
@@ -197,7 +215,8 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
 }
 
 /* Releases an instance; the model's free_priv only once its instantiate hook has run. */
-static void free_instance(FmuInstance *inst, int model_instantiated) {
+static void free_instance(FmuInstance *inst, int model_instantiated)
+{
     if (model_instantiated && inst->model->free_priv) inst->model->free_priv(inst);
     fmu_free(inst, inst->name);
     fmu_free(inst, inst->resources);
@@ -206,9 +225,9 @@ static void free_instance(FmuInstance *inst, int model_instantiated) {
 }
 
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                                          fmi2String fmuResourceLocation,
-                                          const fmi2CallbackFunctions *functions, fmi2Boolean visible,
-                                          fmi2Boolean loggingOn) {
+                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                                          fmi2Boolean visible, fmi2Boolean loggingOn)
+{
     const FmuModel *m = &fmu_model;
     FmuInstance tmp, *inst;
     char guid[40];
@@ -224,8 +243,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     }
     if (fmuType != fmi2CoSimulation) {
         fmu_log(&tmp, FMU_ERROR, LOG_STATUS_ERROR,
-                "fmi2Instantiate: %s supports co-simulation only (fmuType must be fmi2CoSimulation)",
-                m->identifier);
+                "fmi2Instantiate: %s supports co-simulation only (fmuType must be fmi2CoSimulation)", m->identifier);
         return NULL;
     }
     fmu_guid(guid);
@@ -262,13 +280,15 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     return inst;
 }
 
-FMI2_Export void fmi2FreeInstance(fmi2Component c) {
+FMI2_Export void fmi2FreeInstance(fmi2Component c)
+{
     FmuInstance *inst = c;
     if (inst) free_instance(inst, 1);
 }
 
 FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                                           fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+                                           fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
     FmuInstance *inst = c;
     if (!fmu_allowed(inst, "fmi2SetupExperiment", PHASE_INSTANTIATED)) return fmu_fail(inst);
     if (toleranceDefined && !(tolerance > 0 && tolerance < 1)) {
@@ -290,7 +310,8 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
     FmuInstance *inst = c;
     if (!fmu_allowed(inst, "fmi2EnterInitializationMode", PHASE_INSTANTIATED)) return fmu_fail(inst);
     inst->phase = PHASE_INIT_MODE;
@@ -298,17 +319,21 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
     if (!fmu_allowed(inst, "fmi2ExitInitializationMode", PHASE_INIT_MODE)) return fmu_fail(inst);
     if (inst->model->exit_init) s = inst->model->exit_init(inst);
-    if (s <= FMU_WARNING) inst->phase = PHASE_STEP_COMPLETE;
-    else if (s == FMU_DISCARD) s = FMU_ERROR; /* discard has no meaning here */
+    if (s <= FMU_WARNING)
+        inst->phase = PHASE_STEP_COMPLETE;
+    else if (s == FMU_DISCARD)
+        s = FMU_ERROR; /* discard has no meaning here */
     return finish(inst, s);
 }
 
-FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
+FMI2_Export fmi2Status fmi2Terminate(fmi2Component c)
+{
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
     if (!fmu_allowed(inst, "fmi2Terminate", PHASE_STEP_COMPLETE | PHASE_STEP_FAILED)) return fmu_fail(inst);
@@ -317,7 +342,8 @@ FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
     return finish(inst, s);
 }
 
-FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
+FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
+{
     FmuInstance *inst = c;
     const FmuModel *m;
     if (!fmu_allowed(inst, "fmi2Reset", PHASE_USABLE)) return fmu_fail(inst);
@@ -338,21 +364,24 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- get / set ------------------------------------------------------------ */
 
-static const char *type_name(FmuType t) {
+static const char *type_name(FmuType t)
+{
     return t == FMU_REAL ? "Real" : t == FMU_INTEGER ? "Integer" : t == FMU_BOOLEAN ? "Boolean" : "String";
 }
 
-static const FmuVar *lookup(FmuInstance *inst, const char *fn, fmi2ValueReference vr, FmuType type) {
+static const FmuVar *lookup(FmuInstance *inst, const char *fn, fmi2ValueReference vr, FmuType type)
+{
     const FmuModel *m = inst->model;
     if (vr >= m->nvars || m->vars[vr].type != type) {
-        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: unknown value reference %u for a %s variable", fn,
-                (unsigned)vr, type_name(type));
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: unknown value reference %u for a %s variable", fn, (unsigned)vr,
+                type_name(type));
         return NULL;
     }
     return &m->vars[vr];
 }
 
-static int check_args(FmuInstance *inst, const char *fn, const void *vr, size_t nvr, const void *value) {
+static int check_args(FmuInstance *inst, const char *fn, const void *vr, size_t nvr, const void *value)
+{
     if (nvr > 0 && (!vr || !value)) {
         fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: vr or value is NULL with nvr = %lu", fn, (unsigned long)nvr);
         return 0;
@@ -361,12 +390,15 @@ static int check_args(FmuInstance *inst, const char *fn, const void *vr, size_t 
 }
 
 /* Which variables may be set now (FMI 2.0 section 4.2.4 and the CS state table). */
-static int settable(FmuInstance *inst, const char *fn, const FmuVar *v) {
+static int settable(FmuInstance *inst, const char *fn, const FmuVar *v)
+{
     int ok;
-    if (v->causality == CAUS_INPUT) ok = 1;
+    if (v->causality == CAUS_INPUT)
+        ok = 1;
     else if (v->causality == CAUS_PARAMETER)
         ok = v->variability == VAR_TUNABLE || (inst->phase & (PHASE_INSTANTIATED | PHASE_INIT_MODE));
-    else ok = 0;
+    else
+        ok = 0;
     if (!ok) {
         const char *why = v->causality == CAUS_PARAMETER ? "a fixed parameter can only be set before "
                                                            "fmi2ExitInitializationMode"
@@ -376,26 +408,33 @@ static int settable(FmuInstance *inst, const char *fn, const FmuVar *v) {
     return ok;
 }
 
-static void format_bound(char *buf, size_t n, double x) {
-    if (x <= FMU_NO_MIN) snprintf(buf, n, "-inf");
-    else if (x >= FMU_NO_MAX) snprintf(buf, n, "inf");
-    else snprintf(buf, n, "%.10g", x);
+static void format_bound(char *buf, size_t n, double x)
+{
+    if (x <= FMU_NO_MIN)
+        snprintf(buf, n, "-inf");
+    else if (x >= FMU_NO_MAX)
+        snprintf(buf, n, "inf");
+    else
+        snprintf(buf, n, "%.10g", x);
 }
 
-FmuStatus fmu_check_real(FmuInstance *inst, const FmuVar *v, double x) {
+FmuStatus fmu_check_real(FmuInstance *inst, const FmuVar *v, double x)
+{
     char lo[32], hi[32];
     if (isfinite(x) && x >= v->min && x <= v->max) return FMU_OK;
     format_bound(lo, sizeof lo, v->min);
     format_bound(hi, sizeof hi, v->max);
-    fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "variable '%s' = %.10g is not allowed: must be a finite number in [%s, %s]%s%s",
-            v->name, x, lo, hi, v->unit ? " " : "", v->unit ? v->unit : "");
+    fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR,
+            "variable '%s' = %.10g is not allowed: must be a finite number in [%s, %s]%s%s", v->name, x, lo, hi,
+            v->unit ? " " : "", v->unit ? v->unit : "");
     return FMU_ERROR;
 }
 
 #define SET_ACCESS (PHASE_INSTANTIATED | PHASE_INIT_MODE | PHASE_STEP_COMPLETE)
 
 /* Getters in initialization mode see outputs computed from what was set so far. */
-static int refresh_init_outputs(FmuInstance *inst) {
+static int refresh_init_outputs(FmuInstance *inst)
+{
     if (inst->phase != PHASE_INIT_MODE || !inst->init_outputs_stale || !inst->model->init_outputs) return 1;
     if (inst->model->init_outputs(inst) > FMU_WARNING) return 0;
     inst->init_outputs_stale = 0;
@@ -408,7 +447,8 @@ static char *storage(FmuInstance *inst, const FmuVar *v) { return (char *)inst->
 /* One getter for the four types: `value` is the caller's array of the type's fmi2 element.
  * Inline, so that each fmi2Get* compiles to its own loop without the type switch. */
 static inline fmi2Status get_values(FmuInstance *inst, const char *fn, FmuType type, const fmi2ValueReference vr[],
-                                    size_t nvr, void *value) {
+                                    size_t nvr, void *value)
+{
     size_t i;
     if (!fmu_allowed(inst, fn, READABLE) || !check_args(inst, fn, vr, nvr, value)) return fmu_fail(inst);
     if (!refresh_init_outputs(inst)) return fmu_fail(inst);
@@ -428,7 +468,8 @@ static inline fmi2Status get_values(FmuInstance *inst, const char *fn, FmuType t
 }
 
 /* Is element i of a setter's `value` array allowed for v? Logs why not. */
-static int value_allowed(FmuInstance *inst, const FmuVar *v, const void *value, size_t i) {
+static int value_allowed(FmuInstance *inst, const FmuVar *v, const void *value, size_t i)
+{
     char lo[32], hi[32];
     switch (v->type) {
     case FMU_REAL: return fmu_check_real(inst, v, ((const fmi2Real *)value)[i]) == FMU_OK;
@@ -455,7 +496,8 @@ static int value_allowed(FmuInstance *inst, const FmuVar *v, const void *value, 
 
 /* One setter for the four types. Everything is checked first so that a rejected call changes nothing. */
 static inline fmi2Status set_values(FmuInstance *inst, const char *fn, FmuType type, const fmi2ValueReference vr[],
-                                    size_t nvr, const void *value) {
+                                    size_t nvr, const void *value)
+{
     size_t i;
     if (!fmu_allowed(inst, fn, SET_ACCESS) || !check_args(inst, fn, vr, nvr, value)) return fmu_fail(inst);
     inst->init_outputs_stale = 1;
@@ -475,48 +517,53 @@ static inline fmi2Status set_values(FmuInstance *inst, const char *fn, FmuType t
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
     return get_values(c, "fmi2GetReal", FMU_REAL, vr, nvr, value);
 }
 
-FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                      fmi2Integer value[]) {
+FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
     return get_values(c, "fmi2GetInteger", FMU_INTEGER, vr, nvr, value);
 }
 
-FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                      fmi2Boolean value[]) {
+FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
     return get_values(c, "fmi2GetBoolean", FMU_BOOLEAN, vr, nvr, value);
 }
 
-FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     fmi2String value[]) {
+FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
     return get_values(c, "fmi2GetString", FMU_STRING, vr, nvr, value);
 }
 
-FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                   const fmi2Real value[]) {
+FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
     return set_values(c, "fmi2SetReal", FMU_REAL, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                      const fmi2Integer value[]) {
+                                      const fmi2Integer value[])
+{
     return set_values(c, "fmi2SetInteger", FMU_INTEGER, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                      const fmi2Boolean value[]) {
+                                      const fmi2Boolean value[])
+{
     return set_values(c, "fmi2SetBoolean", FMU_BOOLEAN, vr, nvr, value);
 }
 
 FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     const fmi2String value[]) {
+                                     const fmi2String value[])
+{
     return set_values(c, "fmi2SetString", FMU_STRING, vr, nvr, value);
 }
 
 /* ---- stepping ------------------------------------------------------------- */
 
-FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
     FmuInstance *inst = c;
     FmuStatus s = FMU_OK;
     double now;
@@ -544,20 +591,23 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2B
     return finish(inst, s);
 }
 
-FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) {
+FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c)
+{
     FmuInstance *inst = c;
     if (!inst) return fmu_fail(inst);
     fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "fmi2CancelStep: illegal call sequence: steps are synchronous");
     return fmu_fail(inst);
 }
 
-static fmi2Status get_status_common(FmuInstance *inst, const char *fn, fmi2StatusKind s) {
+static fmi2Status get_status_common(FmuInstance *inst, const char *fn, fmi2StatusKind s)
+{
     if (!fmu_allowed(inst, fn, PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED)) return fmu_fail(inst);
     (void)s;
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
     FmuInstance *inst = c;
     if (get_status_common(inst, "fmi2GetStatus", s) != fmi2OK) return fmu_fail(inst);
     if (s != fmi2DoStepStatus || !value) return fmi2Discard;
@@ -565,7 +615,8 @@ FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fm
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
     FmuInstance *inst = c;
     if (get_status_common(inst, "fmi2GetRealStatus", s) != fmi2OK) return fmu_fail(inst);
     if (s != fmi2LastSuccessfulTime || !value) return fmi2Discard;
@@ -573,14 +624,16 @@ FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
     FmuInstance *inst = c;
     (void)value;
     if (get_status_common(inst, "fmi2GetIntegerStatus", s) != fmi2OK) return fmu_fail(inst);
     return fmi2Discard;
 }
 
-FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
     FmuInstance *inst = c;
     if (get_status_common(inst, "fmi2GetBooleanStatus", s) != fmi2OK) return fmu_fail(inst);
     if (s != fmi2Terminated || !value) return fmi2Discard;
@@ -588,7 +641,8 @@ FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKin
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
     FmuInstance *inst = c;
     (void)value;
     if (get_status_common(inst, "fmi2GetStringStatus", s) != fmi2OK) return fmu_fail(inst);
@@ -597,7 +651,8 @@ FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind
 
 /* ---- capabilities the FMUs do not declare --------------------------------- */
 
-static fmi2Status unsupported(fmi2Component c, const char *fn, const char *flag) {
+static fmi2Status unsupported(fmi2Component c, const char *fn, const char *flag)
+{
     FmuInstance *inst = c;
     if (!inst) return fmu_fail(inst);
     fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "%s: not supported (%s is false in modelDescription.xml)", fn, flag);
@@ -606,19 +661,22 @@ static fmi2Status unsupported(fmi2Component c, const char *fn, const char *flag)
 
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
                                                     size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                                    size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+                                                    size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
     (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
     return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative");
 }
 
 FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                                   const fmi2Integer order[], const fmi2Real value[]) {
+                                                   const fmi2Integer order[], const fmi2Real value[])
+{
     (void)vr, (void)nvr, (void)order, (void)value;
     return unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs");
 }
 
 FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                                    const fmi2Integer order[], fmi2Real value[]) {
+                                                    const fmi2Integer order[], fmi2Real value[])
+{
     (void)vr, (void)nvr, (void)order, (void)value;
     return unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder > 0");
 }

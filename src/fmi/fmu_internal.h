@@ -22,7 +22,7 @@ typedef enum {
 } FmuPhase;
 
 /* Every phase but fatal: where getters, FMU-state access, fmi2Reset and fmi2FreeInstance work. */
-#define PHASE_USABLE                                                                                           \
+#define PHASE_USABLE \
     (PHASE_INSTANTIATED | PHASE_INIT_MODE | PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | PHASE_TERMINATED | PHASE_ERROR)
 
 struct FmuInstance {

@@ -17,48 +17,50 @@ typedef struct {
 #define RAD2DEG 57.29577951308232
 
 static const UnitDef units[] = {
-    {"1", 0, 0, 0, 0, {"%"}, {100.0}},
-    {"m", 0, 1, 0, 0, {"mm", "km"}, {1e3, 1e-3}},
-    {"m2", 0, 2, 0, 0, {"mm2", "cm2"}, {1e6, 1e4}},
-    {"m3", 0, 3, 0, 0, {"cm3", "l"}, {1e6, 1e3}},
-    {"m3/s", 0, 3, -1, 0, {"cm3/s", "l/min"}, {1e6, 6e4}},
-    {"m3/Pa", -1, 4, 2, 0, {"cm3/bar"}, {1e11}},
-    {"1/m", 0, -1, 0, 0, {0}, {0}},
-    {"s", 0, 0, 1, 0, {"ms"}, {1e3}},
-    {"1/s", 0, 0, -1, 0, {0}, {0}},
-    {"Hz", 0, 0, -1, 0, {0}, {0}},
-    {"m/s", 0, 1, -1, 0, {"km/h"}, {3.6}},
-    {"m/s2", 0, 1, -2, 0, {"g"}, {1.0 / 9.80665}},
-    {"m/s3", 0, 1, -3, 0, {0}, {0}},
-    {"rad", 0, 0, 0, 1, {"deg"}, {RAD2DEG}},
-    {"rad/s", 0, 0, -1, 1, {"deg/s", "rpm"}, {RAD2DEG, 9.549296585513721}},
-    {"rad/s2", 0, 0, -2, 1, {"deg/s2"}, {RAD2DEG}},
-    {"kg", 1, 0, 0, 0, {0}, {0}},
-    {"kg.m2", 1, 2, 0, 0, {0}, {0}},
-    {"kg/m3", 1, -3, 0, 0, {0}, {0}},
-    {"N", 1, 1, -2, 0, {"kN"}, {1e-3}},
-    {"N/m", 1, 0, -2, 0, {"N/mm"}, {1e-3}},
-    {"N.s/m", 1, 0, -1, 0, {0}, {0}},
-    {"N.m", 1, 2, -2, 0, {0}, {0}},
-    {"N.m/rad", 1, 2, -2, -1, {"N.m/deg"}, {1.0 / RAD2DEG}},
-    {"N/rad", 1, 1, -2, -1, {0}, {0}},
-    {"N.m/Pa", 0, 3, 0, 0, {"N.m/bar"}, {1e5}},
-    {"Pa", 1, -1, -2, 0, {"bar", "kPa"}, {1e-5, 1e-3}},
-    {"Pa/s", 1, -1, -3, 0, {"bar/s"}, {1e-5}},
-    {"Pa/m3", 1, -4, -2, 0, {"bar/cm3"}, {1e-11}},
-    {"Pa.s", 1, -1, -1, 0, {0}, {0}},
-    {"1/Pa", -1, 1, 2, 0, {"1/bar"}, {1e5}},
-    {"W", 1, 2, -3, 0, {"kW"}, {1e-3}},
+    { "1", 0, 0, 0, 0, { "%" }, { 100.0 } },
+    { "m", 0, 1, 0, 0, { "mm", "km" }, { 1e3, 1e-3 } },
+    { "m2", 0, 2, 0, 0, { "mm2", "cm2" }, { 1e6, 1e4 } },
+    { "m3", 0, 3, 0, 0, { "cm3", "l" }, { 1e6, 1e3 } },
+    { "m3/s", 0, 3, -1, 0, { "cm3/s", "l/min" }, { 1e6, 6e4 } },
+    { "m3/Pa", -1, 4, 2, 0, { "cm3/bar" }, { 1e11 } },
+    { "1/m", 0, -1, 0, 0, { 0 }, { 0 } },
+    { "s", 0, 0, 1, 0, { "ms" }, { 1e3 } },
+    { "1/s", 0, 0, -1, 0, { 0 }, { 0 } },
+    { "Hz", 0, 0, -1, 0, { 0 }, { 0 } },
+    { "m/s", 0, 1, -1, 0, { "km/h" }, { 3.6 } },
+    { "m/s2", 0, 1, -2, 0, { "g" }, { 1.0 / 9.80665 } },
+    { "m/s3", 0, 1, -3, 0, { 0 }, { 0 } },
+    { "rad", 0, 0, 0, 1, { "deg" }, { RAD2DEG } },
+    { "rad/s", 0, 0, -1, 1, { "deg/s", "rpm" }, { RAD2DEG, 9.549296585513721 } },
+    { "rad/s2", 0, 0, -2, 1, { "deg/s2" }, { RAD2DEG } },
+    { "kg", 1, 0, 0, 0, { 0 }, { 0 } },
+    { "kg.m2", 1, 2, 0, 0, { 0 }, { 0 } },
+    { "kg/m3", 1, -3, 0, 0, { 0 }, { 0 } },
+    { "N", 1, 1, -2, 0, { "kN" }, { 1e-3 } },
+    { "N/m", 1, 0, -2, 0, { "N/mm" }, { 1e-3 } },
+    { "N.s/m", 1, 0, -1, 0, { 0 }, { 0 } },
+    { "N.m", 1, 2, -2, 0, { 0 }, { 0 } },
+    { "N.m/rad", 1, 2, -2, -1, { "N.m/deg" }, { 1.0 / RAD2DEG } },
+    { "N/rad", 1, 1, -2, -1, { 0 }, { 0 } },
+    { "N.m/Pa", 0, 3, 0, 0, { "N.m/bar" }, { 1e5 } },
+    { "Pa", 1, -1, -2, 0, { "bar", "kPa" }, { 1e-5, 1e-3 } },
+    { "Pa/s", 1, -1, -3, 0, { "bar/s" }, { 1e-5 } },
+    { "Pa/m3", 1, -4, -2, 0, { "bar/cm3" }, { 1e-11 } },
+    { "Pa.s", 1, -1, -1, 0, { 0 }, { 0 } },
+    { "1/Pa", -1, 1, 2, 0, { "1/bar" }, { 1e5 } },
+    { "W", 1, 2, -3, 0, { "kW" }, { 1e-3 } },
 };
 
-static const UnitDef *find_unit(const char *name) {
+static const UnitDef *find_unit(const char *name)
+{
     size_t i;
     for (i = 0; i < sizeof units / sizeof *units; i++)
         if (strcmp(units[i].name, name) == 0) return &units[i];
     return NULL;
 }
 
-uint64_t fmu_fnv1a(uint64_t h, const void *p, size_t n) {
+uint64_t fmu_fnv1a(uint64_t h, const void *p, size_t n)
+{
     const unsigned char *b = p;
     size_t i;
     for (i = 0; i < n; i++) {
@@ -70,7 +72,8 @@ uint64_t fmu_fnv1a(uint64_t h, const void *p, size_t n) {
 
 static uint64_t fnv_str(uint64_t h, const char *s) { return fmu_fnv1a(h, s ? s : "", s ? strlen(s) + 1 : 1); }
 
-void fmu_guid(char buf[40]) {
+void fmu_guid(char buf[40])
+{
     const FmuModel *m = &fmu_model;
     uint64_t a = FMU_FNV_BASIS, b;
     size_t i;
@@ -104,7 +107,8 @@ void fmu_guid(char buf[40]) {
 }
 
 /* Shortest of %.15g..%.17g that reads back exactly, so start values stay readable. */
-static void put_real(FILE *f, const char *attr, double x) {
+static void put_real(FILE *f, const char *attr, double x)
+{
     char buf[40];
     int prec;
     for (prec = 15; prec < 17; prec++) {
@@ -115,7 +119,8 @@ static void put_real(FILE *f, const char *attr, double x) {
     fprintf(f, " %s=\"%s\"", attr, buf);
 }
 
-static void xml_escaped(FILE *f, const char *s) {
+static void xml_escaped(FILE *f, const char *s)
+{
     for (; s && *s; s++) {
         switch (*s) {
         case '&': fputs("&amp;", f); break;
@@ -127,13 +132,15 @@ static void xml_escaped(FILE *f, const char *s) {
     }
 }
 
-static void put_category(FILE *f, const char *name, const char *description) {
+static void put_category(FILE *f, const char *name, const char *description)
+{
     fprintf(f, "    <Category name=\"%s\" description=\"", name);
     xml_escaped(f, description);
     fputs("\"/>\n", f);
 }
 
-static const char *causality_name(FmuCausality c) {
+static const char *causality_name(FmuCausality c)
+{
     switch (c) {
     case CAUS_PARAMETER: return "parameter";
     case CAUS_CALCULATED_PARAMETER: return "calculatedParameter";
@@ -144,7 +151,8 @@ static const char *causality_name(FmuCausality c) {
     return "local";
 }
 
-static const char *variability_name(FmuVariability v) {
+static const char *variability_name(FmuVariability v)
+{
     switch (v) {
     case VAR_CONSTANT: return "constant";
     case VAR_FIXED: return "fixed";
@@ -156,12 +164,14 @@ static const char *variability_name(FmuVariability v) {
 }
 
 /* Outputs, locals and calculated parameters are computed by the FMU: no start value. */
-static int has_start(const FmuVar *v) {
+static int has_start(const FmuVar *v)
+{
     return v->causality == CAUS_PARAMETER || v->causality == CAUS_INPUT || v->variability == VAR_CONSTANT;
 }
 
 /* Does the whitespace-separated `line` hold `word` at token position `first` (1) or after it (0)? */
-static int has_token(const char *line, const char *word, int first) {
+static int has_token(const char *line, const char *word, int first)
+{
     size_t n = strlen(word), k = 0;
     while (*line) {
         size_t len;
@@ -175,7 +185,8 @@ static int has_token(const char *line, const char *word, int first) {
     return 0;
 }
 
-static long var_index(const char *name, size_t len) {
+static long var_index(const char *name, size_t len)
+{
     size_t i;
     for (i = 0; i < fmu_model.nvars; i++)
         if (strlen(fmu_model.vars[i].name) == len && strncmp(fmu_model.vars[i].name, name, len) == 0) return (long)i;
@@ -183,7 +194,8 @@ static long var_index(const char *name, size_t len) {
 }
 
 /* Each init_dependencies line names an output (or calculated parameter), then inputs. */
-static int check_init_dependencies(FILE *err) {
+static int check_init_dependencies(FILE *err)
+{
     const char *const *l;
     int bad = 0;
     for (l = fmu_model.init_dependencies; l && *l; l++) {
@@ -199,8 +211,8 @@ static int check_init_dependencies(FILE *err) {
             if (i < 0 || (k == 0 ? fmu_model.vars[i].causality != CAUS_OUTPUT &&
                                        fmu_model.vars[i].causality != CAUS_CALCULATED_PARAMETER
                                  : fmu_model.vars[i].causality != CAUS_INPUT)) {
-                fprintf(err, "%s: init_dependencies \"%s\": '%.*s' is not %s\n", fmu_model.identifier, *l, (int)len,
-                        p, k == 0 ? "an output or calculated parameter" : "an input");
+                fprintf(err, "%s: init_dependencies \"%s\": '%.*s' is not %s\n", fmu_model.identifier, *l, (int)len, p,
+                        k == 0 ? "an output or calculated parameter" : "an input");
                 bad = 1;
             }
             p += len;
@@ -211,7 +223,8 @@ static int check_init_dependencies(FILE *err) {
 }
 
 /* Initial unknown u depends on known j: every parameter, and the inputs its lines list. */
-static int init_depends(size_t u, size_t j) {
+static int init_depends(size_t u, size_t j)
+{
     const FmuVar *v = &fmu_model.vars[j];
     const char *const *l;
     if (v->causality == CAUS_PARAMETER) return 1;
@@ -221,7 +234,8 @@ static int init_depends(size_t u, size_t j) {
     return 0;
 }
 
-static int check_table(FILE *err) {
+static int check_table(FILE *err)
+{
     const FmuModel *m = &fmu_model;
     size_t i, j;
     int bad = 0;
@@ -243,7 +257,9 @@ static int check_table(FILE *err) {
                 bad = 1;
             }
         }
-        if (v->offset + (v->type == FMU_STRING ? FMU_STRLEN : v->type == FMU_REAL ? sizeof(double) : sizeof(int)) >
+        if (v->offset + (v->type == FMU_STRING ? FMU_STRLEN
+                         : v->type == FMU_REAL ? sizeof(double)
+                                               : sizeof(int)) >
             m->data_size) {
             fprintf(err, "%s: variable '%s': offset outside the data struct\n", m->identifier, v->name);
             bad = 1;
@@ -266,7 +282,8 @@ static int check_table(FILE *err) {
     return bad | check_init_dependencies(err);
 }
 
-static void write_units(FILE *f) {
+static void write_units(FILE *f)
+{
     const FmuModel *m = &fmu_model;
     size_t i, j;
     fputs("  <UnitDefinitions>\n", f);
@@ -293,14 +310,18 @@ static void write_units(FILE *f) {
     fputs("  </UnitDefinitions>\n", f);
 }
 
-static void write_bound(FILE *f, const char *attr, double x, FmuType t) {
+static void write_bound(FILE *f, const char *attr, double x, FmuType t)
+{
     if (x <= FMU_NO_MIN || x >= FMU_NO_MAX) return;
-    if (t == FMU_INTEGER) fprintf(f, " %s=\"%d\"", attr, (int)x);
-    else put_real(f, attr, x);
+    if (t == FMU_INTEGER)
+        fprintf(f, " %s=\"%d\"", attr, (int)x);
+    else
+        put_real(f, attr, x);
 }
 
-static void write_variable(FILE *f, const FmuVar *v, size_t vr) {
-    static const char *const tnames[] = {"Real", "Integer", "Boolean", "String"};
+static void write_variable(FILE *f, const FmuVar *v, size_t vr)
+{
+    static const char *const tnames[] = { "Real", "Integer", "Boolean", "String" };
     fprintf(f, "    <ScalarVariable name=\"");
     xml_escaped(f, v->name);
     fprintf(f, "\" valueReference=\"%lu\" causality=\"%s\" variability=\"%s\"", (unsigned long)vr,
@@ -337,7 +358,8 @@ static void write_variable(FILE *f, const FmuVar *v, size_t vr) {
     fputs("/>\n    </ScalarVariable>\n", f);
 }
 
-int fmu_write_model_description(const char *path) {
+int fmu_write_model_description(const char *path)
+{
     const FmuModel *m = &fmu_model;
     FILE *f;
     size_t i;
@@ -355,14 +377,16 @@ int fmu_write_model_description(const char *path) {
     xml_escaped(f, m->description);
     fprintf(f, "\" author=\"");
     xml_escaped(f, m->author);
-    fprintf(f, "\" version=\"%s\" generationTool=\"fs-abs-fmi (src/fmi/fmu_md.c)\" "
-               "variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">\n",
+    fprintf(f,
+            "\" version=\"%s\" generationTool=\"fs-abs-fmi (src/fmi/fmu_md.c)\" "
+            "variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">\n",
             m->version ? m->version : "1.0");
-    fprintf(f, "  <CoSimulation modelIdentifier=\"%s\" needsExecutionTool=\"false\" "
-               "canHandleVariableCommunicationStepSize=\"%s\" canInterpolateInputs=\"false\" "
-               "maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" "
-               "canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\" "
-               "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"",
+    fprintf(f,
+            "  <CoSimulation modelIdentifier=\"%s\" needsExecutionTool=\"false\" "
+            "canHandleVariableCommunicationStepSize=\"%s\" canInterpolateInputs=\"false\" "
+            "maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" "
+            "canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\" "
+            "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"",
             m->identifier, m->can_handle_variable_step ? "true" : "false");
     if (m->source_files && m->source_files[0]) {
         fputs(">\n    <SourceFiles>\n", f);

@@ -14,7 +14,8 @@
 
 static size_t snapshot_size(const FmuModel *m) { return sizeof(FmuSnapshotHeader) + m->data_size; }
 
-static void fill_snapshot(FmuInstance *inst, unsigned char *buf) {
+static void fill_snapshot(FmuInstance *inst, unsigned char *buf)
+{
     FmuSnapshotHeader h;
     memset(&h, 0, sizeof h);
     h.magic = FMU_STATE_MAGIC;
@@ -34,22 +35,24 @@ static void fill_snapshot(FmuInstance *inst, unsigned char *buf) {
 }
 
 /* Validates a snapshot; NULL when fine, else the reason. */
-static const char *check_snapshot(const unsigned char *buf) {
+static const char *check_snapshot(const unsigned char *buf)
+{
     FmuSnapshotHeader h;
     char guid[40];
     memcpy(&h, buf, sizeof h);
     if (h.magic != FMU_STATE_MAGIC) return "not an FMU state of this toolchain (bad magic number)";
     if (h.format != FMU_STATE_FORMAT) return "unsupported FMU state format version";
     fmu_guid(guid);
-    if (h.guid[sizeof h.guid - 1] != '\0' || strcmp(h.guid, guid) != 0) return "FMU state belongs to a different model or build (GUID)";
+    if (h.guid[sizeof h.guid - 1] != '\0' || strcmp(h.guid, guid) != 0)
+        return "FMU state belongs to a different model or build (GUID)";
     if (h.data_size != fmu_model.data_size) return "FMU state has the wrong data size";
     /* a state taken in the error state (FMI 2.0 allows it) restores the error state: only fmi2Reset then */
-    if (!(h.phase & PHASE_USABLE))
-        return "FMU state has an invalid call-sequence state";
+    if (!(h.phase & PHASE_USABLE)) return "FMU state has an invalid call-sequence state";
     return NULL;
 }
 
-static fmi2Status restore(FmuInstance *inst, const unsigned char *buf) {
+static fmi2Status restore(FmuInstance *inst, const unsigned char *buf)
+{
     FmuSnapshotHeader h;
     FmuStatus s = FMU_OK;
     memcpy(&h, buf, sizeof h);
@@ -70,7 +73,8 @@ static fmi2Status restore(FmuInstance *inst, const unsigned char *buf) {
     return (fmi2Status)s;
 }
 
-FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
     FmuInstance *inst = c;
     unsigned char *buf;
     if (!fmu_allowed(inst, "fmi2GetFMUstate", STATE_ACCESS)) return fmu_fail(inst);
@@ -90,7 +94,8 @@ FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) 
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
     FmuInstance *inst = c;
     const char *why;
     if (!fmu_allowed(inst, "fmi2SetFMUstate", STATE_ACCESS)) return fmu_fail(inst);
@@ -106,7 +111,8 @@ FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     return restore(inst, FMUstate);
 }
 
-FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
     FmuInstance *inst = c;
     if (!fmu_allowed(inst, "fmi2FreeFMUstate", STATE_ACCESS)) return fmu_fail(inst);
     if (!FMUstate) return fmi2OK;
@@ -115,7 +121,8 @@ FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
     FmuInstance *inst = c;
     if (!fmu_allowed(inst, "fmi2SerializedFMUstateSize", STATE_ACCESS)) return fmu_fail(inst);
     if (!FMUstate || !size) {
@@ -127,7 +134,8 @@ FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate 
 }
 
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
-                                             size_t size) {
+                                             size_t size)
+{
     FmuInstance *inst = c;
     size_t n;
     uint64_t sum;
@@ -146,7 +154,8 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUst
 }
 
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
-                                               fmi2FMUstate *FMUstate) {
+                                               fmi2FMUstate *FMUstate)
+{
     FmuInstance *inst = c;
     size_t n;
     uint64_t sum;

@@ -10,11 +10,11 @@
 /* Parameter table and defaults, both from hyd_params.h. The message is built
  * by the preprocessor so hyd_check_params can return a static string. */
 #define ROW_R(n, f, d, lo, hi, u, du, desc) \
-    {#f, offsetof(HydParams, f), 0, lo, hi, 0, u, desc, #f " must be a finite number in [" #lo ", " #hi "] " u},
+    { #f, offsetof(HydParams, f), 0, lo, hi, 0, u, desc, #f " must be a finite number in [" #lo ", " #hi "] " u },
 #define ROW_I(n, f, d, lo, hi, desc) \
-    {#f, offsetof(HydParams, f), 1, lo, hi, 0, "1", desc, #f " must be an integer in [" #lo ", " #hi "]: " desc},
+    { #f, offsetof(HydParams, f), 1, lo, hi, 0, "1", desc, #f " must be an integer in [" #lo ", " #hi "]: " desc },
 
-static const HydParamInfo PARAMS[] = {HYD_PARAM_LIST(ROW_R, ROW_I)};
+static const HydParamInfo PARAMS[] = { HYD_PARAM_LIST(ROW_R, ROW_I) };
 
 #undef ROW_R
 #undef ROW_I
@@ -88,17 +88,19 @@ static double clip_u(double u)
     return u;
 }
 
-void hyd_valve_targets(const HydParams *p, const double u_valve[4], double t,
-                       double target_in[4], double target_out[4])
+void hyd_valve_targets(const HydParams *p, const double u_valve[4], double t, double target_in[4], double target_out[4])
 {
     int i;
     double s = t * p->f_pwm, k = floor(s + PWM_EPS), phase = s - k;
     for (i = 0; i < HYD_NWHEELS; i++) {
         double u = clip_u(u_valve[i]), d = fabs(u), on;
         if (p->pwm_mode == 1) {
-            if (d >= 1.0 - PWM_EPS) on = 1.0;
-            else if (d <= PWM_EPS) on = 0.0;
-            else on = phase < d - PWM_EPS ? 1.0 : 0.0;
+            if (d >= 1.0 - PWM_EPS)
+                on = 1.0;
+            else if (d <= PWM_EPS)
+                on = 0.0;
+            else
+                on = phase < d - PWM_EPS ? 1.0 : 0.0;
         } else {
             on = d;
         }
@@ -145,25 +147,22 @@ static double dorif(double dp, double e2)
     return (0.5 * dp * dp + e2) / (r * qr);
 }
 
-static double orifice_K(double Cd, double d, double rho)
-{
-    return Cd * (0.25 * PI * d * d) * sqrt(2.0 / rho);
-}
+static double orifice_K(double Cd, double d, double rho) { return Cd * (0.25 * PI * d * d) * sqrt(2.0 / rho); }
 
 void hyd_circuit_pressures(const HydParams *p, double p_master, double pc[2])
 {
     double pm = (p_master > 0.0) ? p_master : 0.0; /* also maps NaN to 0 */
     pc[0] = p->ratio_f * pm;
     /* Offset so that pc_r(0) = 0 exactly; slope stays >= prop_slope >= 0. */
-    pc[1] = p->ratio_r * (pm - (1.0 - p->prop_slope) * (smax(pm - p->p_prop_knee, p->dp_prop_smooth)
-                                                         - smax(-p->p_prop_knee, p->dp_prop_smooth)));
+    pc[1] = p->ratio_r * (pm - (1.0 - p->prop_slope) * (smax(pm - p->p_prop_knee, p->dp_prop_smooth) -
+                                                        smax(-p->p_prop_knee, p->dp_prop_smooth)));
 }
 
 double hyd_acc_pressure(const HydParams *p, double V)
 {
     double e = p->V_acc_eps;
-    return p->p_acc_pre * V / sqrt(V * V + e * e) + p->k_acc * V
-           + p->k_acc_stop * (smax(V - p->V_acc_max, e) - smax(-p->V_acc_max, e));
+    return p->p_acc_pre * V / sqrt(V * V + e * e) + p->k_acc * V +
+           p->k_acc_stop * (smax(V - p->V_acc_max, e) - smax(-p->V_acc_max, e));
 }
 
 static double dacc_pressure(const HydParams *p, double V)
@@ -209,8 +208,8 @@ static void orifices(const HydParams *p, Orifices *o)
     o->Kout[1] = orifice_K(p->Cd_out, p->d_out_r, p->rho);
 }
 
-void hyd_flows(const HydParams *p, double p_master, const double x[HYD_NSTATES],
-               double Q_in[4], double Q_out[4], double Q_pump[2])
+void hyd_flows(const HydParams *p, double p_master, const double x[HYD_NSTATES], double Q_in[4], double Q_out[4],
+               double Q_pump[2])
 {
     int i;
     double pc[2], pacc[2], e2 = p->dp_lam * p->dp_lam;
@@ -244,8 +243,7 @@ void hyd_rhs(const HydParams *p, double p_master, const double target_in[4], con
     xdot[HYD_IX_VACC(1)] = Qout[2] + Qout[3] - Qp[1];
 }
 
-void hyd_jacobian(const HydParams *p, double p_master, const double x[HYD_NSTATES],
-                  double J[HYD_NSTATES * HYD_NSTATES])
+void hyd_jacobian(const HydParams *p, double p_master, const double x[HYD_NSTATES], double J[HYD_NSTATES * HYD_NSTATES])
 {
     int i, k;
     double pc[2], pacc[2], dpacc[2], e2 = p->dp_lam * p->dp_lam;
@@ -294,10 +292,7 @@ void hyd_brake_torque(const HydParams *p, const double x[HYD_NSTATES], double T_
     }
 }
 
-double hyd_caliper_pressure(const double x[HYD_NSTATES], int wheel)
-{
-    return x[HYD_IX_P(wheel)];
-}
+double hyd_caliper_pressure(const double x[HYD_NSTATES], int wheel) { return x[HYD_IX_P(wheel)]; }
 
 void hyd_state_nominal(const HydParams *p, double nominal[HYD_NSTATES])
 {

@@ -39,10 +39,10 @@
 #define HYD_NSTATES 14
 
 /* State layout. */
-#define HYD_IX_P(i) (i)          /* caliper pressure of wheel i [Pa] */
-#define HYD_IX_XIN(i) (4 + (i))  /* inlet valve opening of wheel i [1] */
-#define HYD_IX_XOUT(i) (8 + (i)) /* outlet valve opening of wheel i [1] */
-#define HYD_IX_VACC(c) (12 + (c))/* accumulator volume of circuit c (0 front, 1 rear) [m3] */
+#define HYD_IX_P(i) (i)           /* caliper pressure of wheel i [Pa] */
+#define HYD_IX_XIN(i) (4 + (i))   /* inlet valve opening of wheel i [1] */
+#define HYD_IX_XOUT(i) (8 + (i))  /* outlet valve opening of wheel i [1] */
+#define HYD_IX_VACC(c) (12 + (c)) /* accumulator volume of circuit c (0 front, 1 rear) [m3] */
 
 /* Smoothing width of the max(p, 0) inside the compliance law [Pa]. */
 #define HYD_P_EPS 1000.0
@@ -53,8 +53,8 @@
 /* Defaults, ranges, units and FMU names of these fields: hyd_params.h (same order). */
 typedef struct {
     /* fluid and orifice law */
-    double rho;            /* brake fluid density [kg/m3] */
-    double dp_lam;         /* orifice turbulent/laminar transition pressure difference [Pa] */
+    double rho;    /* brake fluid density [kg/m3] */
+    double dp_lam; /* orifice turbulent/laminar transition pressure difference [Pa] */
     /* master cylinder -> circuits (brake balance, rear proportioning) */
     double ratio_f;        /* front circuit / master pressure [1] */
     double ratio_r;        /* rear circuit / master pressure below the knee [1] */
@@ -62,16 +62,16 @@ typedef struct {
     double prop_slope;     /* rear pressure slope above the knee [1]; 1 = no proportioning */
     double dp_prop_smooth; /* rounding width of the knee [Pa] */
     /* modulator valves */
-    double Cd_in;          /* inlet discharge coefficient [1] */
-    double Cd_out;         /* outlet discharge coefficient [1] */
-    double d_in_f;         /* front inlet effective orifice diameter (valve + line) [m] */
-    double d_in_r;         /* rear inlet effective orifice diameter [m] */
-    double d_out_f;        /* front outlet orifice diameter [m] */
-    double d_out_r;        /* rear outlet orifice diameter [m] */
-    double tau_in;         /* inlet valve magnetic lag [s] */
-    double tau_out;        /* outlet valve magnetic lag [s] */
-    int pwm_mode;          /* 0 averaged duty, 1 simulate PWM edges */
-    double f_pwm;          /* PWM frequency [Hz] */
+    double Cd_in;   /* inlet discharge coefficient [1] */
+    double Cd_out;  /* outlet discharge coefficient [1] */
+    double d_in_f;  /* front inlet effective orifice diameter (valve + line) [m] */
+    double d_in_r;  /* rear inlet effective orifice diameter [m] */
+    double d_out_f; /* front outlet orifice diameter [m] */
+    double d_out_r; /* rear outlet orifice diameter [m] */
+    double tau_in;  /* inlet valve magnetic lag [s] */
+    double tau_out; /* outlet valve magnetic lag [s] */
+    int pwm_mode;   /* 0 averaged duty, 1 simulate PWM edges */
+    double f_pwm;   /* PWM frequency [Hz] */
     /* calipers (incl. hose): C(p) = Cinf + C0 / (1 + p / p_c) */
     double C0_f, C0_r;     /* low-pressure compliance part [m3/Pa] */
     double Cinf_f, Cinf_r; /* pressure-independent compliance [m3/Pa] */
@@ -81,26 +81,26 @@ typedef struct {
     double mu_pad_f, mu_pad_r;     /* pad friction coefficient [1] */
     double r_eff_f, r_eff_r;       /* effective friction radius [m] */
     /* low-pressure accumulator (one per circuit) */
-    double p_acc_pre;      /* spring preload pressure [Pa] */
-    double k_acc;          /* spring rate [Pa/m3] */
-    double V_acc_max;      /* capacity, end stop [m3] */
-    double k_acc_stop;     /* end-stop stiffness [Pa/m3] */
-    double V_acc_eps;      /* smoothing volume of stop/preload [m3] */
+    double p_acc_pre;  /* spring preload pressure [Pa] */
+    double k_acc;      /* spring rate [Pa/m3] */
+    double V_acc_max;  /* capacity, end stop [m3] */
+    double k_acc_stop; /* end-stop stiffness [Pa/m3] */
+    double V_acc_eps;  /* smoothing volume of stop/preload [m3] */
     /* return pump (one per circuit) */
-    double Q_pump_max;     /* delivery when the accumulator holds fluid [m3/s] */
-    double V_pump_eps;     /* accumulator volume below which the pump flow fades [m3] */
+    double Q_pump_max; /* delivery when the accumulator holds fluid [m3/s] */
+    double V_pump_eps; /* accumulator volume below which the pump flow fades [m3] */
 } HydParams;
 
 /* Static description of each parameter (for variable tables and checks). */
 typedef struct {
-    const char *name;        /* field name in HydParams */
-    size_t offset;           /* offsetof(HydParams, field) */
-    int is_int;              /* 1: int field, else double */
-    double min, max;         /* allowed range; min exclusive when min_open */
-    int min_open;            /* 0: hyd_params.h has closed bounds only (modelDescription.xml has no open ones) */
-    const char *unit;        /* SI unit string ("" for 1) */
+    const char *name; /* field name in HydParams */
+    size_t offset;    /* offsetof(HydParams, field) */
+    int is_int;       /* 1: int field, else double */
+    double min, max;  /* allowed range; min exclusive when min_open */
+    int min_open;     /* 0: hyd_params.h has closed bounds only (modelDescription.xml has no open ones) */
+    const char *unit; /* SI unit string ("" for 1) */
     const char *description;
-    const char *message;     /* error message naming field and range */
+    const char *message; /* error message naming field and range */
 } HydParamInfo;
 
 /* Table of all parameters; *n receives its length. */
@@ -125,8 +125,8 @@ void hyd_init_states(const HydParams *p, double x[HYD_NSTATES]);
  * targets are right-continuous at edges. Evaluate at a time inside the
  * segment (e.g. its midpoint), keep them for the segment, and end segments
  * at hyd_next_pwm_edge. */
-void hyd_valve_targets(const HydParams *p, const double u_valve[4], double t,
-                       double target_in[4], double target_out[4]);
+void hyd_valve_targets(const HydParams *p, const double u_valve[4], double t, double target_in[4],
+                       double target_out[4]);
 /* Next switching time strictly after t (+inf in averaged mode or when no
  * wheel is at a fractional duty). */
 double hyd_next_pwm_edge(const HydParams *p, const double u_valve[4], double t);
@@ -138,8 +138,8 @@ double hyd_acc_pressure(const HydParams *p, double V);
 /* Caliper compliance dV/dp [m3/Pa] of axle a at pressure pr. */
 double hyd_compliance(const HydParams *p, int axle, double pr);
 /* Flows [m3/s]: Q_in (circuit -> caliper), Q_out (caliper -> accumulator), Q_pump (accumulator -> master side). */
-void hyd_flows(const HydParams *p, double p_master, const double x[HYD_NSTATES],
-               double Q_in[4], double Q_out[4], double Q_pump[2]);
+void hyd_flows(const HydParams *p, double p_master, const double x[HYD_NSTATES], double Q_in[4], double Q_out[4],
+               double Q_pump[2]);
 
 /* Right-hand side. p_master [Pa] >= 0 is the driver's master-cylinder pressure. */
 void hyd_rhs(const HydParams *p, double p_master, const double target_in[4], const double target_out[4],

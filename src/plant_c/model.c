@@ -21,7 +21,7 @@
 #define PEAK_DFZ 2.5e-3 /* relative load change that triggers a new mu_peak search */
 
 typedef struct {
-    PlantSys sys;            /* parameters, inputs, modes, states (see plant_solver.h) */
+    PlantSys sys; /* parameters, inputs, modes, states (see plant_solver.h) */
     /* parameters handled here */
     double v0;
     double mu_scale_tire;
@@ -42,7 +42,7 @@ typedef struct {
     double mu_peak[4], slip_peak[4], px[4], py[4];
     PlantStats stats;
     double peak_Fz[4], peak_mu[4]; /* load and road scale at which mu_peak/slip_peak were computed */
-    int initialized;         /* exit_init done: the solver can be rebuilt from this data */
+    int initialized;               /* exit_init done: the solver can be rebuilt from this data */
 } PlantData;
 
 #define OFF(f) offsetof(PlantData, f)
@@ -62,11 +62,11 @@ typedef struct {
 #define HYD_PAR(n, f, d, lo, hi, u, du, desc) PAR(n, sys.hp.f, d, lo, hi, u, du, desc),
 #define HYD_IPAR(n, f, d, lo, hi, desc) IPAR(n, sys.hp.f, d, lo, hi, desc),
 
-#define WHEEL_OUT(base, field, lo, hi, u, du, d)                                                            \
-    OUT(base "_fl", field[0], lo, hi, u, du, d " (front left)"),                                             \
-    OUT(base "_fr", field[1], lo, hi, u, du, d " (front right)"),                                            \
-    OUT(base "_rl", field[2], lo, hi, u, du, d " (rear left)"),                                              \
-    OUT(base "_rr", field[3], lo, hi, u, du, d " (rear right)")
+#define WHEEL_OUT(base, field, lo, hi, u, du, d)                      \
+    OUT(base "_fl", field[0], lo, hi, u, du, d " (front left)"),      \
+        OUT(base "_fr", field[1], lo, hi, u, du, d " (front right)"), \
+        OUT(base "_rl", field[2], lo, hi, u, du, d " (rear left)"),   \
+        OUT(base "_rr", field[3], lo, hi, u, du, d " (rear right)")
 
 static const FmuVar VARS[] = {
     /* ---- inputs ---- */
@@ -74,14 +74,22 @@ static const FmuVar VARS[] = {
     IN("steer", sys.vin.steer, 0.0, -0.7, 0.7, 0, "rad", "deg", "Front road-wheel steering angle (positive left)"),
     IN("T_drive_rl", sys.vin.T_drive[2], 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear left wheel"),
     IN("T_drive_rr", sys.vin.T_drive[3], 0.0, -2000.0, 2000.0, 0, "N.m", NULL, "Drive torque at the rear right wheel"),
-    IN("u_valve_fl", sys.u_valve[0], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("u_valve_fr", sys.u_valve[1], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command front right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("u_valve_rl", sys.u_valve[2], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("u_valve_rr", sys.u_valve[3], 1.0, -1.0, 1.0, 0, "1", NULL, "ABS valve command rear right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
-    IN("mu_fl", sys.vin.mu[0], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front left tyre (1 = reference surface)"),
-    IN("mu_fr", sys.vin.mu[1], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the front right tyre (1 = reference surface)"),
-    IN("mu_rl", sys.vin.mu[2], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear left tyre (1 = reference surface)"),
-    IN("mu_rr", sys.vin.mu[3], 1.0, 0.0, 3.0, 0, "1", NULL, "Road friction scale at the rear right tyre (1 = reference surface)"),
+    IN("u_valve_fl", sys.u_valve[0], 1.0, -1.0, 1.0, 0, "1", NULL,
+       "ABS valve command front left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_fr", sys.u_valve[1], 1.0, -1.0, 1.0, 0, "1", NULL,
+       "ABS valve command front right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_rl", sys.u_valve[2], 1.0, -1.0, 1.0, 0, "1", NULL,
+       "ABS valve command rear left: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("u_valve_rr", sys.u_valve[3], 1.0, -1.0, 1.0, 0, "1", NULL,
+       "ABS valve command rear right: +1 apply, 0 hold, -1 dump, between: PWM duty"),
+    IN("mu_fl", sys.vin.mu[0], 1.0, 0.0, 3.0, 0, "1", NULL,
+       "Road friction scale at the front left tyre (1 = reference surface)"),
+    IN("mu_fr", sys.vin.mu[1], 1.0, 0.0, 3.0, 0, "1", NULL,
+       "Road friction scale at the front right tyre (1 = reference surface)"),
+    IN("mu_rl", sys.vin.mu[2], 1.0, 0.0, 3.0, 0, "1", NULL,
+       "Road friction scale at the rear left tyre (1 = reference surface)"),
+    IN("mu_rr", sys.vin.mu[3], 1.0, 0.0, 3.0, 0, "1", NULL,
+       "Road friction scale at the rear right tyre (1 = reference surface)"),
 
     /* ---- outputs ---- */
     OUT("v_x", v_x, NOMIN, NOMAX, "m/s", "km/h", "Forward speed (body frame)"),
@@ -103,7 +111,8 @@ static const FmuVar VARS[] = {
     WHEEL_OUT("Fy", Fy, NOMIN, NOMAX, "N", NULL, "Lateral tyre force (tyre frame, positive left)"),
     WHEEL_OUT("Fz", Fz, 0.0, NOMAX, "N", NULL, "Vertical tyre force"),
     WHEEL_OUT("T_brake", T_brake, 0.0, NOMAX, "N.m", NULL, "Brake friction torque capacity"),
-    WHEEL_OUT("mu_peak", mu_peak, 0.0, NOMAX, "1", NULL, "Peak longitudinal braking friction coefficient at the current load and surface"),
+    WHEEL_OUT("mu_peak", mu_peak, 0.0, NOMAX, "1", NULL,
+              "Peak longitudinal braking friction coefficient at the current load and surface"),
     WHEEL_OUT("slip_peak", slip_peak, 0.0, 1.0, "1", NULL, "Braking slip at which mu_peak occurs"),
     OUT("x_fl", px[0], NOMIN, NOMAX, "m", NULL, "World X of the front left contact patch"),
     OUT("y_fl", py[0], NOMIN, NOMAX, "m", NULL, "World Y of the front left contact patch"),
@@ -128,26 +137,46 @@ static const FmuVar VARS[] = {
     IOUT("n_convfails", stats.n_convfails, "Newton convergence failures (cumulative)"),
 
     /* ---- run parameters ---- */
-    PAR("v0", v0, 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h", "Initial forward speed, wheels rolling freely, ride in equilibrium"),
-    IPAR("tire_model", tire_model, 1, 1, 3, "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, or burckhardt_file), 3 neural network (nn_file)"),
-    IPAR("surface", surface, 1, 1, 7, "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, 7 ice"),
+    PAR("v0", v0, 100.0 / 3.6, 0.0, 60.0, "m/s", "km/h",
+        "Initial forward speed, wheels rolling freely, ride in equilibrium"),
+    IPAR("tire_model", tire_model, 1, 1, 3,
+         "Tyre force model: 1 Magic Formula (tire_file: MF 5.2, PAC2002, MF 6.1, MF 6.2 .tir), 2 Burckhardt (surface, "
+         "or burckhardt_file), 3 neural network (nn_file)"),
+    IPAR("surface", surface, 1, 1, 7,
+         "Burckhardt road: 1 dry asphalt, 2 wet asphalt, 3 dry concrete, 4 dry cobblestone, 5 wet cobblestone, 6 snow, "
+         "7 ice"),
     SPAR("tire_file", tire_file, "Hoosier_18x7.5-10_R25B.tir",
-         "MF .tir file (tire_model 1: MF 5.2, PAC2002, MF 6.1, MF 6.2); a relative name is looked up in the FMU's resources"),
+         "MF .tir file (tire_model 1: MF 5.2, PAC2002, MF 6.1, MF 6.2); a relative name is looked up in the FMU's "
+         "resources"),
     SPAR("nn_file", nn_file, "Hoosier_18x7.5-10_R25B_nn.toml",
-         "tire_model 3: neural-network weights (.toml from python -m co_sim tire fit --model nn); the shipped one is trained on synthetic runs of the R25B"),
+         "tire_model 3: neural-network weights (.toml from python -m co_sim tire fit --model nn); the shipped one is "
+         "trained on synthetic runs of the R25B"),
     SPAR("burckhardt_file", burckhardt_file, "",
-         "tire_model 2: fitted Burckhardt coefficients (.toml from python -m co_sim tire fit --model burckhardt), scaled by mu_scale_tire like the MF; empty: the surface table"),
-    IPAR("mf_offsets", mf_offsets, 0, 0, 1, "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling resistance is modelled separately)"),
-    PAR("mu_scale_tire", mu_scale_tire, 0.65, 0.01, 2.0, "1", NULL, "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road), and in the same way to the fitted NN and Burckhardt-file tyres"),
-    PAR("mu_stiffness_exp", mu_stiffness_exp, 0.44, 0.0, 1.0, "1", NULL, "MF tyre: exponent q of the slip stiffness on a road of friction scale mu, K = K_ref mu^q, so the peak slip scales as mu^(1-q); 0.44 fits Burckhardt's dry/wet asphalt and snow, 0 = friction scaling alone, 1 = Pacejka's similarity"),
+         "tire_model 2: fitted Burckhardt coefficients (.toml from python -m co_sim tire fit --model burckhardt), "
+         "scaled by mu_scale_tire like the MF; empty: the surface table"),
+    IPAR("mf_offsets", mf_offsets, 0, 0, 1,
+         "1: keep the fitted MF offsets SHx, SVx, SHy, SVy; 0: zero them (a tyre at zero slip gives no force; rolling "
+         "resistance is modelled separately)"),
+    PAR("mu_scale_tire", mu_scale_tire, 0.65, 0.01, 2.0, "1", NULL,
+        "Friction scale LMUX = LMUY applied to the MF tyre (belt-rig to road), and in the same way to the fitted NN "
+        "and Burckhardt-file tyres"),
+    PAR("mu_stiffness_exp", mu_stiffness_exp, 0.44, 0.0, 1.0, "1", NULL,
+        "MF tyre: exponent q of the slip stiffness on a road of friction scale mu, K = K_ref mu^q, so the peak slip "
+        "scales as mu^(1-q); 0.44 fits Burckhardt's dry/wet asphalt and snow, 0 = friction scaling alone, 1 = "
+        "Pacejka's similarity"),
     IPAR("max_steps", max_steps, 5000, 10, 10000000, "Maximum CVODE internal steps per communication step"),
-    IPAR("analytic_jac", analytic_jac, 1, 0, 1, "1: structured Jacobian (exact hydraulics block, column differences) solved by block elimination, 0: CVODE difference quotients and SUNDIALS' dense LU"),
-    IPAR("fast_kernels", fast_kernels, 1, 0, 1, "1: hand-written vector operations (and dense LU with analytic_jac 0), 0: SUNDIALS' own"),
-    PAR("reinit_du", sys.thr.du, 1.5, 0.0, 3.0, "1", NULL, "Valve command jump that re-initialises the solver (smaller changes are smoothed by the valve lag)"),
+    IPAR("analytic_jac", analytic_jac, 1, 0, 1,
+         "1: structured Jacobian (exact hydraulics block, column differences) solved by block elimination, 0: CVODE "
+         "difference quotients and SUNDIALS' dense LU"),
+    IPAR("fast_kernels", fast_kernels, 1, 0, 1,
+         "1: hand-written vector operations (and dense LU with analytic_jac 0), 0: SUNDIALS' own"),
+    PAR("reinit_du", sys.thr.du, 1.5, 0.0, 3.0, "1", NULL,
+        "Valve command jump that re-initialises the solver (smaller changes are smoothed by the valve lag)"),
     PAR("reinit_dp", sys.thr.dp, 1e6, 0.0, 1e8, "Pa", "bar", "Master pressure jump that re-initialises the solver"),
     PAR("reinit_dsteer", sys.thr.dsteer, 0.02, 0.0, 10.0, "rad", "deg", "Steering jump that re-initialises the solver"),
     PAR("reinit_dT", sys.thr.dT, 20.0, 0.0, 1e5, "N.m", NULL, "Drive torque jump that re-initialises the solver"),
-    PAR("reinit_dmu", sys.thr.dmu, 0.05, 0.0, 10.0, "1", NULL, "Road friction scale jump that re-initialises the solver"),
+    PAR("reinit_dmu", sys.thr.dmu, 0.05, 0.0, 10.0, "1", NULL,
+        "Road friction scale jump that re-initialises the solver"),
 
     /* ---- vehicle parameters (veh_params.h) ---- */
     VEH_PARAM_LIST(VEH_PAR)
@@ -248,8 +277,8 @@ static FmuStatus setup_solver(FmuInstance *inst)
         return FMU_ERROR;
     }
     ps_set_stats_base(ps, &d->stats);
-    fmu_log(inst, FMU_OK, LOG_SOLVER, "CVODE BDF/Newton/dense, %d states, rtol %g (%s), %s Jacobian", PLANT_NX,
-            o.rtol, fmu_view(inst)->tolerance_defined ? "fmi2SetupExperiment" : "default",
+    fmu_log(inst, FMU_OK, LOG_SOLVER, "CVODE BDF/Newton/dense, %d states, rtol %g (%s), %s Jacobian", PLANT_NX, o.rtol,
+            fmu_view(inst)->tolerance_defined ? "fmi2SetupExperiment" : "default",
             o.analytic_jac ? "structured" : "difference-quotient");
     return FMU_OK;
 }
@@ -322,9 +351,9 @@ static FmuStatus load_tire(FmuInstance *inst, PlantData *d)
 
 /* The FMU variable of a hydraulics row whose name differs from its HydParams field
  * (rho_fluid), which the check's message quotes; else NULL. */
-#define HYD_NAME_R(n, f, d, lo, hi, u, du, desc) {#f, n},
-#define HYD_NAME_I(n, f, d, lo, hi, desc) {#f, n},
-static const char *const HYD_NAMES[][2] = {HYD_PARAM_LIST(HYD_NAME_R, HYD_NAME_I)};
+#define HYD_NAME_R(n, f, d, lo, hi, u, du, desc) { #f, n },
+#define HYD_NAME_I(n, f, d, lo, hi, desc) { #f, n },
+static const char *const HYD_NAMES[][2] = { HYD_PARAM_LIST(HYD_NAME_R, HYD_NAME_I) };
 
 static const char *hyd_renamed(int row)
 {
@@ -355,8 +384,8 @@ static FmuStatus prepare_initial_state(FmuInstance *inst)
     }
     if ((row = hyd_check_params(&s->hp, &msg)) >= 0) {
         const char *var = hyd_renamed(row);
-        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "hydraulics parameter: %s%s%s%s", msg,
-                var ? " (variable " : "", var ? var : "", var ? ")" : "");
+        fmu_log(inst, FMU_ERROR, LOG_STATUS_ERROR, "hydraulics parameter: %s%s%s%s", msg, var ? " (variable " : "",
+                var ? var : "", var ? ")" : "");
         return FMU_ERROR;
     }
     if ((st = load_tire(inst, d)) != FMU_OK) return st;
@@ -377,9 +406,16 @@ static FmuStatus plant_init_outputs(FmuInstance *inst) { return prepare_initial_
  * friction each tyre's peak; everything else comes from the initial state
  * (tests/fmu/test_model_structure.py perturbs every input in initialization mode). */
 static const char *const plant_init_dependencies[] = {
-    "slip_fl steer", "slip_fr steer",
-    "mu_peak_fl mu_fl", "slip_peak_fl mu_fl", "mu_peak_fr mu_fr", "slip_peak_fr mu_fr",
-    "mu_peak_rl mu_rl", "slip_peak_rl mu_rl", "mu_peak_rr mu_rr", "slip_peak_rr mu_rr",
+    "slip_fl steer",
+    "slip_fr steer",
+    "mu_peak_fl mu_fl",
+    "slip_peak_fl mu_fl",
+    "mu_peak_fr mu_fr",
+    "slip_peak_fr mu_fr",
+    "mu_peak_rl mu_rl",
+    "slip_peak_rl mu_rl",
+    "mu_peak_rr mu_rr",
+    "slip_peak_rr mu_rr",
     NULL,
 };
 

@@ -5,19 +5,18 @@
 
 #include "plant_lu.h"
 
-/* Storage order of the Newton matrix (cv_jac stores J in this order for the block solver): world x, y, s, psi (rows of pure kinematics) first, then per axle the
- * states that couple only within that axle (unsprung heights and speeds, then per wheel its
- * speed, slip and slip angle, then the caliper pressures and the circuit's accumulator), the
- * states every tyre sees
- * (v_x, v_y, yaw rate, the sprung-mass ride) last. M = I - gamma J is then block
- * arrowhead (the front block never touches the rear block's columns), which the block
- * solver (k_block_setup) eliminates block by block. */
-#define AXLE_BLOCK(l, r, c)                                                                                   \
-    VX_ZU0 + (l), VX_ZU0 + (r), VX_VZU0 + (l), VX_VZU0 + (r), VX_OM0 + (l), VX_KA0 + (l), VX_AL0 + (l),      \
-        VX_OM0 + (r), VX_KA0 + (r), VX_AL0 + (r), IY_P(l), IY_P(r), IY_V(c)
+/* Storage order of the Newton matrix (cv_jac stores J in this order for the block solver): world x, y, s, psi (rows of
+ * pure kinematics) first, then per axle the states that couple only within that axle (unsprung heights and speeds, then
+ * per wheel its speed, slip and slip angle, then the caliper pressures and the circuit's accumulator), the states every
+ * tyre sees (v_x, v_y, yaw rate, the sprung-mass ride) last. M = I - gamma J is then block arrowhead (the front block
+ * never touches the rear block's columns), which the block solver (k_block_setup) eliminates block by block. */
+#define AXLE_BLOCK(l, r, c)                                                                                           \
+    VX_ZU0 + (l), VX_ZU0 + (r), VX_VZU0 + (l), VX_VZU0 + (r), VX_OM0 + (l), VX_KA0 + (l), VX_AL0 + (l), VX_OM0 + (r), \
+        VX_KA0 + (r), VX_AL0 + (r), IY_P(l), IY_P(r), IY_V(c)
 const int PLANT_LU_ORDER[PLANT_NY] = {
-    VX_X, VX_Y, VX_S, VX_PSI, AXLE_BLOCK(0, 1, 0), AXLE_BLOCK(2, 3, 1),
-    VX_VX, VX_VY, VX_R, VX_Z, VX_TH, VX_PH, VX_VZ, VX_VTH, VX_VPH};
+    VX_X,  VX_Y,  VX_S,   VX_PSI, AXLE_BLOCK(0, 1, 0), AXLE_BLOCK(2, 3, 1), VX_VX, VX_VY, VX_R, VX_Z, VX_TH,
+    VX_PH, VX_VZ, VX_VTH, VX_VPH
+};
 
 /* In PLANT_LU_ORDER, M = I - gamma J has the structure
  *     [ Kk  0   0   Kc ]   kinematics: x, y, s, psi (nothing depends on x, y, s)
@@ -49,8 +48,8 @@ static void blk_get(const double *a, int r0, int c0, int rows, int cols, double 
 
 /* y (+)= s M x, M rows x cols column-major; fixed small sizes, inlined so that GCC unrolls
  * and vectorises each instance. */
-static inline void mv_acc(double *restrict y, const double *restrict M, const double *restrict x, int rows,
-                          int cols, double s, int overwrite)
+static inline void mv_acc(double *restrict y, const double *restrict M, const double *restrict x, int rows, int cols,
+                          double s, int overwrite)
 {
     int i, j;
     if (overwrite)
@@ -342,4 +341,3 @@ static SUNMatrix k_blk_mat_clone(SUNMatrix A)
     if (B) plant_block_matrix_ops(B);
     return B;
 }
-

@@ -16,7 +16,7 @@
 #define BLK_KIN 4
 #define BLK_AX 13
 #define BLK_CORE 9
-#define BLK_OFF_AX(b) (BLK_KIN + (b) * BLK_AX)
+#define BLK_OFF_AX(b) (BLK_KIN + (b)*BLK_AX)
 #define BLK_OFF_CORE (BLK_KIN + 2 * BLK_AX)
 /* Sub-blocks of an axle block (AXLE_BLOCK order): unsprung heights and speeds, one wheel's
  * speed, slip and slip angle per side, the circuit's hydraulics. */
@@ -24,7 +24,7 @@
 #define AX_NW 3
 #define AX_NH 3
 #define AX_OZ 0
-#define AX_OW(side) (AX_NZ + (side) * AX_NW)
+#define AX_OW(side) (AX_NZ + (side)*AX_NW)
 #define AX_OH (AX_NZ + 2 * AX_NW)
 
 /* Storage position -> CVODE state: the Jacobian is stored in this order for the block solver. */
@@ -45,8 +45,8 @@ typedef struct {
     int ax_structured[2];
     double a_ax[2][BLK_AX * BLK_AX];
     double inv_z[2][AX_NZ * AX_NZ], inv_h[2][AX_NH * AX_NH], inv_w[2][2][AX_NW * AX_NW];
-    int d_cols[2][BLK_AX], n_dcols[2];    /* the non-zero columns of D_b */
-    sunindextype ls_flag;                 /* result of the last setup or solve */
+    int d_cols[2][BLK_AX], n_dcols[2]; /* the non-zero columns of D_b */
+    sunindextype ls_flag;              /* result of the last setup or solve */
 } PlantBlockLS;
 
 /* The linear solver on the memory m (not freed by SUNLinSolFree); NULL when out of memory. */

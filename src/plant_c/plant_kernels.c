@@ -176,8 +176,8 @@ HOT_LOOPS static int k_mat_scaleaddi(sunrealtype c, SUNMatrix A)
 }
 
 /* cj -= f * ck over [lo, n): two different columns, never aliased */
-HOT_LOOPS static void k_axpy(sunrealtype *restrict cj, const sunrealtype *restrict ck, sunrealtype f,
-                             sunindextype lo, sunindextype n)
+HOT_LOOPS static void k_axpy(sunrealtype *restrict cj, const sunrealtype *restrict ck, sunrealtype f, sunindextype lo,
+                             sunindextype n)
 {
     sunindextype i;
     for (i = lo; i < n; i++) cj[i] -= f * ck[i];

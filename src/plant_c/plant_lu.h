@@ -49,7 +49,6 @@ static inline int lu_factor(double *a, int n, int *piv)
     return 0;
 }
 
-
 /* b := a^-1 b for nrhs columns of length n, with the factors of lu_factor. */
 static inline void lu_solve(const double *a, int n, const int *piv, double *b, int nrhs)
 {

@@ -18,17 +18,17 @@ struct PlantSolver {
     N_Vector y, atol;
     SUNMatrix A;
     SUNLinearSolver LS;
-    PlantSys *sys;          /* the system being integrated (valid during ps_advance) */
+    PlantSys *sys; /* the system being integrated (valid during ps_advance) */
     CompatErrHandler eh;
-    char msg[512];          /* last CVODE error message */
-    PlantStats base;        /* cumulative statistics up to the last (re)initialisation */
+    char msg[512];   /* last CVODE error message */
+    PlantStats base; /* cumulative statistics up to the last (re)initialisation */
     PlantSolverOpts opts;
-    double nom[PLANT_NY];   /* nominal magnitude per CVODE state */
+    double nom[PLANT_NY];                  /* nominal magnitude per CVODE state */
     double fd_x[PLANT_NY], fd_f[PLANT_NY]; /* Jacobian workspaces */
-    PlantSys backup;        /* s at entry of ps_advance, restored on failure */
-    long n_fd_rhs;          /* RHS calls made inside cv_jac */
-    int pos[PLANT_NY];      /* position of each state in the Jacobian's storage order */
-    PlantBlockLS blk;       /* the block solver's factors (analytic_jac) */
+    PlantSys backup;                       /* s at entry of ps_advance, restored on failure */
+    long n_fd_rhs;                         /* RHS calls made inside cv_jac */
+    int pos[PLANT_NY];                     /* position of each state in the Jacobian's storage order */
+    PlantBlockLS blk;                      /* the block solver's factors (analytic_jac) */
 };
 
 size_t ps_sizeof(void) { return sizeof(PlantSolver); }
@@ -123,10 +123,9 @@ static int cv_roots(sunrealtype t, N_Vector y, sunrealtype *g, void *ud)
 /* Dense Jacobian: forward differences over the vehicle columns (skipping X, Y
  * and s, on which nothing depends), the hydraulic block from the exact
  * hyd_jacobian, and the brake-torque coupling of the pressures into the wheels. */
-static int cv_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud, N_Vector t1, N_Vector t2,
-                  N_Vector t3)
+static int cv_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud, N_Vector t1, N_Vector t2, N_Vector t3)
 {
-    static const int hy[6] = {HYD_IX_P(0), HYD_IX_P(1), HYD_IX_P(2), HYD_IX_P(3), HYD_IX_VACC(0), HYD_IX_VACC(1)};
+    static const int hy[6] = { HYD_IX_P(0), HYD_IX_P(1), HYD_IX_P(2), HYD_IX_P(3), HYD_IX_VACC(0), HYD_IX_VACC(1) };
     PlantSolver *ps = (PlantSolver *)ud;
     const PlantSys *s = ps->sys;
     const double *x = N_VGetArrayPointer(y);
@@ -135,7 +134,7 @@ static int cv_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud,
     double hj[HYD_NSTATES * HYD_NSTATES], xh[HYD_NSTATES], T_cap[4];
     VehTyreCache tc;
     const double srur = 1.4901161193847656e-08; /* sqrt(DBL_EPSILON) */
-    const int *pos = ps->pos; /* J is stored in the block solver's order (PLANT_LU_ORDER) */
+    const int *pos = ps->pos;                   /* J is stored in the block solver's order (PLANT_LU_ORDER) */
     int j, i;
     (void)t1;
     (void)t2;
@@ -155,8 +154,10 @@ static int cv_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud,
         double inc, xj = x[j];
         unsigned keep = 0xFu; /* wheels whose tyre this column leaves unchanged */
         if (j == VX_X || j == VX_Y || j == VX_S) continue;
-        if (j == VX_VX || j == VX_VY || j == VX_R) keep = 0u;
-        else if (j >= VX_ZU0) keep = 0xFu & ~(1u << ((j - VX_ZU0) % 4));
+        if (j == VX_VX || j == VX_VY || j == VX_R)
+            keep = 0u;
+        else if (j >= VX_ZU0)
+            keep = 0xFu & ~(1u << ((j - VX_ZU0) % 4));
         inc = srur * fmax(fabs(xj), ps->nom[j]);
         xw[j] = xj + inc;
         inc = xw[j] - xj;
@@ -332,10 +333,12 @@ static void remember_inputs(PlantSys *s)
 }
 
 static const char *const YNAMES[PLANT_NY] = {
-    "v_x", "v_y", "yaw_rate", "x", "y", "psi", "s", "heave", "pitch", "roll", "heave rate", "pitch rate",
-    "roll rate", "zu_fl", "zu_fr", "zu_rl", "zu_rr", "vzu_fl", "vzu_fr", "vzu_rl", "vzu_rr", "omega_fl",
-    "omega_fr", "omega_rl", "omega_rr", "kappa_fl", "kappa_fr", "kappa_rl", "kappa_rr", "alpha_fl",
-    "alpha_fr", "alpha_rl", "alpha_rr", "p_fl", "p_fr", "p_rl", "p_rr", "V_acc_front", "V_acc_rear"};
+    "v_x",      "v_y",      "yaw_rate",   "x",          "y",         "psi",         "s",         "heave",
+    "pitch",    "roll",     "heave rate", "pitch rate", "roll rate", "zu_fl",       "zu_fr",     "zu_rl",
+    "zu_rr",    "vzu_fl",   "vzu_fr",     "vzu_rl",     "vzu_rr",    "omega_fl",    "omega_fr",  "omega_rl",
+    "omega_rr", "kappa_fl", "kappa_fr",   "kappa_rl",   "kappa_rr",  "alpha_fl",    "alpha_fr",  "alpha_rl",
+    "alpha_rr", "p_fl",     "p_fr",       "p_rl",       "p_rr",      "V_acc_front", "V_acc_rear"
+};
 
 /* Names the state with the largest weighted local error (for failure messages). */
 static void describe_failure(PlantSolver *ps)

@@ -38,16 +38,16 @@
 typedef char plant_wheel_counts_agree[HYD_NWHEELS == VEH_NWHEELS ? 1 : -1];
 
 #define PLANT_IX_HYD VEH_NSTATES
-#define PLANT_NX (VEH_NSTATES + HYD_NSTATES)   /* full state (FMU state) */
+#define PLANT_NX (VEH_NSTATES + HYD_NSTATES)     /* full state (FMU state) */
 #define PLANT_NY (VEH_NSTATES + HYD_NSTATES - 8) /* states integrated by CVODE (no valve openings) */
 
 /* Thresholds of input jumps that trigger a re-initialisation. */
 typedef struct {
-    double du;        /* valve command change [1] */
-    double dp;        /* master pressure change [Pa] */
-    double dsteer;    /* [rad] */
-    double dT;        /* drive torque [N.m] */
-    double dmu;       /* road friction scale [1] */
+    double du;     /* valve command change [1] */
+    double dp;     /* master pressure change [Pa] */
+    double dsteer; /* [rad] */
+    double dT;     /* drive torque [N.m] */
+    double dmu;    /* road friction scale [1] */
 } PlantReinitThresholds;
 
 typedef struct {
@@ -66,11 +66,11 @@ typedef struct {
     double u_valve_ref[4];
     /* valve targets of the current segment */
     double target_in[4], target_out[4];
-    double tv0;          /* start of the current valve segment */
-    double xv0[8];       /* valve openings (in, out) at tv0 */
+    double tv0;    /* start of the current valve segment */
+    double xv0[8]; /* valve openings (in, out) at tv0 */
     int locked[4];
     int need_reinit;
-    double t;            /* time of x */
+    double t; /* time of x */
     double x[PLANT_NX];
 } PlantSys;
 
@@ -80,12 +80,12 @@ typedef struct {
 
 typedef struct {
     double rtol;
-    long max_steps;      /* internal steps per communication step */
-    int analytic_jac;    /* 1: structured Jacobian (exact hydraulics block, difference quotients of the
-                          * vehicle columns that re-evaluate only the tyres a column touches) and the
-                          * block-elimination linear solver (plant_block.c), 0: CVODE's own difference
-                          * quotients and SUNDIALS' dense LU */
-    int fast_kernels;    /* 1: hand-written vector operations and dense LU (plant_kernels.c) */
+    long max_steps;   /* internal steps per communication step */
+    int analytic_jac; /* 1: structured Jacobian (exact hydraulics block, difference quotients of the
+                       * vehicle columns that re-evaluate only the tyres a column touches) and the
+                       * block-elimination linear solver (plant_block.c), 0: CVODE's own difference
+                       * quotients and SUNDIALS' dense LU */
+    int fast_kernels; /* 1: hand-written vector operations and dense LU (plant_kernels.c) */
 } PlantSolverOpts;
 
 typedef struct PlantSolver PlantSolver;

@@ -37,8 +37,8 @@ typedef struct {
 } CompatErrHandler;
 
 #if SUNDIALS_VERSION_MAJOR >= 7
-static inline void compat_err_adapter(int line, const char *func, const char *file, const char *msg,
-                                      SUNErrCode code, void *user, SUNContext ctx)
+static inline void compat_err_adapter(int line, const char *func, const char *file, const char *msg, SUNErrCode code,
+                                      void *user, SUNContext ctx)
 {
     CompatErrHandler *h = (CompatErrHandler *)user;
     (void)line;

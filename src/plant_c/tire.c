@@ -18,12 +18,15 @@
 
 /* ------------------------------------------------------------------ Burckhardt table */
 
-typedef struct { const char *name; double c1, c2, c3; } BurckhardtRow;
+typedef struct {
+    const char *name;
+    double c1, c2, c3;
+} BurckhardtRow;
 
 /* Kiencke & Nielsen, Automotive Control Systems (see data/PROVENANCE-tires.md), from
  * resources/burckhardt_surfaces.csv through the generated burckhardt_table.h. */
-#define BURCKHARDT_ROW(id, NAME, label, c1, c2, c3) {label, c1, c2, c3},
-static const BurckhardtRow burckhardt_table[SURF_COUNT] = {BURCKHARDT_SURFACES(BURCKHARDT_ROW)};
+#define BURCKHARDT_ROW(id, NAME, label, c1, c2, c3) { label, c1, c2, c3 },
+static const BurckhardtRow burckhardt_table[SURF_COUNT] = { BURCKHARDT_SURFACES(BURCKHARDT_ROW) };
 #undef BURCKHARDT_ROW
 
 int tire_burckhardt_coeffs(int surface, double *c1, double *c2, double *c3)
@@ -66,8 +69,8 @@ static double burckhardt_mu_over_s(double c1, double c2, double c3, double s)
 }
 
 /* sa = sin(alpha) */
-static void burckhardt_forces(const TireModel *t, double kappa, double sa, double Fz,
-                              double mus, double *Fx, double *Fy)
+static void burckhardt_forces(const TireModel *t, double kappa, double sa, double Fz, double mus, double *Fx,
+                              double *Fy)
 {
     const double s = sqrt(kappa * kappa + sa * sa);
     double f = mus * burckhardt_mu_over_s(t->c1, t->c2, t->c3, s);
@@ -145,10 +148,7 @@ void tire_mf_scale_friction(MfCoeffs *mf, double lmux, double lmuy)
     mf->LMUY = lmuy;
 }
 
-void tire_mf_remove_offsets(MfCoeffs *mf)
-{
-    mf->LHX = mf->LVX = mf->LHY = mf->LVY = 0.0;
-}
+void tire_mf_remove_offsets(MfCoeffs *mf) { mf->LHX = mf->LVX = mf->LHY = mf->LVY = 0.0; }
 
 void tire_set_mf(TireModel *t, const MfCoeffs *mf)
 {
@@ -169,19 +169,21 @@ static double dfz_used(double dfz)
 static double cap1(double e) { return e < 1.0 ? e : 1.0; }
 
 /* Normalised pure longitudinal characteristic at one load: Fx0/Fz = f(kappa). */
-typedef struct { double C, mu, B, SH, SVn, E_drive, E_brake; } LongShape;
+typedef struct {
+    double C, mu, B, SH, SVn, E_drive, E_brake;
+} LongShape;
 
 /* ks: the road's slip stiffness factor mus^q (tire_mu_stiffness_factor); 1 multiplies exactly. */
 static void long_shape(const MfCoeffs *m, double dfz, double lmux, double ks, LongShape *L)
 {
     const double e0 = (m->PEX1 + m->PEX2 * dfz + m->PEX3 * dfz * dfz) * m->LEX;
     const double Kn = (m->PKX1 + m->PKX2 * dfz) * exp(m->PKX3 * dfz) * m->LKX * ks; /* Kxk/Fz 4.E15 */
-    L->C = m->PCX1 * m->LCX;                                                  /* 4.E11 */
-    L->mu = (m->PDX1 + m->PDX2 * dfz) * lmux;                                 /* 4.E13 */
-    L->B = Kn / (L->C * L->mu + TIRE_EPS_B);                                  /* 4.E16 */
-    L->SH = (m->PHX1 + m->PHX2 * dfz) * m->LHX;                               /* 4.E17 */
-    L->SVn = (m->PVX1 + m->PVX2 * dfz) * m->LVX * lmux;                       /* 4.E18, A_mu=1 */
-    L->E_drive = cap1(e0 * (1.0 - m->PEX4));                                  /* 4.E14 */
+    L->C = m->PCX1 * m->LCX;                                                        /* 4.E11 */
+    L->mu = (m->PDX1 + m->PDX2 * dfz) * lmux;                                       /* 4.E13 */
+    L->B = Kn / (L->C * L->mu + TIRE_EPS_B);                                        /* 4.E16 */
+    L->SH = (m->PHX1 + m->PHX2 * dfz) * m->LHX;                                     /* 4.E17 */
+    L->SVn = (m->PVX1 + m->PVX2 * dfz) * m->LVX * lmux;                             /* 4.E18, A_mu=1 */
+    L->E_drive = cap1(e0 * (1.0 - m->PEX4));                                        /* 4.E14 */
     L->E_brake = cap1(e0 * (1.0 + m->PEX4));
 }
 
@@ -189,12 +191,10 @@ static void long_shape(const MfCoeffs *m, double dfz, double lmux, double ks, Lo
  * cost): Cephes' atan (S. L. Moshier, public domain), range reduction to |x| <= 0.66 and a
  * (4, 5) rational approximation: within 1 ulp of glibc's atan (tests/c_units/test_tire.py allows
  * 2), about 7 % of the plant's step time cheaper, and the same on every platform's libm. */
-static const double ATAN_P[5] = {-8.750608600031904122785e-1, -1.615753718733365076637e1,
-                                 -7.500855792314704667340e1, -1.228866684490136173410e2,
-                                 -6.485021904942025371773e1};
-static const double ATAN_Q[5] = {2.485846490142306297962e1, 1.650270098316988542046e2,
-                                 4.328810604912902668951e2, 4.853903996359136964868e2,
-                                 1.945506571482613964425e2};
+static const double ATAN_P[5] = { -8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+                                  -1.228866684490136173410e2, -6.485021904942025371773e1 };
+static const double ATAN_Q[5] = { 2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+                                  4.853903996359136964868e2, 1.945506571482613964425e2 };
 #define ATAN_MOREBITS 6.123233995736765886130e-17 /* pi/2 - (double)(pi/2) */
 
 double tire_atan(double x)
@@ -260,10 +260,10 @@ static double cos_atan(double x) { return fabs(x) < 1e150 ? 1.0 / sqrt(1.0 + x *
  * Bx - atan(Bx) = O(x^3). */
 static double long_fx0n(const LongShape *L, double kappa)
 {
-    const double kx = kappa + L->SH;                                          /* 4.E10 */
+    const double kx = kappa + L->SH; /* 4.E10 */
     const double E = kx < 0.0 ? L->E_brake : L->E_drive;
     const double u = L->B * kx;
-    return L->mu * sin_c_atan(L->C, u - E * (u - tire_atan(u))) + L->SVn;     /* 4.E9 */
+    return L->mu * sin_c_atan(L->C, u - E * (u - tire_atan(u))) + L->SVn; /* 4.E9 */
 }
 
 /* Combined-slip weighting of Gxa/Gyk: cos(C atan(B x - E (B x - atan(B x)))); exactly 1 at
@@ -277,12 +277,12 @@ static double mf_weight(double B, double C, double E, double x)
 
 /* ta = tan(alpha): the plant's lateral slip state is tan(alpha) itself, so it is passed
  * as such (alpha* of 4.E3) instead of through atan and back through tan. */
-static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, double mus, double ks,
-                      double *Fx, double *Fy)
+static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, double mus, double ks, double *Fx,
+                      double *Fy)
 {
-    const double Fz0 = m->FNOMIN * m->LFZO;                                   /* 4.E1 */
-    const double dfz = dfz_used((Fz - Fz0) / Fz0);                            /* 4.E2a */
-    const double lmux = m->LMUX * mus, lmuy = m->LMUY * mus;                  /* 4.E7 */
+    const double Fz0 = m->FNOMIN * m->LFZO;                  /* 4.E1 */
+    const double dfz = dfz_used((Fz - Fz0) / Fz0);           /* 4.E2a */
+    const double lmux = m->LMUX * mus, lmuy = m->LMUY * mus; /* 4.E7 */
     LongShape L;
     double Fx0, Cy, muy, Dy, Kya, SHy, SVy, ay, Ey, By, u, Fy0;
     double Bxa, Exa, Gxa, Byk, Eyk, SHyk, Gyk, SVyk = 0.0;
@@ -290,34 +290,34 @@ static void mf_forces(const MfCoeffs *m, double kappa, double ta, double Fz, dou
     long_shape(m, dfz, lmux, ks, &L);
     Fx0 = Fz * long_fx0n(&L, kappa);
 
-    Cy = m->PCY1 * m->LCY;                                                    /* 4.E21 */
-    muy = (m->PDY1 + m->PDY2 * dfz) * lmuy;                                   /* 4.E23 */
-    Dy = muy * Fz;                                                            /* 4.E22 */
-    Kya = m->PKY1 * Fz0 * sin_c_atan(m->PKY4, (1.0 + dfz) / m->PKY2) * m->LKY * ks; /* 4.E25 */
-    SHy = (m->PHY1 + m->PHY2 * dfz) * m->LHY;                                 /* 4.E27 */
-    SVy = Fz * (m->PVY1 + m->PVY2 * dfz) * m->LVY * lmuy;                     /* 4.E29 */
-    ay = ta + SHy;                                                            /* 4.E20 */
+    Cy = m->PCY1 * m->LCY;                                                                     /* 4.E21 */
+    muy = (m->PDY1 + m->PDY2 * dfz) * lmuy;                                                    /* 4.E23 */
+    Dy = muy * Fz;                                                                             /* 4.E22 */
+    Kya = m->PKY1 * Fz0 * sin_c_atan(m->PKY4, (1.0 + dfz) / m->PKY2) * m->LKY * ks;            /* 4.E25 */
+    SHy = (m->PHY1 + m->PHY2 * dfz) * m->LHY;                                                  /* 4.E27 */
+    SVy = Fz * (m->PVY1 + m->PVY2 * dfz) * m->LVY * lmuy;                                      /* 4.E29 */
+    ay = ta + SHy;                                                                             /* 4.E20 */
     Ey = cap1((m->PEY1 + m->PEY2 * dfz) * (1.0 - m->PEY3 * (ay < 0.0 ? -1.0 : 1.0)) * m->LEY); /* 4.E24 */
-    By = Kya / (Cy * Dy + TIRE_EPS_B * Fz);                                   /* 4.E26 */
+    By = Kya / (Cy * Dy + TIRE_EPS_B * Fz);                                                    /* 4.E26 */
     u = By * ay;
-    Fy0 = Dy * sin_c_atan(Cy, u - Ey * (u - tire_atan(u))) + SVy;             /* 4.E19 */
+    Fy0 = Dy * sin_c_atan(Cy, u - Ey * (u - tire_atan(u))) + SVy; /* 4.E19 */
 
-    Bxa = m->RBX1 * cos_atan(m->RBX2 * kappa) * m->LXAL;                      /* 4.E54 */
-    Exa = cap1(m->REX1 + m->REX2 * dfz);                                      /* 4.E56 */
-    Gxa = mf_weight(Bxa, m->RCX1, Exa, ta + m->RHX1) /                        /* 4.E51-53 */
+    Bxa = m->RBX1 * cos_atan(m->RBX2 * kappa) * m->LXAL; /* 4.E54 */
+    Exa = cap1(m->REX1 + m->REX2 * dfz);                 /* 4.E56 */
+    Gxa = mf_weight(Bxa, m->RCX1, Exa, ta + m->RHX1) /   /* 4.E51-53 */
           mf_weight(Bxa, m->RCX1, Exa, m->RHX1);
-    *Fx = Gxa * Fx0;                                                          /* 4.E50 */
+    *Fx = Gxa * Fx0; /* 4.E50 */
 
-    Byk = m->RBY1 * cos_atan(m->RBY2 * (ta - m->RBY3)) * m->LYKA;             /* 4.E62 */
-    Eyk = cap1(m->REY1 + m->REY2 * dfz);                                      /* 4.E64 */
-    SHyk = m->RHY1 + m->RHY2 * dfz;                                           /* 4.E65 */
-    Gyk = mf_weight(Byk, m->RCY1, Eyk, kappa + SHyk) /                        /* 4.E59-61 */
+    Byk = m->RBY1 * cos_atan(m->RBY2 * (ta - m->RBY3)) * m->LYKA; /* 4.E62 */
+    Eyk = cap1(m->REY1 + m->REY2 * dfz);                          /* 4.E64 */
+    SHyk = m->RHY1 + m->RHY2 * dfz;                               /* 4.E65 */
+    Gyk = mf_weight(Byk, m->RCY1, Eyk, kappa + SHyk) /            /* 4.E59-61 */
           mf_weight(Byk, m->RCY1, Eyk, SHyk);
-    if (m->RVY1 != 0.0 || m->RVY2 != 0.0) {                                   /* else DVyk = 0 */
+    if (m->RVY1 != 0.0 || m->RVY2 != 0.0) {                                                /* else DVyk = 0 */
         const double DVyk = muy * Fz * (m->RVY1 + m->RVY2 * dfz) * cos_atan(m->RVY4 * ta); /* 4.E67 */
-        SVyk = DVyk * sin(m->RVY5 * atan(m->RVY6 * kappa)) * m->LVYKA;       /* 4.E66 */
+        SVyk = DVyk * sin(m->RVY5 * atan(m->RVY6 * kappa)) * m->LVYKA;                     /* 4.E66 */
     }
-    *Fy = Gyk * Fy0 + SVyk;                                                   /* 4.E58 */
+    *Fy = Gyk * Fy0 + SVyk; /* 4.E58 */
 }
 
 /* psi(u) = (1 - E) u + E atan(u), the argument of atan in the MF; increasing for E <= 1. */
@@ -325,8 +325,8 @@ static double mf_psi(double E, double u) { return (1.0 - E) * u + E * tire_atan(
 
 /* slip_hint in (0, 1]: the peak slip of a nearby load (the previous output), a warm start
  * that typically saves half of the Newton iterations; otherwise a cold start. */
-static void mf_peak(const MfCoeffs *m, double Fz, double mus, double ks, double slip_hint,
-                    double *mu_peak, double *slip_peak)
+static void mf_peak(const MfCoeffs *m, double Fz, double mus, double ks, double slip_hint, double *mu_peak,
+                    double *slip_peak)
 {
     const double Fz0 = m->FNOMIN * m->LFZO;
     const double dfz = dfz_used(Fz > 0.0 ? (Fz - Fz0) / Fz0 : -1.0);
@@ -354,7 +354,10 @@ static void mf_peak(const MfCoeffs *m, double Fz, double mus, double ks, double 
                 const double d = (1.0 - E) + E / (1.0 + u * u);
                 double un, tol = 1e-7;
                 if (r == 0.0) break; /* exact root: a Newton step of 0 would sit on the bracket end */
-                if (r > 0.0) hi = u; else lo = u;
+                if (r > 0.0)
+                    hi = u;
+                else
+                    lo = u;
                 un = u - r / d;
                 if (!(un > lo && un < hi)) { /* Newton left the bracket */
                     un = 0.5 * (lo + hi);
@@ -362,7 +365,10 @@ static void mf_peak(const MfCoeffs *m, double Fz, double mus, double ks, double 
                 }
                 /* Newton converges quadratically (|psi''| / (2 psi') < 3 for E <= 1, |E| <= 10):
                  * after a Newton step below 1e-7 the error is below 1e-13 */
-                if (fabs(un - u) <= tol * (1.0 + fabs(u))) { u = un; break; }
+                if (fabs(un - u) <= tol * (1.0 + fabs(u))) {
+                    u = un;
+                    break;
+                }
                 u = un;
             }
             {
@@ -378,7 +384,10 @@ static void mf_peak(const MfCoeffs *m, double Fz, double mus, double ks, double 
     /* no interior peak in [-1, 0]: the better end */
     f_best = -long_fx0n(&L, 0.0);
     f = -long_fx0n(&L, -1.0);
-    if (f > f_best) { f_best = f; k_best = -1.0; }
+    if (f > f_best) {
+        f_best = f;
+        k_best = -1.0;
+    }
     *mu_peak = f_best;
     *slip_peak = -k_best;
 }
@@ -403,8 +412,8 @@ double tire_mu_stiffness_factor(const TireModel *t, double mu_scale)
     return pow(mus, q);
 }
 
-static void forces_tan_k(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
-                         double k_scale, double *Fx, double *Fy)
+static void forces_tan_k(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale, double k_scale,
+                         double *Fx, double *Fy)
 {
     const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
     *Fx = 0.0;
@@ -413,28 +422,25 @@ static void forces_tan_k(const TireModel *t, double kappa, double tan_alpha, dou
     if (t->model == TIRE_MF) {
         if (t->mf.FNOMIN * t->mf.LFZO > 0.0) /* else no coefficients loaded */
             mf_forces(&t->mf, kappa, tan_alpha, Fz, mus, k_scale, Fx, Fy);
-    }
-    else if (t->model == TIRE_BURCKHARDT) {
-        const double sa = fabs(tan_alpha) < 1e150 ? tan_alpha / sqrt(1.0 + tan_alpha * tan_alpha)
-                                                  : (tan_alpha > 0.0 ? 1.0 : -1.0);
+    } else if (t->model == TIRE_BURCKHARDT) {
+        const double sa =
+            fabs(tan_alpha) < 1e150 ? tan_alpha / sqrt(1.0 + tan_alpha * tan_alpha) : (tan_alpha > 0.0 ? 1.0 : -1.0);
         if (t->fitted)
             burckhardt_fitted_forces(t, kappa, sa, Fz, mus, k_scale, Fx, Fy);
         else
             burckhardt_forces(t, kappa, sa, Fz, mus, Fx, Fy);
-    }
-    else if (t->model == TIRE_NN) {
+    } else if (t->model == TIRE_NN) {
         tire_nn_forces(t, kappa, tan_alpha, Fz, mus, k_scale, Fx, Fy);
     }
 }
 
-void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
-                     double *Fx, double *Fy)
+void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale, double *Fx,
+                     double *Fy)
 {
     forces_tan_k(t, kappa, tan_alpha, Fz, mu_scale, tire_mu_stiffness_factor(t, mu_scale), Fx, Fy);
 }
 
-void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
-                 double *Fx, double *Fy)
+void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale, double *Fx, double *Fy)
 {
     if (t->model == TIRE_BURCKHARDT && !t->fitted) { /* any alpha: sin(alpha) directly */
         const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
@@ -446,8 +452,8 @@ void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, doub
     tire_forces_tan(t, kappa, tan(alpha), Fz, mu_scale, Fx, Fy);
 }
 
-void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
-                            double mu_scale, double k_scale, double *Fx, double *Fy)
+void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double tan_alpha, double Fz, double mu_scale,
+                            double k_scale, double *Fx, double *Fy)
 {
     if (t->model == TIRE_MF && (double)side * t->mf.TYRESIDE < 0.0) {
         forces_tan_k(t, kappa, -tan_alpha, Fz, mu_scale, k_scale, Fx, Fy);
@@ -457,21 +463,19 @@ void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double t
     }
 }
 
-void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
-                          double mu_scale, double *Fx, double *Fy)
+void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz, double mu_scale,
+                          double *Fx, double *Fy)
 {
-    tire_forces_side_tan_k(t, side, kappa, tan_alpha, Fz, mu_scale, tire_mu_stiffness_factor(t, mu_scale),
-                           Fx, Fy);
+    tire_forces_side_tan_k(t, side, kappa, tan_alpha, Fz, mu_scale, tire_mu_stiffness_factor(t, mu_scale), Fx, Fy);
 }
 
-void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
-                      double mu_scale, double *Fx, double *Fy)
+void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz, double mu_scale, double *Fx,
+                      double *Fy)
 {
     tire_forces_side_tan(t, side, kappa, tan(alpha), Fz, mu_scale, Fx, Fy);
 }
 
-void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,
-                    double *slip_peak)
+void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak, double *slip_peak)
 {
     const double mus = mu_scale > 0.0 ? mu_scale : 0.0;
     const double hint = *slip_peak;
@@ -480,8 +484,7 @@ void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_p
     if (t->model == TIRE_MF) {
         if (t->mf.FNOMIN * t->mf.LFZO > 0.0)
             mf_peak(&t->mf, Fz, mus, tire_mu_stiffness_factor(t, mus), hint, mu_peak, slip_peak);
-    }
-    else if (t->model == TIRE_BURCKHARDT && !t->fitted)
+    } else if (t->model == TIRE_BURCKHARDT && !t->fitted)
         burckhardt_peak(t, mus, mu_peak, slip_peak);
     else if (t->model == TIRE_BURCKHARDT) { /* the base curve's peak, scaled (tire.h) */
         const double ks = tire_mu_stiffness_factor(t, mus), lam = t->lmu * mus;
@@ -495,8 +498,7 @@ void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_p
         }
         *mu_peak = *mu_peak > 0.0 ? lam * *mu_peak * burckhardt_load_factor(t, Fz) : 0.0;
         *slip_peak = s0 * lk;
-    }
-    else if (t->model == TIRE_NN)
+    } else if (t->model == TIRE_NN)
         tire_nn_peak(t, Fz, mus, tire_mu_stiffness_factor(t, mus), hint, mu_peak, slip_peak);
 }
 
@@ -505,21 +507,28 @@ void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_p
 enum { SEC_MODEL, SEC_DIMENSION, SEC_VERTICAL, SEC_SCALING, SEC_LONG, SEC_LAT, SEC_UNITS, SEC_N };
 
 static const char *const section_names[SEC_N] = {
-    "MODEL", "DIMENSION", "VERTICAL", "SCALING_COEFFICIENTS", "LONGITUDINAL_COEFFICIENTS",
-    "LATERAL_COEFFICIENTS", "UNITS",
+    "MODEL", "DIMENSION", "VERTICAL", "SCALING_COEFFICIENTS", "LONGITUDINAL_COEFFICIENTS", "LATERAL_COEFFICIENTS",
+    "UNITS",
 };
-static const int section_required[SEC_N] = {1, 0, 1, 0, 1, 1, 0};
+static const int section_required[SEC_N] = { 1, 0, 1, 0, 1, 1, 0 };
 
 /* Text keys that decide the format and the units (not coefficients). */
 enum { S_FORMAT, S_LENGTH, S_FORCE, S_ANGLE, S_TIME, S_N };
-static const struct { int sec; const char *key; } str_keys[S_N] = {
-    {SEC_MODEL, "PROPERTY_FILE_FORMAT"}, {SEC_UNITS, "LENGTH"}, {SEC_UNITS, "FORCE"}, {SEC_UNITS, "ANGLE"},
-    {SEC_UNITS, "TIME"},
+static const struct {
+    int sec;
+    const char *key;
+} str_keys[S_N] = {
+    { SEC_MODEL, "PROPERTY_FILE_FORMAT" },
+    { SEC_UNITS, "LENGTH" },
+    { SEC_UNITS, "FORCE" },
+    { SEC_UNITS, "ANGLE" },
+    { SEC_UNITS, "TIME" },
 };
 #define TIR_STR_LEN 64
 
-#define TIR_SUPPORTED "supported: MF 5.2 / PAC2002 (FITTYP 6 or 21, or PROPERTY_FILE_FORMAT 'PAC2002'), " \
-                      "MF 6.1 (FITTYP 61), MF 6.2 (FITTYP 62)"
+#define TIR_SUPPORTED                                                                   \
+    "supported: MF 5.2 / PAC2002 (FITTYP 6 or 21, or PROPERTY_FILE_FORMAT 'PAC2002'), " \
+    "MF 6.1 (FITTYP 61), MF 6.2 (FITTYP 62)"
 
 const char *tire_tir_format_name(double fittyp)
 {
@@ -531,37 +540,87 @@ const char *tire_tir_format_name(double fittyp)
 
 enum { K_NUM = 0, K_REQ = 1, K_SIDE = 2 };
 
-typedef struct { int sec; const char *key; size_t off; int flags; } KeyDef;
+typedef struct {
+    int sec;
+    const char *key;
+    size_t off;
+    int flags;
+} KeyDef;
 
-#define KD(sec, name, flags) {sec, #name, offsetof(MfCoeffs, name), flags}
+#define KD(sec, name, flags)                        \
+    {                                               \
+        sec, #name, offsetof(MfCoeffs, name), flags \
+    }
 
 static const KeyDef key_table[] = {
-    KD(SEC_MODEL, FITTYP, K_NUM), KD(SEC_MODEL, TYRESIDE, K_SIDE), KD(SEC_MODEL, LONGVL, K_NUM),
+    KD(SEC_MODEL, FITTYP, K_NUM),
+    KD(SEC_MODEL, TYRESIDE, K_SIDE),
+    KD(SEC_MODEL, LONGVL, K_NUM),
     KD(SEC_MODEL, VXLOW, K_NUM),
     KD(SEC_DIMENSION, UNLOADED_RADIUS, K_NUM),
     KD(SEC_VERTICAL, FNOMIN, K_REQ),
-    KD(SEC_SCALING, LFZO, K_NUM), KD(SEC_SCALING, LCX, K_NUM), KD(SEC_SCALING, LMUX, K_NUM),
-    KD(SEC_SCALING, LEX, K_NUM), KD(SEC_SCALING, LKX, K_NUM), KD(SEC_SCALING, LHX, K_NUM),
-    KD(SEC_SCALING, LVX, K_NUM), KD(SEC_SCALING, LCY, K_NUM), KD(SEC_SCALING, LMUY, K_NUM),
-    KD(SEC_SCALING, LEY, K_NUM), KD(SEC_SCALING, LKY, K_NUM), KD(SEC_SCALING, LHY, K_NUM),
-    KD(SEC_SCALING, LVY, K_NUM), KD(SEC_SCALING, LXAL, K_NUM), KD(SEC_SCALING, LYKA, K_NUM),
+    KD(SEC_SCALING, LFZO, K_NUM),
+    KD(SEC_SCALING, LCX, K_NUM),
+    KD(SEC_SCALING, LMUX, K_NUM),
+    KD(SEC_SCALING, LEX, K_NUM),
+    KD(SEC_SCALING, LKX, K_NUM),
+    KD(SEC_SCALING, LHX, K_NUM),
+    KD(SEC_SCALING, LVX, K_NUM),
+    KD(SEC_SCALING, LCY, K_NUM),
+    KD(SEC_SCALING, LMUY, K_NUM),
+    KD(SEC_SCALING, LEY, K_NUM),
+    KD(SEC_SCALING, LKY, K_NUM),
+    KD(SEC_SCALING, LHY, K_NUM),
+    KD(SEC_SCALING, LVY, K_NUM),
+    KD(SEC_SCALING, LXAL, K_NUM),
+    KD(SEC_SCALING, LYKA, K_NUM),
     KD(SEC_SCALING, LVYKA, K_NUM),
-    KD(SEC_LONG, PCX1, K_REQ), KD(SEC_LONG, PDX1, K_REQ), KD(SEC_LONG, PDX2, K_NUM),
-    KD(SEC_LONG, PEX1, K_NUM), KD(SEC_LONG, PEX2, K_NUM), KD(SEC_LONG, PEX3, K_NUM),
-    KD(SEC_LONG, PEX4, K_NUM), KD(SEC_LONG, PKX1, K_REQ), KD(SEC_LONG, PKX2, K_NUM),
-    KD(SEC_LONG, PKX3, K_NUM), KD(SEC_LONG, PHX1, K_NUM), KD(SEC_LONG, PHX2, K_NUM),
-    KD(SEC_LONG, PVX1, K_NUM), KD(SEC_LONG, PVX2, K_NUM), KD(SEC_LONG, RBX1, K_NUM),
-    KD(SEC_LONG, RBX2, K_NUM), KD(SEC_LONG, RCX1, K_NUM), KD(SEC_LONG, REX1, K_NUM),
-    KD(SEC_LONG, REX2, K_NUM), KD(SEC_LONG, RHX1, K_NUM),
-    KD(SEC_LAT, PCY1, K_REQ), KD(SEC_LAT, PDY1, K_REQ), KD(SEC_LAT, PDY2, K_NUM),
-    KD(SEC_LAT, PEY1, K_NUM), KD(SEC_LAT, PEY2, K_NUM), KD(SEC_LAT, PEY3, K_NUM),
-    KD(SEC_LAT, PKY1, K_REQ), KD(SEC_LAT, PKY2, K_REQ), KD(SEC_LAT, PKY4, K_NUM),
-    KD(SEC_LAT, PHY1, K_NUM), KD(SEC_LAT, PHY2, K_NUM), KD(SEC_LAT, PVY1, K_NUM),
-    KD(SEC_LAT, PVY2, K_NUM), KD(SEC_LAT, RBY1, K_NUM), KD(SEC_LAT, RBY2, K_NUM),
-    KD(SEC_LAT, RBY3, K_NUM), KD(SEC_LAT, RCY1, K_NUM), KD(SEC_LAT, REY1, K_NUM),
-    KD(SEC_LAT, REY2, K_NUM), KD(SEC_LAT, RHY1, K_NUM), KD(SEC_LAT, RHY2, K_NUM),
-    KD(SEC_LAT, RVY1, K_NUM), KD(SEC_LAT, RVY2, K_NUM), KD(SEC_LAT, RVY4, K_NUM),
-    KD(SEC_LAT, RVY5, K_NUM), KD(SEC_LAT, RVY6, K_NUM),
+    KD(SEC_LONG, PCX1, K_REQ),
+    KD(SEC_LONG, PDX1, K_REQ),
+    KD(SEC_LONG, PDX2, K_NUM),
+    KD(SEC_LONG, PEX1, K_NUM),
+    KD(SEC_LONG, PEX2, K_NUM),
+    KD(SEC_LONG, PEX3, K_NUM),
+    KD(SEC_LONG, PEX4, K_NUM),
+    KD(SEC_LONG, PKX1, K_REQ),
+    KD(SEC_LONG, PKX2, K_NUM),
+    KD(SEC_LONG, PKX3, K_NUM),
+    KD(SEC_LONG, PHX1, K_NUM),
+    KD(SEC_LONG, PHX2, K_NUM),
+    KD(SEC_LONG, PVX1, K_NUM),
+    KD(SEC_LONG, PVX2, K_NUM),
+    KD(SEC_LONG, RBX1, K_NUM),
+    KD(SEC_LONG, RBX2, K_NUM),
+    KD(SEC_LONG, RCX1, K_NUM),
+    KD(SEC_LONG, REX1, K_NUM),
+    KD(SEC_LONG, REX2, K_NUM),
+    KD(SEC_LONG, RHX1, K_NUM),
+    KD(SEC_LAT, PCY1, K_REQ),
+    KD(SEC_LAT, PDY1, K_REQ),
+    KD(SEC_LAT, PDY2, K_NUM),
+    KD(SEC_LAT, PEY1, K_NUM),
+    KD(SEC_LAT, PEY2, K_NUM),
+    KD(SEC_LAT, PEY3, K_NUM),
+    KD(SEC_LAT, PKY1, K_REQ),
+    KD(SEC_LAT, PKY2, K_REQ),
+    KD(SEC_LAT, PKY4, K_NUM),
+    KD(SEC_LAT, PHY1, K_NUM),
+    KD(SEC_LAT, PHY2, K_NUM),
+    KD(SEC_LAT, PVY1, K_NUM),
+    KD(SEC_LAT, PVY2, K_NUM),
+    KD(SEC_LAT, RBY1, K_NUM),
+    KD(SEC_LAT, RBY2, K_NUM),
+    KD(SEC_LAT, RBY3, K_NUM),
+    KD(SEC_LAT, RCY1, K_NUM),
+    KD(SEC_LAT, REY1, K_NUM),
+    KD(SEC_LAT, REY2, K_NUM),
+    KD(SEC_LAT, RHY1, K_NUM),
+    KD(SEC_LAT, RHY2, K_NUM),
+    KD(SEC_LAT, RVY1, K_NUM),
+    KD(SEC_LAT, RVY2, K_NUM),
+    KD(SEC_LAT, RVY4, K_NUM),
+    KD(SEC_LAT, RVY5, K_NUM),
+    KD(SEC_LAT, RVY6, K_NUM),
 };
 #define N_KEYS (sizeof key_table / sizeof key_table[0])
 
@@ -625,8 +684,12 @@ static int strip_comment(char *s)
 {
     int q = 0;
     for (; *s; s++) {
-        if (*s == '\'') q = !q;
-        else if (!q && (*s == '$' || *s == '!')) { *s = '\0'; return 1; }
+        if (*s == '\'')
+            q = !q;
+        else if (!q && (*s == '$' || *s == '!')) {
+            *s = '\0';
+            return 1;
+        }
     }
     return 0;
 }
@@ -635,11 +698,13 @@ static int strip_comment(char *s)
  * than simulated; generous enough for any published MF 6.1 fit. */
 static void plausible_range(const char *key, double *lo, double *hi)
 {
-    static const struct { const char *key; double lo, hi; } r[] = {
-        {"FNOMIN", 10.0, 1e5},       {"LONGVL", 0.1, 200.0}, {"VXLOW", 0.0, 50.0},
-        {"UNLOADED_RADIUS", 0.0, 5.0}, {"PCX1", 0.1, 10.0},  {"PCY1", 0.1, 10.0},
-        {"PDX1", 0.01, 10.0},        {"PDY1", -10.0, 10.0},  {"PKX1", -1e3, 1e3},
-        {"PKY1", -1e3, 1e3},
+    static const struct {
+        const char *key;
+        double lo, hi;
+    } r[] = {
+        { "FNOMIN", 10.0, 1e5 }, { "LONGVL", 0.1, 200.0 }, { "VXLOW", 0.0, 50.0 }, { "UNLOADED_RADIUS", 0.0, 5.0 },
+        { "PCX1", 0.1, 10.0 },   { "PCY1", 0.1, 10.0 },    { "PDX1", 0.01, 10.0 }, { "PDY1", -10.0, 10.0 },
+        { "PKX1", -1e3, 1e3 },   { "PKY1", -1e3, 1e3 },
     };
     size_t i;
     for (i = 0; i < sizeof r / sizeof r[0]; i++)
@@ -673,9 +738,12 @@ static int read_line(FILE *f, char *buf, size_t size, int *truncated, int *has_n
             *has_nul = 1;
             break;
         }
-        if (n + 1 < size) buf[n++] = (char)c;
-        else if (++dropped > TIR_LINE_DROP_MAX) break; /* a device that never ends the line */
-        else *truncated = 1;
+        if (n + 1 < size)
+            buf[n++] = (char)c;
+        else if (++dropped > TIR_LINE_DROP_MAX)
+            break; /* a device that never ends the line */
+        else
+            *truncated = 1;
         if (c == '\n') break;
     }
     buf[n] = '\0';
@@ -703,21 +771,26 @@ static int key_line_of(const int *key_line, size_t off)
 }
 
 /* The format from FITTYP, else from PROPERTY_FILE_FORMAT; PKY4 as the format defines it. */
-static int tir_format(const char *path, MfCoeffs *mf, int fittyp_line, int pky4_line, int lat_line,
-                      const char *pff, int pff_line, char *err, size_t errlen)
+static int tir_format(const char *path, MfCoeffs *mf, int fittyp_line, int pky4_line, int lat_line, const char *pff,
+                      int pff_line, char *err, size_t errlen)
 {
     double ft = mf->FITTYP;
     if (!fittyp_line) {
-        if (same_name(pff, "PAC2002")) ft = 6.0;
-        else if (same_name(pff, "MF_61")) ft = 61.0;
-        else if (same_name(pff, "MF_62")) ft = 62.0;
+        if (same_name(pff, "PAC2002"))
+            ft = 6.0;
+        else if (same_name(pff, "MF_61"))
+            ft = 61.0;
+        else if (same_name(pff, "MF_62"))
+            ft = 62.0;
         else if (pff_line && !same_name(pff, "USER")) {
             set_err(err, errlen, "%s:%d: format '%s' (PROPERTY_FILE_FORMAT) is not supported; " TIR_SUPPORTED, path,
                     pff_line, pff);
             return -1;
         } else {
-            set_err(err, errlen, "%s: missing required key FITTYP in section [MODEL] (no PROPERTY_FILE_FORMAT "
-                    "naming the format either); " TIR_SUPPORTED, path);
+            set_err(err, errlen,
+                    "%s: missing required key FITTYP in section [MODEL] (no PROPERTY_FILE_FORMAT "
+                    "naming the format either); " TIR_SUPPORTED,
+                    path);
             return -1;
         }
     } else if (strcmp(tire_tir_format_name(ft), "unknown") == 0) {
@@ -729,21 +802,32 @@ static int tir_format(const char *path, MfCoeffs *mf, int fittyp_line, int pky4_
     if (ft < 61.0) {
         mf->PKY4 = 2.0; /* MF 5.x / PAC2002: Kya = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0))) */
     } else if (!pky4_line) {
-        set_err(err, errlen, "%s:%d: missing required key PKY4 in section [LATERAL_COEFFICIENTS] (starting here; "
-                "%s needs it)", path, lat_line, tire_tir_format_name(ft));
+        set_err(err, errlen,
+                "%s:%d: missing required key PKY4 in section [LATERAL_COEFFICIENTS] (starting here; "
+                "%s needs it)",
+                path, lat_line, tire_tir_format_name(ft));
         return -1;
     }
     return 0;
 }
 
-typedef struct { const char *name; double f; } UnitDef;
+typedef struct {
+    const char *name;
+    double f;
+} UnitDef;
 
 static int unit_factor(const char *path, const char *key, const char *v, int line, const UnitDef *u,
                        const char *allowed, double *f, char *err, size_t errlen)
 {
-    if (!line) { *f = 1.0; return 0; } /* not given: SI */
+    if (!line) {
+        *f = 1.0;
+        return 0;
+    } /* not given: SI */
     for (; u->name; u++)
-        if (same_name(v, u->name)) { *f = u->f; return 0; }
+        if (same_name(v, u->name)) {
+            *f = u->f;
+            return 0;
+        }
     set_err(err, errlen, "%s:%d: key %s: unit '%s' is not supported; allowed: %s", path, line, key, v, allowed);
     return -1;
 }
@@ -752,14 +836,20 @@ static int unit_factor(const char *path, const char *key, const char *v, int lin
 static int tir_units(const char *path, MfCoeffs *mf, const char (*v)[TIR_STR_LEN], const int *line, char *err,
                      size_t errlen)
 {
-    static const UnitDef len[] = {{"meter", 1.0}, {"metre", 1.0}, {"m", 1.0}, {"mm", 1e-3}, {"millimeter", 1e-3},
-                                  {"cm", 1e-2}, {"centimeter", 1e-2}, {"inch", 0.0254}, {"in", 0.0254},
-                                  {"foot", 0.3048}, {"ft", 0.3048}, {NULL, 0.0}};
-    static const UnitDef force[] = {{"newton", 1.0}, {"n", 1.0}, {"kn", 1e3}, {"kilonewton", 1e3},
-                                    {"lbf", 4.4482216152605}, {"pound_force", 4.4482216152605}, {NULL, 0.0}};
-    static const UnitDef time[] = {{"second", 1.0}, {"s", 1.0}, {"sec", 1.0}, {"millisecond", 1e-3},
-                                   {"ms", 1e-3}, {NULL, 0.0}};
-    static const UnitDef angle[] = {{"radians", 1.0}, {"radian", 1.0}, {"rad", 1.0}, {NULL, 0.0}};
+    static const UnitDef len[] = { { "meter", 1.0 },       { "metre", 1.0 },       { "m", 1.0 },
+                                   { "mm", 1e-3 },         { "millimeter", 1e-3 }, { "cm", 1e-2 },
+                                   { "centimeter", 1e-2 }, { "inch", 0.0254 },     { "in", 0.0254 },
+                                   { "foot", 0.3048 },     { "ft", 0.3048 },       { NULL, 0.0 } };
+    static const UnitDef force[] = { { "newton", 1.0 },
+                                     { "n", 1.0 },
+                                     { "kn", 1e3 },
+                                     { "kilonewton", 1e3 },
+                                     { "lbf", 4.4482216152605 },
+                                     { "pound_force", 4.4482216152605 },
+                                     { NULL, 0.0 } };
+    static const UnitDef time[] = { { "second", 1.0 },       { "s", 1.0 },   { "sec", 1.0 },
+                                    { "millisecond", 1e-3 }, { "ms", 1e-3 }, { NULL, 0.0 } };
+    static const UnitDef angle[] = { { "radians", 1.0 }, { "radian", 1.0 }, { "rad", 1.0 }, { NULL, 0.0 } };
     double fl, ff, ft, fa;
     if (unit_factor(path, "LENGTH", v[S_LENGTH], line[S_LENGTH], len, "meter, mm, cm, inch, foot", &fl, err, errlen) ||
         unit_factor(path, "FORCE", v[S_FORCE], line[S_FORCE], force, "newton, kN, lbf", &ff, err, errlen) ||
@@ -810,18 +900,18 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
         lineno++;
         if (has_nul || lineno > TIR_MAX_LINES) {
             set_err(err, errlen, "%s:%d: %s (not a text .tir file)", path, lineno,
-                    has_nul == 1 ? "NUL byte" : has_nul ? "line without end" : "too many lines");
+                    has_nul == 1 ? "NUL byte"
+                    : has_nul    ? "line without end"
+                                 : "too many lines");
             fclose(f);
             return -1;
         }
         s = line;
-        if (lineno == 1 && (unsigned char)s[0] == 0xEF && (unsigned char)s[1] == 0xBB &&
-            (unsigned char)s[2] == 0xBF)
+        if (lineno == 1 && (unsigned char)s[0] == 0xEF && (unsigned char)s[1] == 0xBB && (unsigned char)s[2] == 0xBF)
             s += 3;
         had_comment = strip_comment(s);
         if (truncated && !had_comment) {
-            set_err(err, errlen, "%s:%d: line longer than %d characters", path, lineno,
-                    TIR_LINE_MAX - 2);
+            set_err(err, errlen, "%s:%d: line longer than %d characters", path, lineno, TIR_LINE_MAX - 2);
             fclose(f);
             return -1;
         }
@@ -830,8 +920,7 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
         if (*s == '[') {
             char *close = strchr(s, ']');
             if (!close) {
-                set_err(err, errlen, "%s:%d: malformed section header '%s' (expected [NAME])",
-                        path, lineno, s);
+                set_err(err, errlen, "%s:%d: malformed section header '%s' (expected [NAME])", path, lineno, s);
                 fclose(f);
                 return -1;
             }
@@ -846,8 +935,8 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
         if (sec < 0) continue; /* sections the model does not use */
         eq = strchr(s, '=');
         if (!eq) {
-            set_err(err, errlen, "%s:%d: in [%s]: expected 'KEY = value', got '%s'", path, lineno,
-                    section_names[sec], s);
+            set_err(err, errlen, "%s:%d: in [%s]: expected 'KEY = value', got '%s'", path, lineno, section_names[sec],
+                    s);
             fclose(f);
             return -1;
         }
@@ -868,8 +957,8 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
             }
         if (!kd) continue; /* a key the model does not use */
         if (key_line[ki]) {
-            set_err(err, errlen, "%s:%d: key %s: duplicate (first given on line %d)", path, lineno,
-                    kd->key, key_line[ki]);
+            set_err(err, errlen, "%s:%d: key %s: duplicate (first given on line %d)", path, lineno, kd->key,
+                    key_line[ki]);
             fclose(f);
             return -1;
         }
@@ -877,11 +966,12 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
         if (kd->flags & K_SIDE) {
             char *v = unquote(val);
             double side;
-            if (same_name(v, "LEFT")) side = TIRE_SIDE_LEFT;
-            else if (same_name(v, "RIGHT")) side = TIRE_SIDE_RIGHT;
+            if (same_name(v, "LEFT"))
+                side = TIRE_SIDE_LEFT;
+            else if (same_name(v, "RIGHT"))
+                side = TIRE_SIDE_RIGHT;
             else {
-                set_err(err, errlen, "%s:%d: key %s: '%s' is not LEFT or RIGHT", path, lineno,
-                        kd->key, v);
+                set_err(err, errlen, "%s:%d: key %s: '%s' is not LEFT or RIGHT", path, lineno, kd->key, v);
                 fclose(f);
                 return -1;
             }
@@ -892,13 +982,11 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
             double x;
             char *v = unquote(val);
             if (parse_number(v, &x) != 0) {
-                set_err(err, errlen, "%s:%d: key %s: '%s' is not a number", path, lineno, kd->key,
-                        v);
+                set_err(err, errlen, "%s:%d: key %s: '%s' is not a number", path, lineno, kd->key, v);
                 fclose(f);
                 return -1;
             }
-            if ((kd->off == offsetof(MfCoeffs, FNOMIN) || kd->off == offsetof(MfCoeffs, LFZO)) &&
-                !(x > 0.0)) {
+            if ((kd->off == offsetof(MfCoeffs, FNOMIN) || kd->off == offsetof(MfCoeffs, LFZO)) && !(x > 0.0)) {
                 set_err(err, errlen, "%s:%d: key %s: %g must be > 0", path, lineno, kd->key, x);
                 fclose(f);
                 return -1;
@@ -915,15 +1003,14 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
 
     for (i = 0; i < SEC_N; i++)
         if (section_required[i] && sec_line[i] == 0) {
-            set_err(err, errlen, "%s:%d: missing section [%s] (end of file reached; it must hold %s)",
-                    path, lineno, section_names[i], required_keys_of(i));
+            set_err(err, errlen, "%s:%d: missing section [%s] (end of file reached; it must hold %s)", path, lineno,
+                    section_names[i], required_keys_of(i));
             return -1;
         }
     for (i = 0; i < (int)N_KEYS; i++)
         if ((key_table[i].flags & K_REQ) && key_line[i] == 0) {
-            set_err(err, errlen, "%s:%d: missing required key %s in section [%s] (starting here)",
-                    path, sec_line[key_table[i].sec], key_table[i].key,
-                    section_names[key_table[i].sec]);
+            set_err(err, errlen, "%s:%d: missing required key %s in section [%s] (starting here)", path,
+                    sec_line[key_table[i].sec], key_table[i].key, section_names[key_table[i].sec]);
             return -1;
         }
     if (tir_format(path, &mf, key_line_of(key_line, offsetof(MfCoeffs, FITTYP)),

@@ -29,7 +29,6 @@
 #define TIRE_BURCKHARDT 2
 #define TIRE_NN 3
 
-
 /* Burckhardt surfaces, parameter `surface` of the plant: SURF_DRY_ASPHALT = 1, ... from the
  * one table, resources/burckhardt_surfaces.csv (co_sim reads it too). */
 #define SURF_ENUM_ROW(id, NAME, label, c1, c2, c3) SURF_##NAME = id,
@@ -65,12 +64,12 @@ typedef struct {
 
 /* Neural-network tyre (tire_nn.c): inputs kappa, tan(alpha), dfz = (Fz - fnomin) / fnomin, tanh
  * hidden layers, linear output (Fx/Fz, Fy/Fz). Fixed-size arrays keep TireModel flat. */
-#define TIRE_NN_MAXW 16 /* units per layer */
-#define TIRE_NN_MAXL 4  /* weight layers: up to 3 hidden + the output layer */
+#define TIRE_NN_MAXW 16   /* units per layer */
+#define TIRE_NN_MAXL 4    /* weight layers: up to 3 hidden + the output layer */
 #define TIRE_NN_PEAK_N 65 /* grid of the tabulated braking peak */
 typedef struct {
-    int n_layers;                   /* weight layers */
-    int width[TIRE_NN_MAXL + 1];    /* width[0] = 3 inputs, width[n_layers] = 2 outputs */
+    int n_layers;                                        /* weight layers */
+    int width[TIRE_NN_MAXL + 1];                         /* width[0] = 3 inputs, width[n_layers] = 2 outputs */
     double W[TIRE_NN_MAXL][TIRE_NN_MAXW * TIRE_NN_MAXW]; /* row-major, width[l+1] x width[l] */
     double b[TIRE_NN_MAXL][TIRE_NN_MAXW];
     double x_off[3], x_scale[3], x_lo[3], x_hi[3], y_off[2], y_scale[2];
@@ -93,10 +92,10 @@ typedef struct {
     double c1, c2, c3;
     int surface;
     double mu_stiffness_exp;
-    int fitted;         /* Burckhardt: 1 = c1..c4 from a file (similarity scaling), 0 = table */
-    double c4, fnomin;  /* Burckhardt load factor 1 + c4 (Fz - fnomin) / fnomin (fitted only) */
-    double s_max;       /* fitted Burckhardt: largest measured slip; beyond, s saturates (C2 tanh, 5 %) */
-    double lmu;         /* fitted curves: belt-to-road friction scale (the plant's mu_scale_tire) */
+    int fitted;        /* Burckhardt: 1 = c1..c4 from a file (similarity scaling), 0 = table */
+    double c4, fnomin; /* Burckhardt load factor 1 + c4 (Fz - fnomin) / fnomin (fitted only) */
+    double s_max;      /* fitted Burckhardt: largest measured slip; beyond, s saturates (C2 tanh, 5 %) */
+    double lmu;        /* fitted curves: belt-to-road friction scale (the plant's mu_scale_tire) */
     TireNN nn;
 } TireModel; /* flat, memcpy-able */
 
@@ -183,24 +182,23 @@ double tire_mu_stiffness_factor(const TireModel *t, double mu_scale);
  * Burckhardt: resultant slip s = sqrt(kappa^2 + sin^2 alpha), |F| = mu(s) Fz along the slip
  * direction (friction circle): Fx = mu(s)/s kappa Fz, Fy = -mu(s)/s sin(alpha) Fz, with mu(s)/s
  * evaluated without 0/0 at s -> 0 and mu floored at 0 (only reached for s > 2.4 on dry asphalt). */
-void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale,
-                 double *Fx, double *Fy);
+void tire_forces(const TireModel *t, double kappa, double alpha, double Fz, double mu_scale, double *Fx, double *Fy);
 
 /* As tire_forces, for a wheel on `side` (TIRE_SIDE_LEFT/RIGHT): an MF tyre fitted for the other
  * side (TYRESIDE) is mirrored, Fy(alpha) -> -Fy(-alpha), as MF-Tyre does. */
-void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz,
-                      double mu_scale, double *Fx, double *Fy);
+void tire_forces_side(const TireModel *t, int side, double kappa, double alpha, double Fz, double mu_scale, double *Fx,
+                      double *Fy);
 
 /* As tire_forces / tire_forces_side with tan(alpha) instead of alpha (|alpha| < pi/2): the
  * MF works with tan(alpha) (4.E3) and the plant's lateral slip state is tan(alpha), so this
  * form spares an atan/tan pair per call. */
-void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale,
-                     double *Fx, double *Fy);
-void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
-                          double mu_scale, double *Fx, double *Fy);
+void tire_forces_tan(const TireModel *t, double kappa, double tan_alpha, double Fz, double mu_scale, double *Fx,
+                     double *Fy);
+void tire_forces_side_tan(const TireModel *t, int side, double kappa, double tan_alpha, double Fz, double mu_scale,
+                          double *Fx, double *Fy);
 /* As tire_forces_side_tan with k_scale = tire_mu_stiffness_factor(t, mu_scale) given. */
-void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double tan_alpha, double Fz,
-                            double mu_scale, double k_scale, double *Fx, double *Fy);
+void tire_forces_side_tan_k(const TireModel *t, int side, double kappa, double tan_alpha, double Fz, double mu_scale,
+                            double k_scale, double *Fx, double *Fy);
 
 /* atan as the Magic Formula evaluates it (Cephes' rational approximation, within 1 ulp of
  * glibc's atan; inf and nan as atan). */
@@ -215,7 +213,6 @@ double tire_atan(double x);
  * Fz -> 0+ (dfz = -1). Burckhardt: s* = ln(c1 c2 / c3) / c2 clamped to (0, 1]; ice (c3 = 0,
  * mu rising monotonically) gives the supremum at s = 1. mu_peak is scaled by mu_scale; the MF
  * slip stiffness by tire_mu_stiffness_factor(t, mu_scale), as in tire_forces. */
-void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak,
-                    double *slip_peak);
+void tire_peak_long(const TireModel *t, double Fz, double mu_scale, double *mu_peak, double *slip_peak);
 
 #endif /* TIRE_H */

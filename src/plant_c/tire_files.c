@@ -19,16 +19,16 @@
 typedef struct {
     char key[TF_KEY_LEN];
     int line;
-    int is_str;          /* a plain string value */
+    int is_str; /* a plain string value */
     char str[TF_STR_LEN];
-    int start, count;    /* numbers in TfDoc.num */
-    int rows;            /* inner arrays (0: a number or a flat array) */
-    int nstr;            /* strings inside the array */
+    int start, count; /* numbers in TfDoc.num */
+    int rows;         /* inner arrays (0: a number or a flat array) */
+    int nstr;         /* strings inside the array */
 } TfEntry;
 
 typedef struct {
     const char *path;
-    const char *p;       /* cursor */
+    const char *p; /* cursor */
     int line;
     TfEntry e[TF_MAX_KEYS];
     int n;
@@ -56,10 +56,15 @@ static void tf_skip(TfDoc *d, int nl)
 {
     for (;;) {
         const char c = *d->p;
-        if (c == ' ' || c == '\t' || c == '\r') d->p++;
-        else if (c == '#') { while (*d->p && *d->p != '\n') d->p++; }
-        else if (nl && c == '\n') { d->p++; d->line++; }
-        else return;
+        if (c == ' ' || c == '\t' || c == '\r')
+            d->p++;
+        else if (c == '#') {
+            while (*d->p && *d->p != '\n') d->p++;
+        } else if (nl && c == '\n') {
+            d->p++;
+            d->line++;
+        } else
+            return;
     }
 }
 
@@ -98,7 +103,10 @@ static int tf_array(TfDoc *d, TfEntry *e, int depth)
     d->p++; /* '[' */
     for (;;) {
         tf_skip(d, 1);
-        if (*d->p == ']') { d->p++; return 0; }
+        if (*d->p == ']') {
+            d->p++;
+            return 0;
+        }
         if (*d->p == '[') {
             if (depth >= 1) return tf_fail(d, d->line, "key %s: arrays nest at most two deep", e->key);
             if (tf_array(d, e, depth + 1) != 0) return -1;
@@ -111,8 +119,14 @@ static int tf_array(TfDoc *d, TfEntry *e, int depth)
             return -1;
         }
         tf_skip(d, 1);
-        if (*d->p == ',') { d->p++; continue; }
-        if (*d->p == ']') { d->p++; return 0; }
+        if (*d->p == ',') {
+            d->p++;
+            continue;
+        }
+        if (*d->p == ']') {
+            d->p++;
+            return 0;
+        }
         return tf_fail(d, d->line, "key %s: expected ',' or ']' in the array", e->key);
     }
 }
@@ -138,7 +152,8 @@ static int tf_parse(TfDoc *d, const char *text)
             e->key[k++] = *d->p++;
         }
         e->key[k] = '\0';
-        if (k == 0) return tf_fail(d, d->line, "expected 'key = value' (tables and other TOML forms are not used here)");
+        if (k == 0)
+            return tf_fail(d, d->line, "expected 'key = value' (tables and other TOML forms are not used here)");
         for (i = 0; i < d->n; i++)
             if (strcmp(d->e[i].key, e->key) == 0)
                 return tf_fail(d, d->line, "key %s: duplicate (first given on line %d)", e->key, d->e[i].line);
@@ -175,13 +190,26 @@ static int tf_load(TfDoc *d, const char *path, char *err, size_t errlen)
     f = fopen(path, "rb");
     if (!f) return tf_fail(d, 0, "cannot open: %s", strerror(errno));
     buf = (char *)malloc(TF_MAX_BYTES + 1);
-    if (!buf) { fclose(f); return tf_fail(d, 0, "out of memory"); }
+    if (!buf) {
+        fclose(f);
+        return tf_fail(d, 0, "out of memory");
+    }
     n = fread(buf, 1, TF_MAX_BYTES + 1, f);
-    if (ferror(f)) { free(buf); fclose(f); return tf_fail(d, 0, "read error"); }
+    if (ferror(f)) {
+        free(buf);
+        fclose(f);
+        return tf_fail(d, 0, "read error");
+    }
     fclose(f);
-    if (n > TF_MAX_BYTES) { free(buf); return tf_fail(d, 0, "larger than %d bytes: not a tyre fit file", TF_MAX_BYTES); }
+    if (n > TF_MAX_BYTES) {
+        free(buf);
+        return tf_fail(d, 0, "larger than %d bytes: not a tyre fit file", TF_MAX_BYTES);
+    }
     buf[n] = '\0';
-    if (strlen(buf) != n) { free(buf); return tf_fail(d, 0, "holds NUL bytes: not a text file"); }
+    if (strlen(buf) != n) {
+        free(buf);
+        return tf_fail(d, 0, "holds NUL bytes: not a text file");
+    }
     rc = tf_parse(d, buf);
     free(buf);
     return rc;
@@ -230,7 +258,10 @@ int tire_load_nn(const char *path, TireModel *t, char *err, size_t errlen)
     const TfEntry *e;
     int l, i, rc = -1;
     char key[16];
-    if (!d) { snprintf(err, errlen, "%s: out of memory", path ? path : ""); return -1; }
+    if (!d) {
+        snprintf(err, errlen, "%s: out of memory", path ? path : "");
+        return -1;
+    }
     memset(&nn, 0, sizeof nn);
     if (tf_load(d, path, err, errlen) != 0 || tf_format(d, "fsabs-tire-nn", "a tyre network") != 0) goto done;
     e = tf_get(d, "activation");
@@ -240,7 +271,8 @@ int tire_load_nn(const char *path, TireModel *t, char *err, size_t errlen)
     }
     e = tf_get(d, "layers");
     if (!e || e->is_str || e->rows || e->count < 3 || e->count > TIRE_NN_MAXL + 1) {
-        tf_fail(d, e ? e->line : 1, "key layers: expected [3, hidden..., 2] with 1 to %d hidden layers", TIRE_NN_MAXL - 1);
+        tf_fail(d, e ? e->line : 1, "key layers: expected [3, hidden..., 2] with 1 to %d hidden layers",
+                TIRE_NN_MAXL - 1);
         goto done;
     }
     nn.n_layers = e->count - 1;
@@ -253,8 +285,10 @@ int tire_load_nn(const char *path, TireModel *t, char *err, size_t errlen)
         }
     }
     if (nn.width[0] != 3 || nn.width[nn.n_layers] != 2) {
-        tf_fail(d, e->line, "key layers: %d inputs and %d outputs; this plant feeds 3 inputs (kappa, tan_alpha, dfz) "
-                "and reads 2 outputs (Fx/Fz, Fy/Fz)", nn.width[0], nn.width[nn.n_layers]);
+        tf_fail(d, e->line,
+                "key layers: %d inputs and %d outputs; this plant feeds 3 inputs (kappa, tan_alpha, dfz) "
+                "and reads 2 outputs (Fx/Fz, Fy/Fz)",
+                nn.width[0], nn.width[nn.n_layers]);
         goto done;
     }
     for (l = 0; l < nn.n_layers; l++) {
@@ -290,18 +324,22 @@ int tire_load_burckhardt_file(const char *path, TireModel *t, char *err, size_t 
 {
     TfDoc *d = (TfDoc *)malloc(sizeof(TfDoc));
     double c[6];
-    static const char *const keys[6] = {"c1", "c2", "c3", "c4", "fnomin", "s_max"};
+    static const char *const keys[6] = { "c1", "c2", "c3", "c4", "fnomin", "s_max" };
     int i, rc = -1;
-    if (!d) { snprintf(err, errlen, "%s: out of memory", path ? path : ""); return -1; }
-    if (tf_load(d, path, err, errlen) != 0 ||
-        tf_format(d, "fsabs-tire-burckhardt", "Burckhardt coefficients") != 0)
+    if (!d) {
+        snprintf(err, errlen, "%s: out of memory", path ? path : "");
+        return -1;
+    }
+    if (tf_load(d, path, err, errlen) != 0 || tf_format(d, "fsabs-tire-burckhardt", "Burckhardt coefficients") != 0)
         goto done;
     for (i = 0; i < 6; i++)
         if (tf_numbers(d, keys[i], 1, 0, &c[i]) != 0) goto done;
     if (!(c[0] > 0.0) || !(c[1] > 0.0) || !(c[2] >= 0.0) || !(c[4] > 0.0) || !(fabs(c[3]) < 10.0) ||
         !(c[5] > 0.0 && c[5] <= 1.0)) {
-        tf_fail(d, tf_get(d, "c1")->line, "coefficients out of range: c1 > 0, c2 > 0, c3 >= 0, |c4| < 10, fnomin > 0, "
-                "0 < s_max <= 1 (got %g, %g, %g, %g, %g, %g)", c[0], c[1], c[2], c[3], c[4], c[5]);
+        tf_fail(d, tf_get(d, "c1")->line,
+                "coefficients out of range: c1 > 0, c2 > 0, c3 >= 0, |c4| < 10, fnomin > 0, "
+                "0 < s_max <= 1 (got %g, %g, %g, %g, %g, %g)",
+                c[0], c[1], c[2], c[3], c[4], c[5]);
         goto done;
     }
     t->model = TIRE_BURCKHARDT;

@@ -48,7 +48,7 @@ static void nn_eval_sat(const TireNN *nn, const double xs[3], double *fxn, doubl
 
 void tire_nn_eval(const TireNN *nn, double kappa, double tan_alpha, double Fz, double *fxn, double *fyn)
 {
-    const double x[3] = {kappa, tan_alpha, (Fz - nn->fnomin) / nn->fnomin};
+    const double x[3] = { kappa, tan_alpha, (Fz - nn->fnomin) / nn->fnomin };
     double xs[3];
     int i;
     for (i = 0; i < 3; i++) xs[i] = saturate(x[i], nn->x_lo[i], nn->x_hi[i]);
@@ -73,7 +73,7 @@ void tire_nn_forces(const TireModel *t, double kappa, double tan_alpha, double F
 static double nn_mu(const TireNN *nn, double u, double dfz_s)
 {
     double fxn, fyn;
-    const double xs[3] = {saturate(u, nn->x_lo[0], nn->x_hi[0]), saturate(0.0, nn->x_lo[1], nn->x_hi[1]), dfz_s};
+    const double xs[3] = { saturate(u, nn->x_lo[0], nn->x_hi[0]), saturate(0.0, nn->x_lo[1], nn->x_hi[1]), dfz_s };
     nn_eval_sat(nn, xs, &fxn, &fyn);
     return -fxn;
 }
@@ -98,7 +98,10 @@ static double nn_search_peak(const TireNN *nn, double dfz_s, double u_lo, double
         for (i = 0; i <= NN_PEAK_GRID; i++) {
             const double ui = u_lo * (double)i / NN_PEAK_GRID;
             const double f = nn_mu(nn, ui, dfz_s);
-            if (f > best) { best = f; u = ui; }
+            if (f > best) {
+                best = f;
+                u = ui;
+            }
         }
         d = -u_lo / NN_PEAK_GRID;
     }
@@ -107,17 +110,26 @@ static double nn_search_peak(const TireNN *nn, double dfz_s, double u_lo, double
         const double a = u - d > u_lo ? u - d : u_lo, b = u + d < 0.0 ? u + d : 0.0;
         const double fa = nn_mu(nn, a, dfz_s), fb = nn_mu(nn, b, dfz_s);
         if (fa > fu || fb > fu) { /* climb towards the better side, same step */
-            if (fa > fb) { u = a; fu = fa; } else { u = b; fu = fb; }
+            if (fa > fb) {
+                u = a;
+                fu = fa;
+            } else {
+                u = b;
+                fu = fb;
+            }
             if (u == u_lo || u == 0.0) d *= 0.5;
             continue;
         }
-        {   /* fu is the largest of three: the parabola's vertex lies within [a, b] */
+        { /* fu is the largest of three: the parabola's vertex lies within [a, b] */
             const double num = (u - a) * (u - a) * (fu - fb) - (u - b) * (u - b) * (fu - fa);
             const double den = (u - a) * (fu - fb) - (u - b) * (fu - fa);
             const double v = den != 0.0 ? u - 0.5 * num / den : u;
             if (v > a && v < b && v != u) {
                 const double fv = nn_mu(nn, v, dfz_s);
-                if (fv > fu) { u = v; fu = fv; }
+                if (fv > fu) {
+                    u = v;
+                    fu = fv;
+                }
             }
         }
         d *= 0.25;
@@ -154,9 +166,16 @@ void tire_nn_peak(const TireModel *t, double Fz, double mus, double k_scale, dou
     if (!(lam > 0.0) || !(k_scale > 0.0)) return;
     lk = lam / k_scale;
     x = (dfz_sat(nn, Fz) - nn->peak_dfz0) / nn->peak_ddfz;
-    if (x <= 0.0) { i = 0; x = 0.0; }
-    else if (x >= TIRE_NN_PEAK_N - 1) { i = TIRE_NN_PEAK_N - 2; x = 1.0; }
-    else { i = (int)x; x -= i; }
+    if (x <= 0.0) {
+        i = 0;
+        x = 0.0;
+    } else if (x >= TIRE_NN_PEAK_N - 1) {
+        i = TIRE_NN_PEAK_N - 2;
+        x = 1.0;
+    } else {
+        i = (int)x;
+        x -= i;
+    }
     mu = nn->peak_mu[i] + x * (nn->peak_mu[i + 1] - nn->peak_mu[i]);
     u = nn->peak_u[i] + x * (nn->peak_u[i + 1] - nn->peak_u[i]);
     if (-u * lk > 1.0) /* the base peak lies beyond kappa = -1 at this scale: search the scaled range */

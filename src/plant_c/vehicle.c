@@ -107,7 +107,7 @@ void veh_initial_state(const VehParams *p, const VehDerived *d, double v0, doubl
     B = 0.5 * F - A;
     for (i = 0; i < VEH_NWHEELS; i++) {
         dFs[i] = i < 2 ? A : B;
-        x[VX_ZU0 + i] = -dFs[i] / p->k_t;      /* tyre carries the extra load */
+        x[VX_ZU0 + i] = -dFs[i] / p->k_t;          /* tyre carries the extra load */
         zb[i] = x[VX_ZU0 + i] - dFs[i] / d->ks[i]; /* spring compression dFs/ks, no ARB (symmetric) */
     }
     th = (zb[2] - zb[0]) / (d->a[0] - d->a[2]);
@@ -148,8 +148,8 @@ static void wheel_tyre(const VehParams *p, const VehDerived *d, const TireModel 
     if (avx < p->v_damp) fade = 0.5 * (1.0 + cos(PI * avx / p->v_damp));
     ka = x[VX_KA0 + i] + fade * w->vs / p->v_sd;
     ta = x[VX_AL0 + i] + fade * w->vwy / p->v_sd; /* tan alpha */
-    tire_forces_side_tan_k(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, ta, w->Fz, in->mu[i],
-                           in->mu_k[i], &w->Fx, &w->Fy);
+    tire_forces_side_tan_k(tire, (i % 2 == 0) ? TIRE_SIDE_LEFT : TIRE_SIDE_RIGHT, ka, ta, w->Fz, in->mu[i], in->mu_k[i],
+                           &w->Fx, &w->Fy);
 }
 
 void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force)
@@ -170,9 +170,8 @@ double veh_unlock_margin(const VehParams *p, const VehDerived *d, const TireMode
     return in->T_drive[i] - w.Fx * p->R - p->Crr * w.Fz * p->R - T_cap;
 }
 
-void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-             const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-             double xdot[VEH_NSTATES], VehOut *out)
+void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in, const int locked[4],
+             const double T_cap[4], const double x[VEH_NSTATES], double xdot[VEH_NSTATES], VehOut *out)
 {
     veh_rhs_cached(p, d, tire, in, locked, T_cap, x, xdot, out, NULL);
 }
@@ -250,8 +249,8 @@ static void body_rhs(const VehParams *p, const VehDerived *d, const double x[VEH
 }
 
 void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-                    double xdot[VEH_NSTATES], VehOut *out, VehTyreCache *cache)
+                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES], double xdot[VEH_NSTATES],
+                    VehOut *out, VehTyreCache *cache)
 {
     int i;
     double vx = x[VX_VX];

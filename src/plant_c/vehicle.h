@@ -46,9 +46,20 @@
 
 /* Vehicle state layout (the plant appends the hydraulic states after these). */
 enum {
-    VX_VX = 0, VX_VY, VX_R, VX_X, VX_Y, VX_PSI, VX_S,
-    VX_Z, VX_TH, VX_PH, VX_VZ, VX_VTH, VX_VPH,
-    VX_ZU0,              /* 4 unsprung heights [m] */
+    VX_VX = 0,
+    VX_VY,
+    VX_R,
+    VX_X,
+    VX_Y,
+    VX_PSI,
+    VX_S,
+    VX_Z,
+    VX_TH,
+    VX_PH,
+    VX_VZ,
+    VX_VTH,
+    VX_VPH,
+    VX_ZU0,               /* 4 unsprung heights [m] */
     VX_VZU0 = VX_ZU0 + 4, /* 4 unsprung vertical speeds [m/s] */
     VX_OM0 = VX_VZU0 + 4, /* 4 wheel spin speeds [rad/s] */
     VX_KA0 = VX_OM0 + 4,  /* 4 transient longitudinal slips [1] */
@@ -58,52 +69,52 @@ enum {
 
 typedef struct {
     /* mass and geometry of the whole car */
-    double m;            /* total mass with driver [kg] */
-    double h_cg;         /* total CG height [m] */
-    double wheelbase;    /* [m] */
-    double weight_front; /* static front axle load fraction [1] */
+    double m;                /* total mass with driver [kg] */
+    double h_cg;             /* total CG height [m] */
+    double wheelbase;        /* [m] */
+    double weight_front;     /* static front axle load fraction [1] */
     double track_f, track_r; /* [m] */
-    double Izz;          /* total yaw inertia [kg.m2] */
-    double Iyy_s, Ixx_s; /* sprung-mass pitch and roll inertia [kg.m2] */
-    double m_u_f, m_u_r; /* unsprung mass per corner [kg] */
+    double Izz;              /* total yaw inertia [kg.m2] */
+    double Iyy_s, Ixx_s;     /* sprung-mass pitch and roll inertia [kg.m2] */
+    double m_u_f, m_u_r;     /* unsprung mass per corner [kg] */
     /* wheels and tyres */
-    double R;            /* effective rolling radius = wheel-centre height [m] */
-    double J_f, J_r;     /* wheel spin inertia per wheel, rear incl. drivetrain [kg.m2] */
-    double k_t, c_t;     /* tyre vertical stiffness [N/m] and damping [N.s/m] */
-    double Crr;          /* rolling resistance coefficient [1] */
-    double sigma_k, sigma_a; /* relaxation lengths at small slip [m] */
+    double R;                      /* effective rolling radius = wheel-centre height [m] */
+    double J_f, J_r;               /* wheel spin inertia per wheel, rear incl. drivetrain [kg.m2] */
+    double k_t, c_t;               /* tyre vertical stiffness [N/m] and damping [N.s/m] */
+    double Crr;                    /* rolling resistance coefficient [1] */
+    double sigma_k, sigma_a;       /* relaxation lengths at small slip [m] */
     double kappa_half, alpha_half; /* slip (kappa, tan alpha) at which they have halved [1] */
-    double v_low;        /* slip regularisation speed [m/s] */
-    double v_sd;         /* low-speed slip damping: slip added = slip velocity / v_sd [m/s] */
-    double v_damp;       /* speed below which the low-speed damping fades in [m/s] */
+    double v_low;                  /* slip regularisation speed [m/s] */
+    double v_sd;                   /* low-speed slip damping: slip added = slip velocity / v_sd [m/s] */
+    double v_damp;                 /* speed below which the low-speed damping fades in [m/s] */
     /* suspension (wheel rates) */
-    double k_s_f, k_s_r; /* [N/m] */
-    double c_s_f, c_s_r; /* [N.s/m] */
+    double k_s_f, k_s_r;     /* [N/m] */
+    double c_s_f, c_s_r;     /* [N.s/m] */
     double k_arb_f, k_arb_r; /* anti-roll bar roll stiffness per axle [N.m/rad] */
     /* aero */
-    double rho_air;      /* [kg/m3] */
-    double CdA, ClA;     /* drag and downforce areas [m2] */
-    double aero_bal;     /* front fraction of downforce [1] */
-    double h_cp;         /* height of the drag force [m] */
-    double g;            /* [m/s2] */
+    double rho_air;  /* [kg/m3] */
+    double CdA, ClA; /* drag and downforce areas [m2] */
+    double aero_bal; /* front fraction of downforce [1] */
+    double h_cp;     /* height of the drag force [m] */
+    double g;        /* [m/s2] */
 } VehParams;
 
 /* Derived constants (computed once by veh_derive, flat). */
 typedef struct {
-    double ms, hs;           /* sprung mass, its CG height */
-    double m_u_tot;          /* sum of unsprung masses */
-    double lf, lr;           /* total CG to front / rear axle */
-    double a[4], b[4];       /* corner x, y relative to the sprung CG */
-    double xw[4], yw[4];     /* contact patch x, y relative to the total CG */
+    double ms, hs;                            /* sprung mass, its CG height */
+    double m_u_tot;                           /* sum of unsprung masses */
+    double lf, lr;                            /* total CG to front / rear axle */
+    double a[4], b[4];                        /* corner x, y relative to the sprung CG */
+    double xw[4], yw[4];                      /* contact patch x, y relative to the total CG */
     double m_u[4], J[4], ks[4], cs[4], kb[4]; /* per corner: unsprung mass, inertia, rates */
-    double Fs0[4], Fz0[4];   /* static spring preloads and tyre loads at rest */
-    double m_eff;            /* m + sum J / R^2 (for reference only) */
+    double Fs0[4], Fz0[4];                    /* static spring preloads and tyre loads at rest */
+    double m_eff;                             /* m + sum J / R^2 (for reference only) */
 } VehDerived;
 
 typedef struct {
-    double steer;       /* front road-wheel angle [rad] */
-    double T_drive[4];  /* drive torque per wheel [N.m] (front 0) */
-    double mu[4];       /* road friction scale per wheel [1] */
+    double steer;      /* front road-wheel angle [rad] */
+    double T_drive[4]; /* drive torque per wheel [N.m] (front 0) */
+    double mu[4];      /* road friction scale per wheel [1] */
     /* tire_mu_stiffness_factor(tire, mu[i]) for the mu_k_of[i] == mu[i] it was computed at
      * (veh_update_mu_k: at initialisation, at the start of every step and before the outputs,
      * the only places where mu can have changed since the last RHS) */
@@ -120,9 +131,9 @@ typedef struct {
 
 /* Kinematics and forces of one tyre (what the force model was called with and gave). */
 typedef struct {
-    double vwx, vwy; /* contact point velocity in the wheel frame [m/s] */
-    double vs;       /* longitudinal slip velocity omega R - v_wx (negative braking) [m/s] */
-    double V;        /* regularised speed of the slip decay [m/s] */
+    double vwx, vwy;   /* contact point velocity in the wheel frame [m/s] */
+    double vs;         /* longitudinal slip velocity omega R - v_wx (negative braking) [m/s] */
+    double V;          /* regularised speed of the slip decay [m/s] */
     double Fz, Fx, Fy; /* [N] */
 } VehWheel;
 
@@ -139,9 +150,8 @@ void veh_update_mu_k(const TireModel *tire, VehInputs *in, int force);
 
 /* Right-hand side. locked[i] != 0: wheel i held at omega = 0. T_cap: brake capacity.
  * out may be NULL. */
-void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-             const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-             double xdot[VEH_NSTATES], VehOut *out);
+void veh_rhs(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in, const int locked[4],
+             const double T_cap[4], const double x[VEH_NSTATES], double xdot[VEH_NSTATES], VehOut *out);
 /* Tyre results shared between right-hand sides: a difference-quotient Jacobian column of one
  * wheel's state changes only that wheel's tyre. */
 typedef struct {
@@ -151,8 +161,8 @@ typedef struct {
 } VehTyreCache;
 /* As veh_rhs, the tyres through cache (NULL: as veh_rhs). */
 void veh_rhs_cached(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
-                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES],
-                    double xdot[VEH_NSTATES], VehOut *out, VehTyreCache *cache);
+                    const int locked[4], const double T_cap[4], const double x[VEH_NSTATES], double xdot[VEH_NSTATES],
+                    VehOut *out, VehTyreCache *cache);
 /* out->unlock[i] of veh_rhs for one wheel only (root function of a locked wheel). */
 double veh_unlock_margin(const VehParams *p, const VehDerived *d, const TireModel *tire, const VehInputs *in,
                          double T_cap, const double x[VEH_NSTATES], int i);

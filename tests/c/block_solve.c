@@ -1,8 +1,8 @@
-/* The plant's structured Newton-matrix solver (plant_block.c, through the SUNLinearSolver API) against Gaussian elimination written in this file, on random matrices with the
- * block pattern the solver assumes:
- *   case 0: every axle block has the structured (block-triangular) pattern -> structured path;
- *   case 1: one entry outside that pattern in each axle block -> the dense-LU fallback.
- * Prints per case which path each axle took and the largest normwise backward error
+/* The plant's structured Newton-matrix solver (plant_block.c, through the SUNLinearSolver API) against Gaussian
+ * elimination written in this file, on random matrices with the block pattern the solver assumes: case 0: every axle
+ * block has the structured (block-triangular) pattern -> structured path; case 1: one entry outside that pattern in
+ * each axle block -> the dense-LU fallback. Prints per case which path each axle took and the largest normwise backward
+ * error
  * ||M x - b|| / (||M|| ||x|| + ||b||) of the solutions (and its ratio to that of the
  * elimination here); exit 0 when every backward error is below 1e-14 (round-off: a wrong
  * block or a dropped coupling gives O(1)) and each case took the path it was built for. */
@@ -55,7 +55,11 @@ static void dense_solve(const double *m, const double *b, double *x, int n)
             a[j * n + k] = a[j * n + p];
             a[j * n + p] = t;
         }
-        { double t = r[k]; r[k] = r[p]; r[p] = t; }
+        {
+            double t = r[k];
+            r[k] = r[p];
+            r[p] = t;
+        }
         for (i = k + 1; i < n; i++) {
             const double f = a[k * n + i] / a[k * n + k];
             for (j = k; j < n; j++) a[j * n + i] -= f * a[j * n + k];

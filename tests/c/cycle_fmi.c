@@ -33,7 +33,6 @@ typedef struct {
     char text[1024];
 } Item;
 
-
 typedef struct {
     const FmiApi *api;
     const char *guid, *uri;
@@ -45,13 +44,15 @@ typedef struct {
 } Run;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
+                   fmi2String message, ...)
+{
     (void)env, (void)category;
     if (status >= fmi2Warning) fprintf(stderr, "[%s] %d: %s\n", name, (int)status, message);
 }
 
 /* Every state function once: get, serialize, deserialize, set (the same state: the run goes on unchanged). */
-static int state_round_trip(const FmiApi *a, fmi2Component c) {
+static int state_round_trip(const FmiApi *a, fmi2Component c)
+{
     fmi2FMUstate s = NULL, back = NULL;
     size_t n = 0;
     fmi2Byte *buf;
@@ -69,7 +70,8 @@ static int state_round_trip(const FmiApi *a, fmi2Component c) {
 
 /* After a run: reset, refused calls (the error state), reset again, a second initialisation, a state taken
  * twice into the same buffer. Returns fmi2Error only if something that must work did not. */
-static int error_paths(const FmiApi *a, fmi2Component c) {
+static int error_paths(const FmiApi *a, fmi2Component c)
+{
     const fmi2ValueReference unknown = 0x7fffffffu;
     const fmi2Real nan_value = NAN;
     fmi2Real x;
@@ -88,9 +90,10 @@ static int error_paths(const FmiApi *a, fmi2Component c) {
     return st;
 }
 
-static int run_once(Run *r) {
+static int run_once(Run *r)
+{
     const FmiApi *a = r->api;
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = { logger, calloc, free, NULL, NULL };
     fmi2Component c = a->instantiate("cycle", fmi2CoSimulation, r->guid, r->uri, &cb, fmi2False, fmi2False);
     int i, k = 0, st = 0;
     double t = 0.0;
@@ -123,12 +126,14 @@ static int run_once(Run *r) {
     return st;
 }
 
-static void *thread_main(void *arg) {
+static void *thread_main(void *arg)
+{
     run_once(arg);
     return NULL;
 }
 
-int main(int argc, char **argv) {
+int main(int argc, char **argv)
+{
     static Item items[MAXV];
     static Run runs[64];
     FmiApi a;
@@ -153,8 +158,10 @@ int main(int argc, char **argv) {
         line[strcspn(line, "\n")] = '\0';
         if (sscanf(line, " %c %u %n", &it->kind, &vr, &n) < 2) continue;
         it->vr = vr;
-        if (it->kind == 'S') snprintf(it->text, sizeof it->text, "%s", line + n);
-        else if (it->kind != 'O') it->value = strtod(line + n, NULL);
+        if (it->kind == 'S')
+            snprintf(it->text, sizeof it->text, "%s", line + n);
+        else if (it->kind != 'O')
+            it->value = strtod(line + n, NULL);
         nitems++;
     }
     fclose(f);
@@ -164,7 +171,7 @@ int main(int argc, char **argv) {
     nthreads = atoi(argv[8]);
     if (nthreads < 1 || nthreads > 64) nthreads = 1;
     for (i = 0; i < nthreads; i++) {
-        Run r0 = {&a, argv[2], argv[3], items, nitems, steps, 0, h, {0}, 0};
+        Run r0 = { &a, argv[2], argv[3], items, nitems, steps, 0, h, { 0 }, 0 };
         runs[i] = r0;
     }
     for (i = 0; i < cycles; i++) {

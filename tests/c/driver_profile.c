@@ -9,14 +9,16 @@
 #include "speed_profile.h"
 #include "track.h"
 
-int main(int argc, char **argv) {
+int main(int argc, char **argv)
+{
     static Track t;
     static double v[TRK_MAX_PTS], k[TRK_MAX_PTS];
     char err[TRK_ERRLEN];
     SpeedLimits l;
     int i, r;
     if (argc != 16) {
-        fprintf(stderr, "usage: %s TRACK type mu mass ClA CdA rho wf T_max P_max r a_brake v_max v_start k_b\n", argv[0]);
+        fprintf(stderr, "usage: %s TRACK type mu mass ClA CdA rho wf T_max P_max r a_brake v_max v_start k_b\n",
+                argv[0]);
         return 2;
     }
     r = track_load(&t, argv[1], atoi(argv[2]), err, sizeof err);

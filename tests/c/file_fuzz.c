@@ -20,7 +20,8 @@
 #include "track.h"
 
 static uint64_t rng_state;
-static uint64_t rnd(void) {
+static uint64_t rnd(void)
+{
     rng_state ^= rng_state >> 12;
     rng_state ^= rng_state << 25;
     rng_state ^= rng_state >> 27;
@@ -33,7 +34,8 @@ typedef struct {
     size_t n, cap;
 } Buf;
 
-static void put(Buf *o, const char *p, size_t n) {
+static void put(Buf *o, const char *p, size_t n)
+{
     if (o->n + n + 1 > o->cap) {
         o->cap = 2 * (o->n + n + 1);
         o->b = realloc(o->b, o->cap);
@@ -43,7 +45,8 @@ static void put(Buf *o, const char *p, size_t n) {
 }
 
 /* Start of the line that holds byte i, and its end (after the newline). */
-static void line_at(const Buf *s, size_t i, size_t *a, size_t *e) {
+static void line_at(const Buf *s, size_t i, size_t *a, size_t *e)
+{
     *a = i;
     while (*a > 0 && s->b[*a - 1] != '\n') (*a)--;
     *e = i;
@@ -51,10 +54,13 @@ static void line_at(const Buf *s, size_t i, size_t *a, size_t *e) {
     if (*e < s->n) (*e)++;
 }
 
-static void mutate(Buf *s) {
-    static const char *const numbers[] = {"1e300", "-1e300", "1e-300", "nan", "inf", "-inf", "1e999", "0",
-                                          "-0", "1D5", "0x1p3", "4.9e-324", "-1", "99999999999999999999"};
-    Buf o = {0};
+static void mutate(Buf *s)
+{
+    static const char *const numbers[] = {
+        "1e300", "-1e300", "1e-300", "nan",   "inf",      "-inf", "1e999",
+        "0",     "-0",     "1D5",    "0x1p3", "4.9e-324", "-1",   "99999999999999999999"
+    };
+    Buf o = { 0 };
     size_t i = rpick(s->n), a, e;
     if (s->n == 0) return;
     switch (rnd() % 8) {
@@ -111,7 +117,8 @@ static void mutate(Buf *s) {
     *s = o;
 }
 
-static double now(void) {
+static double now(void)
+{
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
@@ -119,8 +126,9 @@ static double now(void) {
 
 static int plausible(double x, double lim) { return isfinite(x) && fabs(x) <= lim; }
 
-int main(int argc, char **argv) {
-    Buf seed = {0};
+int main(int argc, char **argv)
+{
+    Buf seed = { 0 };
     FILE *f;
     char path[4096], err[TRK_ERRLEN];
     static Track trk;
@@ -147,7 +155,7 @@ int main(int argc, char **argv) {
     rng_state = strtoull(argv[4], NULL, 10) * 0x9E3779B97F4A7C15ULL + 1;
     snprintf(path, sizeof path, "%s/mutant.%s", argv[5], tir ? "tir" : "csv");
     for (i = 0; i < copies; i++) {
-        Buf m = {0};
+        Buf m = { 0 };
         int k, nmut = 1 + (int)rpick(4), rc;
         double t0, dt;
         put(&m, seed.b, seed.n);
@@ -180,8 +188,8 @@ int main(int argc, char **argv) {
                     if (!plausible(trk.x[k], 1e6) || !plausible(trk.y[k], 1e6) || !(trk.w_left[k] > 0.0) ||
                         !(trk.w_right[k] > 0.0) || !plausible(trk.kappa[k], 1e9) || !plausible(trk.s[k], 1e9)) {
                         failures++;
-                        fprintf(stderr, "copy %d: accepted with point %d (%g, %g, w %g %g)\n", i, k, trk.x[k],
-                                trk.y[k], trk.w_left[k], trk.w_right[k]);
+                        fprintf(stderr, "copy %d: accepted with point %d (%g, %g, w %g %g)\n", i, k, trk.x[k], trk.y[k],
+                                trk.w_left[k], trk.w_right[k]);
                         break;
                     }
                 if (trk.n < TRK_MIN_PTS || !(trk.length > 0.0) || !isfinite(trk.length)) failures++;
@@ -194,9 +202,8 @@ int main(int argc, char **argv) {
             fprintf(stderr, "copy %d: %.2f s to read\n", i, dt);
         }
         if (rc != 0) {
-            int names_line = tir ? strstr(err, ":") != NULL && strlen(err) > strlen(path) &&
-                                       err[strlen(path)] == ':' && err[strlen(path) + 1] >= '0' &&
-                                       err[strlen(path) + 1] <= '9'
+            int names_line = tir ? strstr(err, ":") != NULL && strlen(err) > strlen(path) && err[strlen(path)] == ':' &&
+                                       err[strlen(path) + 1] >= '0' && err[strlen(path) + 1] <= '9'
                                  : 1;
             refused++;
             if (!strstr(err, path) || !names_line) {
@@ -208,8 +215,8 @@ int main(int argc, char **argv) {
             accepted++;
         free(m.b);
     }
-    printf("%s fuzz: %d copies, %d accepted, %d refused, slowest %.3f ms, %lu failures\n", argv[1], copies,
-           accepted, refused, 1e3 * worst, failures);
+    printf("%s fuzz: %d copies, %d accepted, %d refused, slowest %.3f ms, %lu failures\n", argv[1], copies, accepted,
+           refused, 1e3 * worst, failures);
     free(seed.b);
     return failures ? 1 : 0;
 }

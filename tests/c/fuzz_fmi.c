@@ -43,19 +43,76 @@ enum { S_INSTANTIATED, S_INIT, S_STEP_OK, S_STEP_FAILED, S_TERMINATED, S_ERROR }
 
 /* every function of the FMI 2.0 co-simulation API, for the coverage count */
 enum {
-    F_INST, F_FREE, F_SETUP, F_ENTER, F_EXIT, F_TERM, F_RESET, F_GETR, F_GETI, F_GETB, F_GETS, F_SETR, F_SETI,
-    F_SETB, F_SETS, F_STEP, F_CANCEL, F_GETST, F_SETST, F_FREEST, F_SERSZ, F_SER, F_DESER, F_RSTAT, F_LOG,
-    F_STAT, F_ISTAT, F_BSTAT, F_SSTAT, F_PLATFORM, F_VERSION, F_DIRDER, F_SETDER, F_GETDER, F_N
+    F_INST,
+    F_FREE,
+    F_SETUP,
+    F_ENTER,
+    F_EXIT,
+    F_TERM,
+    F_RESET,
+    F_GETR,
+    F_GETI,
+    F_GETB,
+    F_GETS,
+    F_SETR,
+    F_SETI,
+    F_SETB,
+    F_SETS,
+    F_STEP,
+    F_CANCEL,
+    F_GETST,
+    F_SETST,
+    F_FREEST,
+    F_SERSZ,
+    F_SER,
+    F_DESER,
+    F_RSTAT,
+    F_LOG,
+    F_STAT,
+    F_ISTAT,
+    F_BSTAT,
+    F_SSTAT,
+    F_PLATFORM,
+    F_VERSION,
+    F_DIRDER,
+    F_SETDER,
+    F_GETDER,
+    F_N
 };
-static const char *const FN_NAMES[F_N] = {
-    "fmi2Instantiate", "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean",
-    "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2DoStep",
-    "fmi2CancelStep", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "fmi2GetRealStatus", "fmi2SetDebugLogging",
-    "fmi2GetStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
-    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives"};
+static const char *const FN_NAMES[F_N] = { "fmi2Instantiate",
+                                           "fmi2FreeInstance",
+                                           "fmi2SetupExperiment",
+                                           "fmi2EnterInitializationMode",
+                                           "fmi2ExitInitializationMode",
+                                           "fmi2Terminate",
+                                           "fmi2Reset",
+                                           "fmi2GetReal",
+                                           "fmi2GetInteger",
+                                           "fmi2GetBoolean",
+                                           "fmi2GetString",
+                                           "fmi2SetReal",
+                                           "fmi2SetInteger",
+                                           "fmi2SetBoolean",
+                                           "fmi2SetString",
+                                           "fmi2DoStep",
+                                           "fmi2CancelStep",
+                                           "fmi2GetFMUstate",
+                                           "fmi2SetFMUstate",
+                                           "fmi2FreeFMUstate",
+                                           "fmi2SerializedFMUstateSize",
+                                           "fmi2SerializeFMUstate",
+                                           "fmi2DeSerializeFMUstate",
+                                           "fmi2GetRealStatus",
+                                           "fmi2SetDebugLogging",
+                                           "fmi2GetStatus",
+                                           "fmi2GetIntegerStatus",
+                                           "fmi2GetBooleanStatus",
+                                           "fmi2GetStringStatus",
+                                           "fmi2GetTypesPlatform",
+                                           "fmi2GetVersion",
+                                           "fmi2GetDirectionalDerivative",
+                                           "fmi2SetRealInputDerivatives",
+                                           "fmi2GetRealOutputDerivatives" };
 static unsigned long fn_calls[F_N];
 #define CALL(id, expr) (fn_calls[id]++, (expr))
 
@@ -77,14 +134,16 @@ typedef struct {
 } LogEnv;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
+                   fmi2String message, ...)
+{
     LogEnv *e = env;
     (void)name, (void)status, (void)category, (void)message;
     if (e) e->log_count++;
 }
 
 static uint64_t rng_state;
-static uint64_t rnd(void) { /* xorshift64*: deterministic for a seed */
+static uint64_t rnd(void)
+{ /* xorshift64*: deterministic for a seed */
     rng_state ^= rng_state >> 12;
     rng_state ^= rng_state << 25;
     rng_state ^= rng_state >> 27;
@@ -93,7 +152,8 @@ static uint64_t rnd(void) { /* xorshift64*: deterministic for a seed */
 static int rint_(int n) { return (int)(rnd() % (uint64_t)n); }
 static double runif(void) { return (double)(rnd() >> 11) / 9007199254740992.0; }
 
-static double hostile_real(double start) {
+static double hostile_real(double start)
+{
     switch (rint_(8)) {
     case 0: return NAN;
     case 1: return INFINITY;
@@ -105,7 +165,8 @@ static double hostile_real(double start) {
 }
 
 /* A legal value of v: within its declared range (a span around the start value where none is declared). */
-static double legal_real(const Var *v) {
+static double legal_real(const Var *v)
+{
     double lo = isnan(v->min) ? v->start - 1.0 - fabs(v->start) : v->min;
     double hi = isnan(v->max) ? v->start + 1.0 + fabs(v->start) : v->max;
     if (!isfinite(lo) || !isfinite(hi) || hi < lo) return v->start;
@@ -117,22 +178,23 @@ static double legal_real(const Var *v) {
     }
 }
 
-static int in_range(const Var *v, double x) {
+static int in_range(const Var *v, double x)
+{
     return !isnan(x) && (isnan(v->min) || x >= v->min) && (isnan(v->max) || x <= v->max);
 }
 
 static unsigned long failures;
 static int seq, call;
-#define CHECK(cond, ...)                                                                                           \
-    do {                                                                                                           \
-        if (!(cond)) {                                                                                             \
-            failures++;                                                                                            \
-            if (failures <= 50) {                                                                                  \
-                fprintf(stderr, "FAIL seq %d call %d: ", seq, call);                                               \
-                fprintf(stderr, __VA_ARGS__);                                                                      \
-                fputc('\n', stderr);                                                                               \
-            }                                                                                                      \
-        }                                                                                                          \
+#define CHECK(cond, ...)                                             \
+    do {                                                             \
+        if (!(cond)) {                                               \
+            failures++;                                              \
+            if (failures <= 50) {                                    \
+                fprintf(stderr, "FAIL seq %d call %d: ", seq, call); \
+                fprintf(stderr, __VA_ARGS__);                        \
+                fputc('\n', stderr);                                 \
+            }                                                        \
+        }                                                            \
     } while (0)
 
 typedef struct {
@@ -141,7 +203,7 @@ typedef struct {
     const char *guid, *uri;
     Var vars[4096];
     int nvars;
-    int in[512], nin;   /* Real inputs */
+    int in[512], nin;    /* Real inputs */
     int out[1024], nout; /* Real outputs */
     fmi2CallbackFunctions cb;
     LogEnv env;
@@ -154,11 +216,12 @@ static double t_max_total;
 /* ---------------------------------------------------------------- physical runs */
 
 typedef struct {
-    double *u;   /* current input values [nin] */
-    int *hold;   /* steps left before each changes */
+    double *u; /* current input values [nin] */
+    int *hold; /* steps left before each changes */
 } Inputs;
 
-static void next_inputs(const Fuzz *F, Inputs *in, int allow_illegal, int *illegal) {
+static void next_inputs(const Fuzz *F, Inputs *in, int allow_illegal, int *illegal)
+{
     int i;
     for (i = 0; i < F->nin; i++) {
         if (--in->hold[i] > 0) continue;
@@ -176,7 +239,8 @@ static void next_inputs(const Fuzz *F, Inputs *in, int allow_illegal, int *illeg
 }
 
 /* Sets all Real inputs in one call (sometimes one by one, or with a duplicated reference). */
-static fmi2Status set_inputs(Fuzz *F, fmi2Component c, const double *u) {
+static fmi2Status set_inputs(Fuzz *F, fmi2Component c, const double *u)
+{
     fmi2ValueReference vr[513];
     double val[513];
     int i, n = F->nin;
@@ -201,7 +265,8 @@ static fmi2Status set_inputs(Fuzz *F, fmi2Component c, const double *u) {
     }
 }
 
-static fmi2Status get_outputs(Fuzz *F, fmi2Component c, double *y) {
+static fmi2Status get_outputs(Fuzz *F, fmi2Component c, double *y)
+{
     fmi2ValueReference vr[1024];
     int i;
     if (F->nout == 0) return fmi2OK;
@@ -210,7 +275,8 @@ static fmi2Status get_outputs(Fuzz *F, fmi2Component c, double *y) {
 }
 
 /* A multi-element get with duplicates equals the single-element gets. */
-static void check_multi_get(Fuzz *F, fmi2Component c) {
+static void check_multi_get(Fuzz *F, fmi2Component c)
+{
     fmi2ValueReference vr[6];
     double many[6], one;
     int i, n = 2 + rint_(5);
@@ -223,21 +289,23 @@ static void check_multi_get(Fuzz *F, fmi2Component c) {
     }
     for (i = 0; i < n; i++) {
         CALL(F_GETR, F->a.get_real(c, &vr[i], 1, &one));
-        CHECK(memcmp(&one, &many[i], sizeof one) == 0, "fmi2GetReal of vr %u: %.17g alone, %.17g in an array",
-              vr[i], one, many[i]);
+        CHECK(memcmp(&one, &many[i], sizeof one) == 0, "fmi2GetReal of vr %u: %.17g alone, %.17g in an array", vr[i],
+              one, many[i]);
     }
     /* zero-length arrays are legal and touch nothing, even with NULL pointers */
     CHECK(CALL(F_GETR, F->a.get_real(c, NULL, 0, NULL)) == fmi2OK, "fmi2GetReal with nvr = 0 failed");
     CHECK(CALL(F_SETR, F->a.set_real(c, NULL, 0, NULL)) == fmi2OK, "fmi2SetReal with nvr = 0 failed");
 }
 
-static fmi2Component new_instance(Fuzz *F, const char *name) {
+static fmi2Component new_instance(Fuzz *F, const char *name)
+{
     return CALL(F_INST, F->a.instantiate(name, fmi2CoSimulation, F->guid, F->uri, &F->cb, fmi2False,
-                                           rint_(2) ? fmi2True : fmi2False));
+                                         rint_(2) ? fmi2True : fmi2False));
 }
 
 /* Instantiated -> stepping; returns 0 when the FMU refused (with a log message). */
-static int start_run(Fuzz *F, fmi2Component c, const double *u) {
+static int start_run(Fuzz *F, fmi2Component c, const double *u)
+{
     unsigned long logs = F->env.log_count;
     fmi2Status st;
     if (CALL(F_SETUP, F->a.setup(c, fmi2True, rint_(4) ? 1e-4 : 1e-6, 0.0, fmi2False, 0.0)) != fmi2OK) return 0;
@@ -250,7 +318,8 @@ static int start_run(Fuzz *F, fmi2Component c, const double *u) {
 
 /* Takes the state of c after `steps` steps at time t, continues m steps, restores, replays, compares;
  * returns 0 when the run cannot go on (a mismatch is reported by CHECK). */
-static int restore_check(Fuzz *F, fmi2Component c, double *t, int *steps, Inputs *in, int m) {
+static int restore_check(Fuzz *F, fmi2Component c, double *t, int *steps, Inputs *in, int m)
+{
     int how = rint_(3), k, n = F->nout, ok = 1, done = 0;
     fmi2FMUstate s = NULL, s2 = NULL;
     fmi2Component target = c, other = NULL;
@@ -315,7 +384,9 @@ static int restore_check(Fuzz *F, fmi2Component c, double *t, int *steps, Inputs
             int j;
             for (j = 0; j < n && memcmp(&y[j], &Y[(size_t)k * n + j], sizeof(double)) == 0; j++) {}
             CHECK(0, "after a restore (%s) step %d differs: output vr %u %.17g, originally %.17g",
-                  how == 0 ? "fmi2SetFMUstate" : how == 1 ? "deserialized" : "deserialized into a new instance",
+                  how == 0   ? "fmi2SetFMUstate"
+                  : how == 1 ? "deserialized"
+                             : "deserialized into a new instance",
                   k, F->vars[F->out[j]].vr, y[j], Y[(size_t)k * n + j]);
             ok = 0;
             break;
@@ -333,7 +404,8 @@ out:
     return ok;
 }
 
-static void physical_sequence(Fuzz *F) {
+static void physical_sequence(Fuzz *F)
+{
     int i, j, nsteps = rint_(4) < 3 ? 200 + rint_(600) : 20 + rint_(180), steps = 0, restore_at, healthy = 1;
     double t = 0.0;
     Inputs in;
@@ -383,7 +455,8 @@ static void physical_sequence(Fuzz *F) {
             t += 1e-3;
             steps++;
             get_outputs(F, c, y);
-            for (j = 0; j < F->nout; j++) CHECK(!isnan(y[j]), "output vr %u is NaN at t = %g", F->vars[F->out[j]].vr, t);
+            for (j = 0; j < F->nout; j++)
+                CHECK(!isnan(y[j]), "output vr %u is NaN at t = %g", F->vars[F->out[j]].vr, t);
             if (rint_(200) == 0) check_multi_get(F, c);
         }
         if (healthy) CHECK(CALL(F_TERM, F->a.terminate(c)) <= fmi2Warning, "fmi2Terminate failed");
@@ -402,7 +475,8 @@ out:
 /* ---------------------------------------------------------------- hostile sequences */
 
 /* A random variable of the type (index), or nvars (an unknown reference) now and then or when there is none. */
-static int pick_var(const Fuzz *F, char type) {
+static int pick_var(const Fuzz *F, char type)
+{
     int tries;
     if (rint_(20) == 0) return F->nvars;
     for (tries = 0; tries < 64; tries++) {
@@ -414,7 +488,8 @@ static int pick_var(const Fuzz *F, char type) {
     return F->nvars;
 }
 
-static void hostile_sequence(Fuzz *F) {
+static void hostile_sequence(Fuzz *F)
+{
     FmiApi *a = &F->a;
     int state, ncalls = 5 + rint_(60), nsteps = 0;
     double t = 0.0;
@@ -423,8 +498,8 @@ static void hostile_sequence(Fuzz *F) {
     int wrong_guid = rint_(20) == 0, bad_uri = rint_(20) == 0;
     const char *uri = bad_uri ? (rint_(2) ? "file:///no/such/folder" : "not a uri") : F->uri;
     call = -1;
-    c = CALL(F_INST, a->instantiate("fuzz", fmi2CoSimulation, wrong_guid ? "{bad}" : F->guid, uri, &F->cb,
-                                      fmi2False, rint_(2) ? fmi2True : fmi2False));
+    c = CALL(F_INST, a->instantiate("fuzz", fmi2CoSimulation, wrong_guid ? "{bad}" : F->guid, uri, &F->cb, fmi2False,
+                                    rint_(2) ? fmi2True : fmi2False));
     if (wrong_guid) {
         CHECK(c == NULL, "a wrong GUID was accepted");
         if (c) CALL(F_FREE, a->free_instance(c));
@@ -439,10 +514,10 @@ static void hostile_sequence(Fuzz *F) {
         fmi2Status st;
         int legal, op;
         unsigned long logs_before = F->env.log_count;
-        op = rint_(5) == 0 ? rint_(22)
+        op = rint_(5) == 0             ? rint_(22)
              : state == S_INSTANTIATED ? (rint_(2) ? 0 : 1)
-             : state == S_INIT        ? 2
-                                      : (rint_(4) ? 3 : rint_(22));
+             : state == S_INIT         ? 2
+                                       : (rint_(4) ? 3 : rint_(22));
         switch (op) {
         case 0:
             legal = state == S_INSTANTIATED;
@@ -472,8 +547,10 @@ static void hostile_sequence(Fuzz *F) {
                 if (st <= fmi2Warning) {
                     t += h;
                     nsteps++;
-                } else if (st == fmi2Discard) state = S_STEP_FAILED;
-                else state = S_ERROR;
+                } else if (st == fmi2Discard)
+                    state = S_STEP_FAILED;
+                else
+                    state = S_ERROR;
             } else if (legal) {
                 CHECK(st == fmi2Error, "doStep(t=%g, h=%g) with bad arguments returned %d", tc, h, st);
                 state = S_ERROR;
@@ -554,8 +631,10 @@ static void hostile_sequence(Fuzz *F) {
         case 9:
             legal = saved ? 1 : -1;
             st = CALL(F_SETST, a->set_state(c, saved));
-            if (!saved) CHECK(st == fmi2Error, "setFMUstate(NULL) returned %d", st);
-            else CHECK(st == fmi2OK, "setFMUstate refused a state this instance gave (%d)", st);
+            if (!saved)
+                CHECK(st == fmi2Error, "setFMUstate(NULL) returned %d", st);
+            else
+                CHECK(st == fmi2OK, "setFMUstate refused a state this instance gave (%d)", st);
             /* the snapshot carries its own call-sequence state and time: forget ours */
             if (saved && st == fmi2OK) {
                 fmi2Real lt;
@@ -585,7 +664,7 @@ static void hostile_sequence(Fuzz *F) {
         case 11:
             legal = -1;
             st = CALL(F_LOG, a->set_logging(c, rint_(2), rint_(3) == 0 ? 1 : 0,
-                                             (const fmi2String[]){rint_(2) ? "logEvents" : "noSuchCategory"}));
+                                            (const fmi2String[]){ rint_(2) ? "logEvents" : "noSuchCategory" }));
             break;
         case 12:
             legal = 0; /* no asynchronous steps: nothing to cancel */
@@ -608,7 +687,8 @@ static void hostile_sequence(Fuzz *F) {
         }
         case 15: { /* zero-length arrays: legal wherever the function is, whatever the pointers */
             legal = -1;
-            st = rint_(2) ? CALL(F_GETI, a->get_integer(c, NULL, 0, NULL)) : CALL(F_SETB, a->set_boolean(c, NULL, 0, NULL));
+            st = rint_(2) ? CALL(F_GETI, a->get_integer(c, NULL, 0, NULL))
+                          : CALL(F_SETB, a->set_boolean(c, NULL, 0, NULL));
             break;
         }
         case 16: {
@@ -672,7 +752,8 @@ static void hostile_sequence(Fuzz *F) {
 }
 
 /* Every function once, in a legal order, so that even a short run calls them all. */
-static void tour(Fuzz *F) {
+static void tour(Fuzz *F)
+{
     FmiApi *a = &F->a;
     fmi2Component c = new_instance(F, "fuzz-tour");
     fmi2ValueReference vr[4];
@@ -685,7 +766,7 @@ static void tour(Fuzz *F) {
     size_t size = 0;
     fmi2Byte *buf;
     int i, j[4];
-    const char types[4] = {'R', 'I', 'B', 'S'};
+    const char types[4] = { 'R', 'I', 'B', 'S' };
     CHECK(strcmp(CALL(F_PLATFORM, F->m.platform()), fmi2TypesPlatform) == 0, "wrong types platform");
     CHECK(strcmp(CALL(F_VERSION, F->m.version()), fmi2Version) == 0, "wrong FMI version");
     if (!c) {
@@ -737,7 +818,8 @@ static void tour(Fuzz *F) {
     CALL(F_FREE, a->free_instance(c));
 }
 
-static int load_more(FmiLib lib, FmiMore *m) {
+static int load_more(FmiLib lib, FmiMore *m)
+{
 #define MORE(field, name) fmi_api_symbol(lib, name, &m->field, sizeof m->field)
     return MORE(status, "fmi2GetStatus") | MORE(istatus, "fmi2GetIntegerStatus") |
            MORE(bstatus, "fmi2GetBooleanStatus") | MORE(sstatus, "fmi2GetStringStatus") |
@@ -747,7 +829,8 @@ static int load_more(FmiLib lib, FmiMore *m) {
 #undef MORE
 }
 
-int main(int argc, char **argv) {
+int main(int argc, char **argv)
+{
     static Fuzz F;
     int nseq, i, nfn = 0, physical = 0;
     FILE *f;
@@ -783,7 +866,8 @@ int main(int argc, char **argv) {
     F.cb.componentEnvironment = &F.env;
     for (seq = 0; seq < nseq; seq++) {
         if (seq % 1000 == 0) tour(&F);
-        if (rint_(5) == 0) hostile_sequence(&F);
+        if (rint_(5) == 0)
+            hostile_sequence(&F);
         else {
             physical++;
             physical_sequence(&F);

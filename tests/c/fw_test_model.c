@@ -12,28 +12,31 @@ typedef struct {
 } TestData;
 
 static const FmuVar vars[] = {
-    {"k", FMU_REAL, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, k), 2.0, 0, 10, 0, "Pa", "bar", "gain", NULL},
-    {"u", FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, offsetof(TestData, u), 0.0, -100, 100, 0, "m/s", "km/h", "input", NULL},
-    {"y", FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, offsetof(TestData, y), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
-     "integral of k u", NULL},
-    {"n", FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, offsetof(TestData, n), 0, FMU_NO_MIN, FMU_NO_MAX, 0, NULL, NULL,
-     "steps taken", NULL},
-    {"on", FMU_BOOLEAN, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, on), 1, 0, 1, 0, NULL, NULL, "integrate", NULL},
-    {"label", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, label), 0, 0, 0, 0, NULL, NULL, "a label",
-     "a 100% label"},
-    {"g", FMU_REAL, CAUS_PARAMETER, VAR_TUNABLE, offsetof(TestData, tunable_gain), 1.0, 0, 5, 0, "1", NULL,
-     "tunable output gain", NULL},
+    { "k", FMU_REAL, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, k), 2.0, 0, 10, 0, "Pa", "bar", "gain", NULL },
+    { "u", FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, offsetof(TestData, u), 0.0, -100, 100, 0, "m/s", "km/h", "input",
+      NULL },
+    { "y", FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, offsetof(TestData, y), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
+      "integral of k u", NULL },
+    { "n", FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, offsetof(TestData, n), 0, FMU_NO_MIN, FMU_NO_MAX, 0, NULL, NULL,
+      "steps taken", NULL },
+    { "on", FMU_BOOLEAN, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, on), 1, 0, 1, 0, NULL, NULL, "integrate", NULL },
+    { "label", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, offsetof(TestData, label), 0, 0, 0, 0, NULL, NULL, "a label",
+      "a 100% label" },
+    { "g", FMU_REAL, CAUS_PARAMETER, VAR_TUNABLE, offsetof(TestData, tunable_gain), 1.0, 0, 5, 0, "1", NULL,
+      "tunable output gain", NULL },
 };
 
 /* The initial output y(0) = k u(0), visible already in initialization mode. */
-static FmuStatus init_outputs(FmuInstance *inst) {
+static FmuStatus init_outputs(FmuInstance *inst)
+{
     TestData *d = fmu_data(inst);
     d->y = d->k * d->u;
     d->n = -1; /* marks that outputs were computed during initialization */
     return FMU_OK;
 }
 
-static FmuStatus exit_init(FmuInstance *inst) {
+static FmuStatus exit_init(FmuInstance *inst)
+{
     TestData *d = fmu_data(inst);
     init_outputs(inst);
     d->n = 0;
@@ -41,7 +44,8 @@ static FmuStatus exit_init(FmuInstance *inst) {
     return FMU_OK;
 }
 
-static FmuStatus do_step(FmuInstance *inst, double t, double h) {
+static FmuStatus do_step(FmuInstance *inst, double t, double h)
+{
     TestData *d = fmu_data(inst);
     (void)t;
     if (d->on) d->y += d->tunable_gain * d->k * d->u * h;

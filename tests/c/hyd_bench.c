@@ -17,7 +17,7 @@ int main(void)
 {
     HydParams p;
     double x[HYD_NSTATES], xd[HYD_NSTATES], J[HYD_NSTATES * HYD_NSTATES], ti[4], to[4], sink = 0.0, t0;
-    double u[4] = {1.0, 0.4, -0.3, -1.0};
+    double u[4] = { 1.0, 0.4, -0.3, -1.0 };
     long k, n = 2000000;
     int i;
     hyd_default_params(&p);

@@ -32,8 +32,7 @@
 
 #define MAX_REPLAY 20000
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st, fmi2String cat, fmi2String msg,
-                   ...)
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st, fmi2String cat, fmi2String msg, ...)
 {
     va_list ap;
     (void)env;
@@ -61,11 +60,10 @@ static fmi2ValueReference vr_of(const char *name)
     exit(2);
 }
 
-static const char *const SNAMES[] = {"n_steps", "n_rhs",     "n_jac",      "n_reinit",
-                                     "n_roots", "n_lsetups", "n_nliters", "n_errfails"};
-static const char *const ONAMES[] = {"v_x",      "s",        "slip_fl",  "slip_fr",  "slip_rl",
-                                     "slip_rr",  "omega_fl", "omega_fr", "omega_rl", "omega_rr",
-                                     "p_fl",     "p_fr",     "p_rl",     "p_rr"};
+static const char *const SNAMES[] = { "n_steps", "n_rhs",     "n_jac",     "n_reinit",
+                                      "n_roots", "n_lsetups", "n_nliters", "n_errfails" };
+static const char *const ONAMES[] = { "v_x",      "s",        "slip_fl",  "slip_fr", "slip_rl", "slip_rr", "omega_fl",
+                                      "omega_fr", "omega_rl", "omega_rr", "p_fl",    "p_fr",    "p_rl",    "p_rr" };
 
 typedef struct {
     double t, s, wall, rhs_us;
@@ -112,11 +110,12 @@ static int set_int_params(fmi2Component c)
 
 static int run(const char *uri, int mode, double rtol, FILE *tf, double (*replay)[5], long n_replay, Result *r)
 {
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    const char *vnames[] = {"u_valve_fl", "u_valve_fr", "u_valve_rl", "u_valve_rr"};
+    fmi2CallbackFunctions cb = { logger, calloc, free, NULL, NULL };
+    const char *vnames[] = { "u_valve_fl", "u_valve_fr", "u_valve_rl", "u_valve_rr" };
     char guid[40];
     fmi2ValueReference uv[4], ovr[14], svr[8], pm;
-    fmi2Real u[4] = {1, 1, 1, 1}, out[14] = {0}, p = getenv("PLANT_BENCH_PBAR") ? 1e5 * atof(getenv("PLANT_BENCH_PBAR")) : 150e5;
+    fmi2Real u[4] = { 1, 1, 1, 1 }, out[14] = { 0 },
+             p = getenv("PLANT_BENCH_PBAR") ? 1e5 * atof(getenv("PLANT_BENCH_PBAR")) : 150e5;
     double t = 0.0, h = 1e-3, t0;
     unsigned rng = 12345u;
     long n = 0;
@@ -231,8 +230,8 @@ int main(int argc, char **argv)
         if (tf) fclose(tf);
         if (k == 0 || r.wall < best.wall) best = r;
     }
-    printf("mode %d rtol %g: stop at t = %.3f s, s = %.3f m, %ld steps, %.2f us/step, %.0fx real time\n", mode,
-           rtol, best.t, best.s, best.n, best.wall / best.n * 1e6, best.t / best.wall);
+    printf("mode %d rtol %g: stop at t = %.3f s, s = %.3f m, %ld steps, %.2f us/step, %.0fx real time\n", mode, rtol,
+           best.t, best.s, best.n, best.wall / best.n * 1e6, best.t / best.wall);
     for (i = 0; i < 8; i++) printf("  %s/step %.3f\n", SNAMES[i], (double)best.st[i] / best.n);
     printf("  rhs_us %.3f\n", best.rhs_us);
     return 0;

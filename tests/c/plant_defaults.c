@@ -19,7 +19,7 @@
 
 #define NAME_R(n, f, d, lo, hi, u, du, desc) n,
 #define NAME_I(n, f, d, lo, hi, desc) n,
-static const char *const hyd_fmu_name[] = {HYD_PARAM_LIST(NAME_R, NAME_I)};
+static const char *const hyd_fmu_name[] = { HYD_PARAM_LIST(NAME_R, NAME_I) };
 #define N_HYD_NAMES (sizeof hyd_fmu_name / sizeof hyd_fmu_name[0])
 
 struct align_probe {

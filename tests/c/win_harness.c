@@ -20,8 +20,8 @@
 
 #include "fmi_api.h"
 
-#define MAX_ITEMS 256      /* parameters, outputs */
-#define MAX_INPUTS 200000  /* input settings over the whole run */
+#define MAX_ITEMS 256     /* parameters, outputs */
+#define MAX_INPUTS 200000 /* input settings over the whole run */
 
 typedef struct {
     int kind; /* 'p' real, 'i' integer, 'b' boolean */
@@ -50,7 +50,6 @@ typedef struct {
     Output out[MAX_ITEMS];
     size_t nout;
 } Scenario;
-
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
@@ -117,9 +116,12 @@ static int print_row(const FmiApi *api, fmi2Component c, const Scenario *s, doub
         fmi2Integer i = 0;
         fmi2Boolean b = 0;
         fmi2Status st;
-        if (s->out[k].kind == 'i') st = api->get_integer(c, &vr, 1, &i), r = i;
-        else if (s->out[k].kind == 'b') st = api->get_boolean(c, &vr, 1, &b), r = b;
-        else st = api->get_real(c, &vr, 1, &r);
+        if (s->out[k].kind == 'i')
+            st = api->get_integer(c, &vr, 1, &i), r = i;
+        else if (s->out[k].kind == 'b')
+            st = api->get_boolean(c, &vr, 1, &b), r = b;
+        else
+            st = api->get_real(c, &vr, 1, &r);
         if (st > fmi2Warning) {
             printf("\nwin_harness: reading value reference %lu failed (%d)\n", (unsigned long)vr, (int)st);
             return -1;
@@ -133,7 +135,7 @@ static int print_row(const FmiApi *api, fmi2Component c, const Scenario *s, doub
 int main(int argc, char **argv)
 {
     static Scenario s;
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = { logger, calloc, free, NULL, NULL };
     FmiApi api;
     fmi2Component c;
     size_t k;

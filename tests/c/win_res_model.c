@@ -16,19 +16,20 @@ typedef struct {
 } ResData;
 
 static const FmuVar vars[] = {
-    {"file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, offsetof(ResData, file), 0, 0, 0, 0, NULL, NULL,
-     "file in resources/ holding one number", "value.txt"},
-    {"value", FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, offsetof(ResData, value), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
-     "number read from the file", NULL},
-    {"rate", FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, offsetof(ResData, rate), 1.0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
-     "input multiplying value", NULL},
-    {"y", FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, offsetof(ResData, y), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
-     "integral of value * rate", NULL},
-    {"path_len", FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, offsetof(ResData, path_len), 0, FMU_NO_MIN, FMU_NO_MAX, 0,
-     NULL, NULL, "length of the resolved resource path", NULL},
+    { "file", FMU_STRING, CAUS_PARAMETER, VAR_FIXED, offsetof(ResData, file), 0, 0, 0, 0, NULL, NULL,
+      "file in resources/ holding one number", "value.txt" },
+    { "value", FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, offsetof(ResData, value), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
+      "number read from the file", NULL },
+    { "rate", FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, offsetof(ResData, rate), 1.0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
+      "input multiplying value", NULL },
+    { "y", FMU_REAL, CAUS_OUTPUT, VAR_CONTINUOUS, offsetof(ResData, y), 0, FMU_NO_MIN, FMU_NO_MAX, 0, "1", NULL,
+      "integral of value * rate", NULL },
+    { "path_len", FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, offsetof(ResData, path_len), 0, FMU_NO_MIN, FMU_NO_MAX, 0,
+      NULL, NULL, "length of the resolved resource path", NULL },
 };
 
-static FmuStatus exit_init(FmuInstance *inst) {
+static FmuStatus exit_init(FmuInstance *inst)
+{
     ResData *d = fmu_data(inst);
     const char *dir = fmu_view(inst)->resource_dir;
     char path[2 * FMU_STRLEN], line[256], *end;
@@ -50,7 +51,8 @@ static FmuStatus exit_init(FmuInstance *inst) {
     return FMU_OK;
 }
 
-static FmuStatus do_step(FmuInstance *inst, double t, double h) {
+static FmuStatus do_step(FmuInstance *inst, double t, double h)
+{
     ResData *d = fmu_data(inst);
     (void)t;
     d->y += d->value * d->rate * h;

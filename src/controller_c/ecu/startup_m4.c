@@ -9,8 +9,21 @@ void reset_handler(void);
 static void fault_handler(void);
 
 __attribute__((section(".vectors"), used)) static void (*const vectors[16])(void) = {
-    (void (*)(void))(uintptr_t)&__stack_top, reset_handler, fault_handler, fault_handler,
-    fault_handler, fault_handler, fault_handler, 0, 0, 0, 0, fault_handler, fault_handler, 0, fault_handler,
+    (void (*)(void))(uintptr_t)&__stack_top,
+    reset_handler,
+    fault_handler,
+    fault_handler,
+    fault_handler,
+    fault_handler,
+    fault_handler,
+    0,
+    0,
+    0,
+    0,
+    fault_handler,
+    fault_handler,
+    0,
+    fault_handler,
     fault_handler,
 };
 
@@ -20,12 +33,10 @@ void reset_handler(void)
     *cpacr |= 0xFu << 20; /* CP10, CP11 full access: the single-precision FPU */
     __asm volatile("dsb\n\tisb");
     _start();
-    for (;;) {
-    }
+    for (;;) {}
 }
 
 static void fault_handler(void)
 {
-    for (;;) {
-    }
+    for (;;) {}
 }

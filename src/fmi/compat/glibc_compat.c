@@ -8,9 +8,9 @@
 #if defined(__linux__) && defined(__x86_64__)
 #include <math.h>
 
-#define OLD_LIBM(name, proto, call)                          \
-    __asm__(".symver " #name "," #name "@GLIBC_2.2.5");      \
-    double __wrap_##name proto;                              \
+#define OLD_LIBM(name, proto, call)                     \
+    __asm__(".symver " #name "," #name "@GLIBC_2.2.5"); \
+    double __wrap_##name proto;                         \
     double __wrap_##name proto { return name call; }
 
 OLD_LIBM(exp, (double x), (x))

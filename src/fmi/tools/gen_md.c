@@ -3,7 +3,8 @@
 
 #include "../fmu.h"
 
-int main(int argc, char **argv) {
+int main(int argc, char **argv)
+{
     if (argc != 2) {
         fprintf(stderr, "usage: %s OUTPUT.xml\n", argv[0]);
         return 2;
