@@ -12,6 +12,8 @@ APT_PACKAGES := libsundials-dev gcc-mingw-w64-x86-64 cmake xz-utils libtbb12
 APT_PACKAGES += libxml2-dev libminizip-dev zlib1g-dev pkg-config g++
 # what the test suite runs (valgrind, wine64, nm/readelf/objdump, the C compiler, venv), so nothing skips
 APT_PACKAGES += valgrind wine64 binutils gcc python3-venv
+# the C style check of make test (.clang-format; make format applies it)
+APT_PACKAGES += clang-format
 # headless Chromium for the sweep report test (tests/co_sim/test_sweep_report.py)
 APT_PACKAGES += chromium chromium-driver
 # the controller core cross-compiled for a Cortex-M4F and run under QEMU (make ecu, tests/c_units/test_ecu.py)
@@ -31,10 +33,13 @@ LDFLAGS_FMU = -shared -static-libgcc -Wl,--exclude-libs,ALL -Wl,--no-undefined -
 GLIBC_COMPAT := src/fmi/compat/glibc_compat.c
 GLIBC_WRAP  := $(foreach f,exp exp2 log log2 pow hypot,-Wl,--wrap=$(f))
 
+# Every C file of ours, but the generated Burckhardt table, in one style (.clang-format).
+C_FORMAT_FILES = $(filter-out src/plant_c/burckhardt_table.h,$(shell find src co_sim/csrc tests/c -name '*.[ch]' | sort))
+
 FRAMEWORK_SRC := $(wildcard src/fmi/*.c)
 FRAMEWORK_HDR := $(wildcard src/fmi/*.h)
 
-.PHONY: all setup venv apt fmus ssp cloop default test lint bench targets fuzz memcheck cross-check importers clean tire-compare
+.PHONY: all setup venv apt fmus ssp cloop default test lint format bench targets fuzz memcheck cross-check importers clean tire-compare
 
 all: $(EDITABLE) fmus ssp cloop default
 
@@ -135,12 +140,18 @@ default: fmus ssp cloop
 
 test: $(EDITABLE) fmus ssp cloop
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
+	clang-format --dry-run --Werror $(C_FORMAT_FILES)
 	$(PY) -m pytest -q tests
 	@if [ -d $(IMPORTERS_SRC) ]; then $(MAKE) --no-print-directory importers; \
 	else echo "make test: $(IMPORTERS_SRC) not found: fmusim and the FMU Compliance Checker not run (make importers)"; fi
 
-lint: $(VENV)
+lint: $(VENV) $(APT_STAMP)
 	$(PY) -m ruff check co_sim tests scenarios/tracks src/fmi/tools examples
+	clang-format --dry-run --Werror $(C_FORMAT_FILES)
+
+# Rewrites the C files in the project's style (.clang-format).
+format: $(APT_STAMP)
+	clang-format -i $(C_FORMAT_FILES)
 
 # issue 17: the float core for a Cortex-M4F: no double helpers, size, RAM, stack, QEMU replay against double
 .PHONY: ecu

@@ -53,10 +53,12 @@ typedef char params_listed[offsetof(AbsParams, k) == (0 ABS_PARAM_LIST(CNT, CNT,
 static void params_in(const WireParams *w, AbsParams *c) { ABS_PARAM_LIST(CP_R, CP_I, CP_B) }
 
 #define IN_FIELDS(A, S) A(omega) S(a_x) A(p) S(p_master) S(yaw_rate) S(a_y) S(steer)
-#define OUT_FIELDS(A, S, AI, SI)                                                                                      \
-    A(u_valve)                                                                                                        \
-    S(v_ref) A(slip) A(p_ref) AI(active) A(a_wheel) S(ax_bias) AI(phase) SI(anchor_wheel) S(gma_dp) S(v_y) S(stab_ds) \
-        A(s_tgt) S(mu_hat) SI(fault)
+/* clang-format re-wraps this list differently on every pass */
+/* clang-format off */
+#define OUT_FIELDS(A, S, AI, SI)                                                                    \
+    A(u_valve) S(v_ref) A(slip) A(p_ref) AI(active) A(a_wheel) S(ax_bias) AI(phase) SI(anchor_wheel) \
+    S(gma_dp) S(v_y) S(stab_ds) A(s_tgt) S(mu_hat) SI(fault)
+/* clang-format on */
 #define N_A(f) +ABS_NW
 #define N_S(f) +1
 typedef char inputs_listed[sizeof(AbsInputs) == (0 IN_FIELDS(N_A, N_S)) * 4 ? 1 : -1];

@@ -48,7 +48,8 @@ typedef struct {
 
 /* Function pointers from data pointers (dlsym) or FARPROC: copied bytewise,
  * the conversion ISO C leaves undefined but both platforms define. */
-static int fmi_api_symbol(FmiLib lib, const char *name, void *fn_out, size_t size) {
+static int fmi_api_symbol(FmiLib lib, const char *name, void *fn_out, size_t size)
+{
 #ifdef _WIN32
     FARPROC p = GetProcAddress(lib, name);
 #else
@@ -63,7 +64,8 @@ static int fmi_api_symbol(FmiLib lib, const char *name, void *fn_out, size_t siz
 }
 
 /* Opens the binary and resolves every entry point; 0 on success. */
-static int fmi_api_open(const char *path, FmiApi *a) {
+static int fmi_api_open(const char *path, FmiApi *a)
+{
 #ifdef _WIN32
     char buf[4096];
     size_t k;
@@ -93,7 +95,8 @@ static int fmi_api_open(const char *path, FmiApi *a) {
 #undef FMI_API_LOAD
 }
 
-static void fmi_api_close(FmiApi *a) {
+static void fmi_api_close(FmiApi *a)
+{
 #ifdef _WIN32
     FreeLibrary(a->lib);
 #else
