@@ -92,28 +92,19 @@ static void outputs_out(const AbsOutputs *c, WireOutputs *w)
 #endif
 
 #define OFF(f) offsetof(ControllerData, f)
-#define NOB FMU_NO_MIN, FMU_NO_MAX
 
-#define P_REAL(n, f, d, lo, hi, u, du, desc) \
-    { n, FMU_REAL, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, u, du, desc, NULL },
-#define P_INT(n, f, d, lo, hi, desc) \
-    { n, FMU_INTEGER, CAUS_PARAMETER, VAR_FIXED, OFF(par.f), d, lo, hi, 0.0, NULL, NULL, desc, NULL },
-#define P_BOOL(n, f, d, tun, desc)                                                                                \
-    {                                                                                                             \
-        n,    FMU_BOOLEAN, CAUS_PARAMETER, (tun) ? VAR_TUNABLE : VAR_FIXED, OFF(par.f), d, 0, 1, 0.0, NULL, NULL, \
-        desc, NULL                                                                                                \
-    },
+/* Rows by field of ControllerData (fmu.h's argument order, as in the plant's and driver's model.c). */
+#define IN_REAL(n, f, nom, u, du, desc) FMU_IN_REAL(n, OFF(in.f), 0.0, FMU_NO_MIN, FMU_NO_MAX, nom, u, du, desc)
+#define OUT_REAL(n, f, lo, hi, nom, u, du, desc) FMU_OUT_REAL(n, OFF(out.f), VAR_DISCRETE, lo, hi, nom, u, du, desc)
+#define OUT_INT(n, f, lo, hi, desc) FMU_OUT_INT(n, OFF(out.f), lo, hi, desc)
+#define OUT_BOOL(n, f, desc) FMU_OUT_BOOL(n, OFF(out.f), desc)
+/* abs_params.h's list has no separators: its rows bring their own comma */
+#define P_REAL(n, f, d, lo, hi, u, du, desc) FMU_PAR_REAL(n, OFF(par.f), d, lo, hi, u, du, desc),
+#define P_INT(n, f, d, lo, hi, desc) FMU_PAR_INT(n, OFF(par.f), d, lo, hi, desc),
+#define P_BOOL(n, f, d, tun, desc) FMU_PAR_BOOL(n, OFF(par.f), d, tun, desc),
 
-#define IN_REAL(n, f, nom, u, du, desc) \
-    { n, FMU_REAL, CAUS_INPUT, VAR_CONTINUOUS, OFF(in.f), 0.0, NOB, nom, u, du, desc, NULL },
-#define OUT_REAL(n, f, lo, hi, nom, u, du, desc) \
-    { n, FMU_REAL, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, nom, u, du, desc, NULL },
-#define OUT_BOOL(n, f, desc) \
-    { n, FMU_BOOLEAN, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, 0, 1, 0.0, NULL, NULL, desc, NULL },
-#define OUT_INT(n, f, lo, hi, desc) \
-    { n, FMU_INTEGER, CAUS_OUTPUT, VAR_DISCRETE, OFF(out.f), 0.0, lo, hi, 0.0, NULL, NULL, desc, NULL },
-
-#define PER_WHEEL(M, ...) M(fl, 0, __VA_ARGS__) M(fr, 1, __VA_ARGS__) M(rl, 2, __VA_ARGS__) M(rr, 3, __VA_ARGS__)
+/* One row per wheel, separated by commas: M(suffix, index, the row's own text). */
+#define PER_WHEEL(M, d) M(fl, 0, d), M(fr, 1, d), M(rl, 2, d), M(rr, 3, d)
 
 #define W_OMEGA(w, i, _) IN_REAL("omega_" #w, omega[i], 100.0, "rad/s", "rpm", "Wheel speed sensor " #w)
 #define W_P(w, i, _) IN_REAL("p_" #w, p[i], 5e6, "Pa", "bar", "Caliper pressure sensor " #w)
@@ -137,39 +128,42 @@ static void outputs_out(const AbsOutputs *c, WireOutputs *w)
             ": 0 hold (decel), 1 dump, 2 hold (reaccel), 3 fast build, 4 slow build; -1 none")
 
 static const FmuVar vars[] = {
-    PER_WHEEL(W_OMEGA, 0) IN_REAL("a_x", a_x, 10.0, "m/s2", "g",
-                                  "Longitudinal accelerometer, dv_x/dt (negative while braking)") PER_WHEEL(W_P, 0)
-        IN_REAL("p_master", p_master, 5e6, "Pa", "bar", "Driver master-cylinder pressure sensor")
-            IN_REAL("yaw_rate", yaw_rate, 1.0, "rad/s", "deg/s",
-                    "Yaw rate gyro, positive turning left (IMU); leave at 0 without one: wheel speeds are then not "
-                    "referred to the CG") IN_REAL("a_y", a_y, 10.0, "m/s2", "g",
-                                                  "Lateral accelerometer at the CG, positive left (IMU); leave at 0 "
-                                                  "without one (no lateral-speed estimate, no rear slip reduction)")
-                IN_REAL("steer", steer, 0.1, "rad", "deg",
-                        "Front road-wheel steering angle, positive left (steering sensor); leave at 0 without one")
-                    PER_WHEEL(W_U, 0) OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h",
-                                               "Estimated vehicle speed") PER_WHEEL(W_SLIP, 0) PER_WHEEL(W_PREF, 0)
-                        PER_WHEEL(W_STGT, 0) PER_WHEEL(W_ACT, 0) PER_WHEEL(W_AW, 0) OUT_REAL(
-                            "ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL,
-                            "Learned accelerometer bias") PER_WHEEL(W_PH, 0)
-                            OUT_INT("anchor_wheel", anchor_wheel, -1, 3,
-                                    "Rear wheel released to re-anchor the speed estimate: 2 rl, 3 rr; -1 none")
-                                OUT_REAL(
-                                    "gma_dp", gma_dp, 0.0, FMU_NO_MAX, 1e6, "Pa", "bar",
-                                    "Front pressure-reference difference the yaw-moment build-up limitation allows now")
-                                    OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h",
-                                             "Estimated lateral speed at the CG (positive left)")
-                                        OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
-                                                 "Outer-front slip-target increase the stability logic asks for now "
-                                                 "(oversteer; applied up to stab_slip_max)")
-                                            OUT_REAL("mu_est", mu_hat, FMU_NO_MIN, FMU_NO_MAX, 1.0, "1", NULL,
-                                                     "Friction in use the slip-target schedule estimates from the "
-                                                     "deceleration while in ABS (-1 before)")
-                                                OUT_BOOL("abs_fault", fault,
-                                                         "Plausibility monitor tripped: the speed estimate is "
-                                                         "implausible, ABS falls back to plain braking (driver's "
-                                                         "pressure) until the brake is released")
-                                                    ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
+    PER_WHEEL(W_OMEGA, 0),
+    IN_REAL("a_x", a_x, 10.0, "m/s2", "g", "Longitudinal accelerometer, dv_x/dt (negative while braking)"),
+    PER_WHEEL(W_P, 0),
+    IN_REAL("p_master", p_master, 5e6, "Pa", "bar", "Driver master-cylinder pressure sensor"),
+    IN_REAL("yaw_rate", yaw_rate, 1.0, "rad/s", "deg/s",
+            "Yaw rate gyro, positive turning left (IMU); leave at 0 without one: wheel speeds are then not referred "
+            "to the CG"),
+    IN_REAL("a_y", a_y, 10.0, "m/s2", "g",
+            "Lateral accelerometer at the CG, positive left (IMU); leave at 0 without one (no lateral-speed "
+            "estimate, no rear slip reduction)"),
+    IN_REAL("steer", steer, 0.1, "rad", "deg",
+            "Front road-wheel steering angle, positive left (steering sensor); leave at 0 without one"),
+    PER_WHEEL(W_U, 0),
+    OUT_REAL("v_ref", v_ref, 0.0, FMU_NO_MAX, 10.0, "m/s", "km/h", "Estimated vehicle speed"),
+    PER_WHEEL(W_SLIP, 0),
+    PER_WHEEL(W_PREF, 0),
+    PER_WHEEL(W_STGT, 0),
+    PER_WHEEL(W_ACT, 0),
+    PER_WHEEL(W_AW, 0),
+    OUT_REAL("ax_bias_est", ax_bias, FMU_NO_MIN, FMU_NO_MAX, 0.0, "m/s2", NULL, "Learned accelerometer bias"),
+    PER_WHEEL(W_PH, 0),
+    OUT_INT("anchor_wheel", anchor_wheel, -1, 3,
+            "Rear wheel released to re-anchor the speed estimate: 2 rl, 3 rr; -1 none"),
+    OUT_REAL("gma_dp", gma_dp, 0.0, FMU_NO_MAX, 1e6, "Pa", "bar",
+             "Front pressure-reference difference the yaw-moment build-up limitation allows now"),
+    OUT_REAL("v_y_est", v_y, FMU_NO_MIN, FMU_NO_MAX, 1.0, "m/s", "km/h",
+             "Estimated lateral speed at the CG (positive left)"),
+    OUT_REAL("stab_ds", stab_ds, 0.0, FMU_NO_MAX, 0.1, "1", NULL,
+             "Outer-front slip-target increase the stability logic asks for now (oversteer; applied up to "
+             "stab_slip_max)"),
+    OUT_REAL("mu_est", mu_hat, FMU_NO_MIN, FMU_NO_MAX, 1.0, "1", NULL,
+             "Friction in use the slip-target schedule estimates from the deceleration while in ABS (-1 before)"),
+    OUT_BOOL("abs_fault", fault,
+             "Plausibility monitor tripped: the speed estimate is implausible, ABS falls back to plain braking "
+             "(driver's pressure) until the brake is released"),
+    ABS_PARAM_LIST(P_REAL, P_INT, P_BOOL)
 };
 
 static const char *const source_files[] = {
