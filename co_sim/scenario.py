@@ -90,6 +90,7 @@ import numpy as np
 from .layout import layout
 from .recording import FORMATS, Output, unmatched
 from .road import BURCKHARDT, SURFACE_IDS, TIRE_MODELS, RoadError, RoadMap, road_from_dict
+from .signals import WHEELS
 from .system import System, SystemFileError, default_system_path, load_system, start_value
 
 Value = float | int | bool | str
@@ -511,11 +512,51 @@ def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
 
 
 def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> Scenario:
+    """The scenario of a parsed TOML file: keys checked against SCHEMA, then the FMU parameters built up in
+    order (the SSP's start values and bindings, include files, [parameters]/[scale], the sections' keys)."""
     path = Path(path)
     base = path.parent
     c = _Checker(path)
     c.table(data, SCHEMA, "")
+    system = _system_of(c, data, base, system)
+    params = _start_values(system)
+    set_param = _param_setter(c, system, params)
+    explicit = _parameter_layers(data, path, system, params)
+    if "v0_kmh" in data:
+        set_param("v0_kmh", "plant", "v0", float(data["v0_kmh"]) / 3.6)
+    if "driver" in system.components:
+        set_param("v0_kmh", "driver", "v0", float(params["plant"]["v0"]))
+    lap = _driver_section(c, system, data, params, explicit, set_param, base)
+    ab = data.get("abs", {})
+    if "enabled" in ab:
+        set_param("abs.enabled", "abs", "abs_enabled", bool(ab["enabled"]))
+    if "algorithm" in ab:
+        a = ab["algorithm"]
+        set_param("abs.algorithm", "abs", "algorithm", ALGORITHMS[a] if isinstance(a, str) else int(a))
+    road, reference, tire_model = _road_section(c, path, system, data.get("road", {}), params, set_param)
+    driver = _driver_stimulus(c, system, data.get("driver", {}), params)
+    se = data.get("sensors", {})
+    sensors = Sensors(float(se.get("accel_bias", 0.0)), float(se.get("accel_noise", 0.0)), int(se.get("seed", 0)),
+                      float(se.get("wheel_speed_resolution", 0.0)), int(se.get("ecu_delay_samples", 0)))
+    st = data.get("stop", {})
+    if "abs" in params:
+        if "Ts" not in params["abs"]:
+            c.fail("system", "the abs component has no parameter Ts (controller period)")
+        ts = float(params["abs"]["Ts"])
+        if not ts > 0:
+            c.fail('parameters."abs.Ts"', f"controller period must be > 0, got {ts}")
+    output = _output_section(c, system, data.get("output", {}), float(params["abs"]["Ts"]) if "abs" in params
+                             else float(system.step_size or 1e-3))
+    return Scenario(
+        path=path, name=str(data.get("name", path.stem)), description=str(data.get("description", "")),
+        system=system, driver=driver, road=road, road_reference=reference, tire_model=tire_model,
+        sensors=sensors, v_stop=float(st.get("v_min", 0.1)), t_max=float(st.get("t_max", 20.0)),
+        parameters=params, raw=data, lap=lap, output=output,
+    )
 
+
+def _system_of(c: _Checker, data: dict, base: Path, system: System | None) -> System:
+    """The SSP the scenario runs (`system`, or the built AbsSystem.ssp), with the components its sections need."""
     if system is None:
         sys_path = Path(data["system"]) if "system" in data else default_system_path()
         if not sys_path.is_absolute() and "system" in data:
@@ -532,13 +573,22 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
         if sect in data and sect not in system.components:
             c.fail(sect, f"{system.path} has no component '{sect}' for this section; it has "
                          f"{_allowed(system.components)}")
+    return system
 
+
+def _start_values(system: System) -> dict[str, dict[str, Value]]:
+    """Every component's parameters: the SSP's bindings, else the modelDescription's start values."""
     params: dict[str, dict[str, Value]] = {n: dict(comp.bindings) for n, comp in system.components.items()}
     for n, comp in system.components.items():
         for v in comp.md.modelVariables:
             if v.causality == "parameter" and v.name not in params[n] and v.start is not None:
                 params[n][v.name] = v._python_type(v.start) if v.type != "Boolean" else v.start in ("true", "1")
+    return params
 
+
+def _param_setter(c: _Checker, system: System, params: dict[str, dict[str, Value]]):
+    """set_param(key, component, variable, value): a section key's FMU parameter, range-checked against the
+    modelDescription and reported under the scenario key that set it."""
     def set_param(key: str, comp: str, var: str, value: Value) -> None:
         variables = system.components[comp].variables
         if var not in variables:
@@ -547,8 +597,13 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
         if sv.type in ("Real", "Integer"):
             _check_fmu_range(c, key, f"{comp}.{var}", sv, float(value), KEY_UNITS.get(key.split(".")[-1]))
         params[comp][var] = value
+    return set_param
 
-    # includes first, then the file's own [parameters]/[scale]
+
+def _parameter_layers(data: dict, path: Path, system: System, params: dict[str, dict[str, Value]]) -> set:
+    """include files first, then the file's own [parameters]/[scale], into params; returns the (component,
+    variable) pairs they set explicitly (a section's key does not override those)."""
+    base = path.parent
     layers: list[tuple[str, dict, Path]] = []
     for i, inc in enumerate(data.get("include", [])):
         ip = Path(inc) if Path(inc).is_absolute() else (base / inc)
@@ -569,22 +624,14 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
         for name, value in d.get("scale", {}).items():
             comp, var, val = _fmu_value(lc, system, f'scale."{name}"', name, value, ldir, scale=True)
             params[comp][var] = val
+    return {(comp, var) for _, d, _ in layers for name in (*d.get("parameters", {}), *d.get("scale", {}))
+            for comp, _, var in [name.partition(".")]}
 
-    explicit = {(comp, var) for _, d, _ in layers for name in (*d.get("parameters", {}), *d.get("scale", {}))
-                for comp, _, var in [name.partition(".")]}
-    if "v0_kmh" in data:
-        set_param("v0_kmh", "plant", "v0", float(data["v0_kmh"]) / 3.6)
-    if "driver" in system.components:
-        set_param("v0_kmh", "driver", "v0", float(params["plant"]["v0"]))
-    lap = _driver_section(c, system, data, params, explicit, set_param, base)
-    ab = data.get("abs", {})
-    if "enabled" in ab:
-        set_param("abs.enabled", "abs", "abs_enabled", bool(ab["enabled"]))
-    if "algorithm" in ab:
-        a = ab["algorithm"]
-        set_param("abs.algorithm", "abs", "algorithm", ALGORITHMS[a] if isinstance(a, str) else int(a))
 
-    rd = data.get("road", {})
+def _road_section(c: _Checker, path: Path, system: System, rd: dict, params: dict[str, dict[str, Value]],
+                  set_param) -> tuple[RoadMap, str | None, int]:
+    """[road]: the tyre model, the friction map and its reference surface; the map's scales must stay within
+    the plant's mu_* range."""
     if "tire_model" in rd:
         if rd["tire_model"] not in TIRE_MODELS:
             c.fail("road.tire_model", f"unknown tyre model {rd['tire_model']!r}; allowed: {_allowed(TIRE_MODELS)}")
@@ -598,10 +645,9 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
         ref = reference or road.grippiest_surface() or "dry_asphalt"
         set_param("road.reference", "plant", "surface", SURFACE_IDS[ref])
         reference = ref
-
     compiled = road.compile(tire_model, reference)
     scales = np.concatenate([compiled.left, compiled.right, [compiled.other] if compiled.cell > 0 else []])
-    for w in ("fl", "fr", "rl", "rr"):
+    for w in WHEELS:
         sv = system.components["plant"].variables.get(f"mu_{w}")
         if sv is not None:
             lo = float(sv.min) if sv.min is not None else -math.inf
@@ -611,8 +657,12 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
                                f"surface '{compiled.reference}' leave plant.mu_{w} range [{lo:g}, {hi:g}]; "
                                "choose another road.reference")
             break
+    return road, reference, tire_model
 
-    dr = data.get("driver", {})
+
+def _driver_stimulus(c: _Checker, system: System, dr: dict, params: dict[str, dict[str, Value]]) -> Driver:
+    """The pedal and steering the car gets: the Driver FMU's parameters when the SSP has one, else [driver]'s
+    keys for the master's own stimulus; the pressure within the plant's p_master range."""
     if "driver" in params:
         pd = params["driver"]
         driver = Driver(pressure=float(pd["p_brake"]), t_brake=float(pd["t_brake"]), ramp=float(pd["t_ramp"]),
@@ -627,24 +677,7 @@ def scenario_from_dict(data: dict, path: Path, system: System | None = None) -> 
         if sv.max is not None and driver.pressure > float(sv.max):
             c.fail("driver.pressure_bar", f"{driver.pressure / 1e5:g} bar exceeds plant.p_master max "
                                           f"{float(sv.max) / 1e5:g} bar (modelDescription.xml)")
-    se = data.get("sensors", {})
-    sensors = Sensors(float(se.get("accel_bias", 0.0)), float(se.get("accel_noise", 0.0)), int(se.get("seed", 0)),
-                      float(se.get("wheel_speed_resolution", 0.0)), int(se.get("ecu_delay_samples", 0)))
-    st = data.get("stop", {})
-    if "abs" in params:
-        if "Ts" not in params["abs"]:
-            c.fail("system", "the abs component has no parameter Ts (controller period)")
-        ts = float(params["abs"]["Ts"])
-        if not ts > 0:
-            c.fail('parameters."abs.Ts"', f"controller period must be > 0, got {ts}")
-    output = _output_section(c, system, data.get("output", {}), float(params["abs"]["Ts"]) if "abs" in params
-                             else float(system.step_size or 1e-3))
-    return Scenario(
-        path=path, name=str(data.get("name", path.stem)), description=str(data.get("description", "")),
-        system=system, driver=driver, road=road, road_reference=reference, tire_model=tire_model,
-        sensors=sensors, v_stop=float(st.get("v_min", 0.1)), t_max=float(st.get("t_max", 20.0)),
-        parameters=params, raw=data, lap=lap, output=output,
-    )
+    return driver
 
 
 def _output_section(c: _Checker, system: System, out: dict, step: float) -> Output:
