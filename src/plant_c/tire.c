@@ -864,19 +864,134 @@ static int tir_units(const char *path, MfCoeffs *mf, const char (*v)[TIR_STR_LEN
     return 0;
 }
 
+/* A .tir file being read: where each section and key was found (line numbers, 0 = not given). */
+typedef struct {
+    const char *path;
+    int lineno, sec; /* current line, current section (-1: one the model does not use) */
+    int sec_line[SEC_N];
+    int key_line[N_KEYS];
+    char str_val[S_N][TIR_STR_LEN];
+    int str_line[S_N];
+    MfCoeffs mf;
+} TirRead;
+
+/* The value of a numeric or LEFT/RIGHT key into r->mf. */
+static int tir_value(TirRead *r, const KeyDef *kd, char *val, char *err, size_t errlen)
+{
+    char *v = unquote(val);
+    double x;
+    if (kd->flags & K_SIDE) {
+        if (same_name(v, "LEFT"))
+            x = TIRE_SIDE_LEFT;
+        else if (same_name(v, "RIGHT"))
+            x = TIRE_SIDE_RIGHT;
+        else {
+            set_err(err, errlen, "%s:%d: key %s: '%s' is not LEFT or RIGHT", r->path, r->lineno, kd->key, v);
+            return -1;
+        }
+    } else {
+        if (parse_number(v, &x) != 0) {
+            set_err(err, errlen, "%s:%d: key %s: '%s' is not a number", r->path, r->lineno, kd->key, v);
+            return -1;
+        }
+        if ((kd->off == offsetof(MfCoeffs, FNOMIN) || kd->off == offsetof(MfCoeffs, LFZO)) && !(x > 0.0)) {
+            set_err(err, errlen, "%s:%d: key %s: %g must be > 0", r->path, r->lineno, kd->key, x);
+            return -1;
+        }
+    }
+    *(double *)((char *)&r->mf + kd->off) = x; /* plausibility checked in SI units at the end */
+    return 0;
+}
+
+/* One trimmed, non-empty line: a section header or KEY = value. */
+static int tir_line(TirRead *r, char *s, char *err, size_t errlen)
+{
+    char *eq, *key, *val;
+    int i, ki;
+    if (*s == '[') {
+        char *close = strchr(s, ']');
+        if (!close) {
+            set_err(err, errlen, "%s:%d: malformed section header '%s' (expected [NAME])", r->path, r->lineno, s);
+            return -1;
+        }
+        *close = '\0';
+        s = trim(s + 1);
+        r->sec = -1;
+        for (i = 0; i < SEC_N; i++)
+            if (same_name(s, section_names[i])) r->sec = i;
+        if (r->sec >= 0 && r->sec_line[r->sec] == 0) r->sec_line[r->sec] = r->lineno;
+        return 0;
+    }
+    if (r->sec < 0) return 0; /* sections the model does not use */
+    eq = strchr(s, '=');
+    if (!eq) {
+        set_err(err, errlen, "%s:%d: in [%s]: expected 'KEY = value', got '%s'", r->path, r->lineno,
+                section_names[r->sec], s);
+        return -1;
+    }
+    *eq = '\0';
+    key = trim(s);
+    val = trim(eq + 1);
+    for (ki = 0; ki < S_N; ki++)
+        if (str_keys[ki].sec == r->sec && same_name(key, str_keys[ki].key)) {
+            snprintf(r->str_val[ki], TIR_STR_LEN, "%s", unquote(val));
+            r->str_line[ki] = r->lineno;
+            return 0;
+        }
+    for (ki = 0; ki < (int)N_KEYS; ki++)
+        if (key_table[ki].sec == r->sec && same_name(key, key_table[ki].key)) break;
+    if (ki == (int)N_KEYS) return 0; /* a key the model does not use */
+    if (r->key_line[ki]) {
+        set_err(err, errlen, "%s:%d: key %s: duplicate (first given on line %d)", r->path, r->lineno, key_table[ki].key,
+                r->key_line[ki]);
+        return -1;
+    }
+    r->key_line[ki] = r->lineno;
+    return tir_value(r, &key_table[ki], val, err, errlen);
+}
+
+/* After the last line: required sections and keys, the format, units to SI, plausible ranges. */
+static int tir_complete(TirRead *r, char *err, size_t errlen)
+{
+    int i;
+    for (i = 0; i < SEC_N; i++)
+        if (section_required[i] && r->sec_line[i] == 0) {
+            set_err(err, errlen, "%s:%d: missing section [%s] (end of file reached; it must hold %s)", r->path,
+                    r->lineno, section_names[i], required_keys_of(i));
+            return -1;
+        }
+    for (i = 0; i < (int)N_KEYS; i++)
+        if ((key_table[i].flags & K_REQ) && r->key_line[i] == 0) {
+            set_err(err, errlen, "%s:%d: missing required key %s in section [%s] (starting here)", r->path,
+                    r->sec_line[key_table[i].sec], key_table[i].key, section_names[key_table[i].sec]);
+            return -1;
+        }
+    if (tir_format(r->path, &r->mf, key_line_of(r->key_line, offsetof(MfCoeffs, FITTYP)),
+                   key_line_of(r->key_line, offsetof(MfCoeffs, PKY4)), r->sec_line[SEC_LAT], r->str_val[S_FORMAT],
+                   r->str_line[S_FORMAT], err, errlen) != 0 ||
+        tir_units(r->path, &r->mf, (const char(*)[TIR_STR_LEN])r->str_val, r->str_line, err, errlen) != 0)
+        return -1;
+    for (i = 0; i < (int)N_KEYS; i++) {
+        const double x = *(const double *)((const char *)&r->mf + key_table[i].off);
+        double lo, hi;
+        if (!r->key_line[i] || (key_table[i].flags & K_SIDE)) continue;
+        plausible_range(key_table[i].key, &lo, &hi);
+        if (!(x >= lo && x <= hi)) {
+            set_err(err, errlen, "%s:%d: key %s: %g is outside the plausible range [%g, %g] (SI units)", r->path,
+                    r->key_line[i], key_table[i].key, x, lo, hi);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
 {
     FILE *f;
     char line[TIR_LINE_MAX];
-    int lineno = 0, sec = -1, i;
-    int sec_line[SEC_N];
-    int key_line[N_KEYS];
-    MfCoeffs mf;
-    char str_val[S_N][TIR_STR_LEN];
-    int str_line[S_N];
+    TirRead r;
+    int rc = 0;
 
-    memset(str_val, 0, sizeof str_val);
-    memset(str_line, 0, sizeof str_line);
     if (!path || !*path) {
         set_err(err, errlen, "tyre file: empty path (a TYDEX .tir file, MF 6.1, is required)");
         return -1;
@@ -886,149 +1001,41 @@ int tire_load_tir(const char *path, MfCoeffs *mf_out, char *err, size_t errlen)
         set_err(err, errlen, "%s: cannot open tyre file: %s", path, strerror(errno));
         return -1;
     }
-    tire_mf_defaults(&mf);
-    for (i = 0; i < SEC_N; i++) sec_line[i] = 0;
-    for (i = 0; i < (int)N_KEYS; i++) key_line[i] = 0;
-
-    for (;;) {
+    memset(&r, 0, sizeof r);
+    r.path = path;
+    r.sec = -1;
+    tire_mf_defaults(&r.mf);
+    while (rc == 0) {
         int truncated, has_nul, had_comment;
-        char *s, *eq, *key, *val;
-        const KeyDef *kd = NULL;
-        int ki;
-
+        char *s;
         if (!read_line(f, line, sizeof line, &truncated, &has_nul)) break;
-        lineno++;
-        if (has_nul || lineno > TIR_MAX_LINES) {
-            set_err(err, errlen, "%s:%d: %s (not a text .tir file)", path, lineno,
+        r.lineno++;
+        if (has_nul || r.lineno > TIR_MAX_LINES) {
+            set_err(err, errlen, "%s:%d: %s (not a text .tir file)", path, r.lineno,
                     has_nul == 1 ? "NUL byte"
                     : has_nul    ? "line without end"
                                  : "too many lines");
-            fclose(f);
-            return -1;
+            rc = -1;
+            break;
         }
         s = line;
-        if (lineno == 1 && (unsigned char)s[0] == 0xEF && (unsigned char)s[1] == 0xBB && (unsigned char)s[2] == 0xBF)
+        if (r.lineno == 1 && (unsigned char)s[0] == 0xEF && (unsigned char)s[1] == 0xBB && (unsigned char)s[2] == 0xBF)
             s += 3;
         had_comment = strip_comment(s);
         if (truncated && !had_comment) {
-            set_err(err, errlen, "%s:%d: line longer than %d characters", path, lineno, TIR_LINE_MAX - 2);
-            fclose(f);
-            return -1;
+            set_err(err, errlen, "%s:%d: line longer than %d characters", path, r.lineno, TIR_LINE_MAX - 2);
+            rc = -1;
+            break;
         }
         s = trim(s);
-        if (*s == '\0') continue;
-        if (*s == '[') {
-            char *close = strchr(s, ']');
-            if (!close) {
-                set_err(err, errlen, "%s:%d: malformed section header '%s' (expected [NAME])", path, lineno, s);
-                fclose(f);
-                return -1;
-            }
-            *close = '\0';
-            s = trim(s + 1);
-            sec = -1;
-            for (i = 0; i < SEC_N; i++)
-                if (same_name(s, section_names[i])) sec = i;
-            if (sec >= 0 && sec_line[sec] == 0) sec_line[sec] = lineno;
-            continue;
-        }
-        if (sec < 0) continue; /* sections the model does not use */
-        eq = strchr(s, '=');
-        if (!eq) {
-            set_err(err, errlen, "%s:%d: in [%s]: expected 'KEY = value', got '%s'", path, lineno, section_names[sec],
-                    s);
-            fclose(f);
-            return -1;
-        }
-        *eq = '\0';
-        key = trim(s);
-        val = trim(eq + 1);
-        for (ki = 0; ki < S_N; ki++)
-            if (str_keys[ki].sec == sec && same_name(key, str_keys[ki].key)) break;
-        if (ki < S_N) {
-            snprintf(str_val[ki], TIR_STR_LEN, "%s", unquote(val));
-            str_line[ki] = lineno;
-            continue;
-        }
-        for (ki = 0; ki < (int)N_KEYS; ki++)
-            if (key_table[ki].sec == sec && same_name(key, key_table[ki].key)) {
-                kd = &key_table[ki];
-                break;
-            }
-        if (!kd) continue; /* a key the model does not use */
-        if (key_line[ki]) {
-            set_err(err, errlen, "%s:%d: key %s: duplicate (first given on line %d)", path, lineno, kd->key,
-                    key_line[ki]);
-            fclose(f);
-            return -1;
-        }
-        key_line[ki] = lineno;
-        if (kd->flags & K_SIDE) {
-            char *v = unquote(val);
-            double side;
-            if (same_name(v, "LEFT"))
-                side = TIRE_SIDE_LEFT;
-            else if (same_name(v, "RIGHT"))
-                side = TIRE_SIDE_RIGHT;
-            else {
-                set_err(err, errlen, "%s:%d: key %s: '%s' is not LEFT or RIGHT", path, lineno, kd->key, v);
-                fclose(f);
-                return -1;
-            }
-            *(double *)((char *)&mf + kd->off) = side;
-            continue;
-        }
-        {
-            double x;
-            char *v = unquote(val);
-            if (parse_number(v, &x) != 0) {
-                set_err(err, errlen, "%s:%d: key %s: '%s' is not a number", path, lineno, kd->key, v);
-                fclose(f);
-                return -1;
-            }
-            if ((kd->off == offsetof(MfCoeffs, FNOMIN) || kd->off == offsetof(MfCoeffs, LFZO)) && !(x > 0.0)) {
-                set_err(err, errlen, "%s:%d: key %s: %g must be > 0", path, lineno, kd->key, x);
-                fclose(f);
-                return -1;
-            }
-            *(double *)((char *)&mf + kd->off) = x; /* plausibility checked in SI units below */
-        }
+        if (*s != '\0') rc = tir_line(&r, s, err, errlen);
     }
-    if (ferror(f)) {
-        set_err(err, errlen, "%s:%d: read error: %s", path, lineno, strerror(errno));
-        fclose(f);
-        return -1;
+    if (rc == 0 && ferror(f)) {
+        set_err(err, errlen, "%s:%d: read error: %s", path, r.lineno, strerror(errno));
+        rc = -1;
     }
     fclose(f);
-
-    for (i = 0; i < SEC_N; i++)
-        if (section_required[i] && sec_line[i] == 0) {
-            set_err(err, errlen, "%s:%d: missing section [%s] (end of file reached; it must hold %s)", path, lineno,
-                    section_names[i], required_keys_of(i));
-            return -1;
-        }
-    for (i = 0; i < (int)N_KEYS; i++)
-        if ((key_table[i].flags & K_REQ) && key_line[i] == 0) {
-            set_err(err, errlen, "%s:%d: missing required key %s in section [%s] (starting here)", path,
-                    sec_line[key_table[i].sec], key_table[i].key, section_names[key_table[i].sec]);
-            return -1;
-        }
-    if (tir_format(path, &mf, key_line_of(key_line, offsetof(MfCoeffs, FITTYP)),
-                   key_line_of(key_line, offsetof(MfCoeffs, PKY4)), sec_line[SEC_LAT], str_val[S_FORMAT],
-                   str_line[S_FORMAT], err, errlen) != 0 ||
-        tir_units(path, &mf, (const char(*)[TIR_STR_LEN])str_val, str_line, err, errlen) != 0)
-        return -1;
-    for (i = 0; i < (int)N_KEYS; i++) {
-        const double x = *(const double *)((const char *)&mf + key_table[i].off);
-        double lo, hi;
-        if (!key_line[i] || (key_table[i].flags & K_SIDE)) continue;
-        plausible_range(key_table[i].key, &lo, &hi);
-        if (!(x >= lo && x <= hi)) {
-            set_err(err, errlen, "%s:%d: key %s: %g is outside the plausible range [%g, %g] (SI units)", path,
-                    key_line[i], key_table[i].key, x, lo, hi);
-            return -1;
-        }
-    }
-    *mf_out = mf;
+    if (rc != 0 || tir_complete(&r, err, errlen) != 0) return -1;
+    *mf_out = r.mf;
     return 0;
 }
