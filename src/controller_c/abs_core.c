@@ -516,32 +516,20 @@ static void monitor(const AbsParams *p, AbsState *s, const AbsInputs *in, int re
     if (s->n_flt >= p->k.n_flt) s->fault = 1;
 }
 
-void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
+/* turning: the driver steers into a turn the car follows. Lateral acceleration alone is
+ * no proof: on split friction with the wheel held straight, the brake forces yaw the car,
+ * and GMA must stay on then */
+static int is_turning(const AbsParams *p, const AbsState *s, const AbsInputs *in)
 {
-    abs_real u[ABS_NW], v_hb;
-    AbsInputs in_ok;
-    const AbsInputs *in = &in_ok;
-    int released, braking, turning, any_active = 0, i;
+    const abs_real ay_steer = s->v_hat * s->v_hat * in->steer / p->wheelbase; /* neutral steer */
+    return p->stab && abs_fabs(in->a_y) > p->stab_ay_turn && ay_steer * in->a_y > ABS_R(0.0) &&
+           abs_fabs(ay_steer) > STAB_STEER_AY_FRAC * p->stab_ay_turn;
+}
 
-    sanitize(s, raw, &in_ok);
-    /* turning: the driver steers into a turn the car follows. Lateral acceleration alone is
-     * no proof: on split friction with the wheel held straight, the brake forces yaw the car,
-     * and GMA must stay on then */
-    {
-        const abs_real ay_steer = s->v_hat * s->v_hat * in->steer / p->wheelbase; /* neutral steer */
-        turning = p->stab && abs_fabs(in->a_y) > p->stab_ay_turn && ay_steer * in->a_y > ABS_R(0.0) &&
-                  abs_fabs(ay_steer) > STAB_STEER_AY_FRAC * p->stab_ay_turn;
-    }
-    released = in->p_master < p->act_p_off;
-    braking = in->p_master > p->est_p_brake;
-
-    if (!s->seeded) seed(p, s, in);
-    stability(p, s, in, braking);
-    abs_estimator_step(p, s, in);
-    peak_search(p, s, in, braking);
-    abs_friction_step(p, s, braking);
-    v_hb = v_handback(p, s);
-
+/* Which wheels ABS regulates this tick: entry and exit per wheel, then the axle partners. */
+static void activation(const AbsParams *p, AbsState *s, const AbsInputs *in, int released, abs_real v_hb)
+{
+    int i;
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
         if (!p->abs_enabled || s->fault) {
@@ -574,9 +562,13 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             }
         }
     }
-    for (i = 0; i < ABS_NW; i++) any_active |= s->w[i].active;
-    anchor_schedule(p, s, in, braking, any_active);
+}
 
+/* Each wheel's pressure reference: 0 while released for re-anchoring, its slip controller's
+ * while in ABS, the driver's otherwise. */
+static void pressure_refs(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    int i;
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
         if (abs_anchor_released(p, s, i)) {
@@ -591,10 +583,17 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             w->phase = -1;
         }
     }
-    if (p->select_low_rear && s->anc.wheel >= ABS_RL && !p->est_anchor_axle) {
-        /* While one rear wheel is released its partner keeps the select-low
-         * pressure of before: a high-mu rear wheel at its own pressure next to
-         * the released one would yaw the car. */
+}
+
+/* Rear select-low: both rear wheels at the lower reference (not in a turn, where it would leave
+ * the loaded outer wheel unbraked; not while one is released for re-anchoring, when its partner
+ * keeps the pressure of before). */
+static void rear_select_low(const AbsParams *p, AbsState *s, int turning)
+{
+    int i;
+    if (!p->select_low_rear) return;
+    if (s->anc.wheel >= ABS_RL && !p->est_anchor_axle) {
+        /* a high-mu rear wheel at its own pressure next to the released one would yaw the car */
         AbsWheelState *o = &s->w[s->anc.wheel ^ 1];
         if (o->active && o->p_ref > s->anc.p_hold) {
             o->p_ref = s->anc.p_hold;
@@ -603,9 +602,9 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
                 o->p_lo = ABS_R(0.0);
             }
         }
-    } else if (p->select_low_rear && s->w[ABS_RL].active && s->w[ABS_RR].active && !turning && s->anc.wheel < 0) {
-        /* in a turn the inner rear wheel is nearly unloaded: select-low would leave the
-         * loaded outer wheel unbraked; each rear wheel then runs at its own, lowered target */
+    } else if (s->w[ABS_RL].active && s->w[ABS_RR].active && !turning && s->anc.wheel < 0) {
+        /* in a turn the inner rear wheel is nearly unloaded: each rear wheel then runs at its own,
+         * lowered target */
         const abs_real lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
         /* anti-windup: the high-mu wheel's memory must not climb above what it gets */
@@ -615,13 +614,12 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
                 s->w[i].p_lo = ABS_R(0.0);
             }
     }
-    /* GMA is for split friction; in a turn the load difference is why the fronts differ */
-    if (p->gma && !turning)
-        gma_limit(p, s);
-    else
-        s->gma_dp = p->gma_dp0;
-    monitor(p, s, in, released);
+}
 
+/* Valve commands: empty a released caliper, the inner pressure loop in ABS, else apply. */
+static void valve_commands(const AbsParams *p, AbsState *s, const AbsInputs *in, abs_real u[ABS_NW])
+{
+    int i;
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
         if (abs_anchor_released(p, s, i)) {
@@ -635,5 +633,38 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
             w->inner.d_filt = ABS_R(0.0);
         }
     }
+}
+
+void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs *out)
+{
+    abs_real u[ABS_NW], v_hb;
+    AbsInputs in_ok;
+    const AbsInputs *in = &in_ok;
+    int released, braking, turning, any_active = 0, i;
+
+    sanitize(s, raw, &in_ok);
+    turning = is_turning(p, s, in);
+    released = in->p_master < p->act_p_off;
+    braking = in->p_master > p->est_p_brake;
+
+    if (!s->seeded) seed(p, s, in);
+    stability(p, s, in, braking);
+    abs_estimator_step(p, s, in);
+    peak_search(p, s, in, braking);
+    abs_friction_step(p, s, braking);
+    v_hb = v_handback(p, s);
+
+    activation(p, s, in, released, v_hb);
+    for (i = 0; i < ABS_NW; i++) any_active |= s->w[i].active;
+    anchor_schedule(p, s, in, braking, any_active);
+    pressure_refs(p, s, in);
+    rear_select_low(p, s, turning);
+    /* GMA is for split friction; in a turn the load difference is why the fronts differ */
+    if (p->gma && !turning)
+        gma_limit(p, s);
+    else
+        s->gma_dp = p->gma_dp0;
+    monitor(p, s, in, released);
+    valve_commands(p, s, in, u);
     write_outputs(p, s, in, u, out);
 }
