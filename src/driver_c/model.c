@@ -84,7 +84,7 @@ static const FmuVar vars[] = {
     PAR("weight_front", weight_front, 0.47, 0.2, 0.8, "1", NULL, "static front load fraction"),
     PAR("T_drive_max", T_drive_max, 300, 0, 5000, "N.m", NULL, "largest drive torque per rear wheel"),
     PAR("P_max", P_max, 80e3, 1e3, 1e6, "W", "kW", "largest total drive power (FS rules: 80 kW)"),
-    PAR("r_wheel", r_wheel, 0.2286, 0.1, 0.5, "m", NULL, "wheel radius"),
+    PAR("r_wheel", r_wheel, 0.229, 0.1, 0.5, "m", NULL, "wheel radius"),
     PAR("brake_gain_front", brake_gain_front, 5.3e-5, 1e-7, 1e-3, "N.m/Pa", "N.m/bar",
         "brake torque per master pressure, per front wheel"),
     PAR("brake_gain_rear", brake_gain_rear, 3.2e-5, 1e-7, 1e-3, "N.m/Pa", "N.m/bar",

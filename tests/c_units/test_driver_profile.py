@@ -25,8 +25,8 @@ G = 9.80665
 # The Driver FMU's defaults (modelDescription start values; k_b = aggressiveness, the
 # braking semi-axis of the g-g ellipse over mu), a friction circle (k_b = 1) and a
 # wet/low-grip set with a very aggressive driver.
-DRY = dict(mu=1.3, mass=280.0, ClA=3.2, CdA=1.3, rho=1.2, wf=0.47, T_max=300.0, P_max=80e3, r=0.2286,
-           a_brake=120e5 * 2 * (5.3e-5 + 3.2e-5) / (0.2286 * 280.0), v_max=33.0, k_b=1.25)
+DRY = dict(mu=1.3, mass=280.0, ClA=3.2, CdA=1.3, rho=1.2, wf=0.47, T_max=300.0, P_max=80e3, r=0.229,
+           a_brake=120e5 * 2 * (5.3e-5 + 3.2e-5) / (0.229 * 280.0), v_max=33.0, k_b=1.25)
 CIRCLE = dict(DRY, k_b=1.0)
 WET = dict(DRY, mu=0.75, ClA=1.0, T_max=150.0, k_b=1.6)
 

@@ -20,7 +20,7 @@ FMU = ROOT / "fmus" / "Driver.fmu"
 pytestmark = pytest.mark.skipif(not FMU.is_file(), reason="fmus/Driver.fmu not built (make fmus)")
 
 G = 9.80665
-M, IZ, LF, LR, R = 280.0, 120.0, 0.832, 0.738, 0.2286
+M, IZ, LF, LR, R = 280.0, 120.0, 0.832, 0.738, 0.229
 WB = LF + LR
 GF, GR = 5.3e-5, 3.2e-5  # brake gain per wheel [N.m/Pa]
 HALF_TRACK = 0.6  # half the car's track width [m]

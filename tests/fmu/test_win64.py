@@ -272,7 +272,7 @@ def plant_scenario() -> Scenario:
 def controller_scenario() -> Scenario:
     # Open loop: 1 s rolling at 20 m/s (the speed estimate settles), then 80 bar: the car slows at
     # 8 m/s2 while the front-left wheel runs into 30 % slip within 0.2 s, the others at 3 %.
-    r, inputs = 0.2286, []
+    r, inputs = 0.229, []
     for k in range(1500):
         t = k * 1e-3
         if t < 1.0:
