@@ -369,6 +369,7 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
     if (!braking) {
         a->wheel = -1;
         a->t_since = ABS_R(0.0);
+        a->dv_corr = ABS_R(0.0);
         a->fails = 0;
         /* the bias observer converges with est_bias_tau while cruising */
         a->sig_b = p->est_bias_tau > ABS_R(0.0) ? p->est_bias_unc * s->learn_f : p->est_bias_unc;

@@ -151,6 +151,7 @@ typedef struct {
     abs_real sig_b;   /* accelerometer bias uncertainty [m/s2] */
     abs_real p_hold;  /* rear select-low reference when the release began [Pa] */
     abs_real gap0;    /* how far the wheel read below the estimate when released, 0 if unbraked then [m/s] */
+    abs_real dv_corr; /* what the wheel speeds have corrected the estimate by since the last anchor [m/s] */
     int emptied;      /* the released wheel's caliper has emptied in this release */
     int fails;        /* releases whose caliper never emptied, since the last measurement: the plant does not release */
 } AbsAnchor;

@@ -116,13 +116,16 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             }
             {
                 const abs_real T = a->t_since > p->est_anchor_period_min ? a->t_since : p->est_anchor_period_min;
-                const abs_real dv = a->best;
-                s->v_hat += dv;
+                /* the accelerometer's own error since the last anchor: the measured correction plus
+                 * what the wheel speeds corrected meanwhile (a friction drop pulls the estimate down
+                 * through the wheels, and that is no accelerometer bias) */
+                const abs_real dv = a->best + a->dv_corr;
+                s->v_hat += a->best;
                 if (s->v_hat < ABS_R(0.0)) s->v_hat = ABS_R(0.0);
                 /* A drift well beyond any bias we allow for (twice the bound,
                  * to leave room for noise) is not a bias (yaw, wheel not free
                  * after all): correct the speed, do not learn. */
-                if (abs_fabs(a->best) <= ABS_R(2.0) * p->est_bias_unc * T) {
+                if (abs_fabs(dv) <= ABS_R(2.0) * p->est_bias_unc * T) {
                     /* within the measurement band the correction is noise, not bias */
                     const abs_real dv_b = dv > ABS_R(0.0)
                                               ? (dv > p->est_anchor_eps ? dv - p->est_anchor_eps : ABS_R(0.0))
@@ -134,6 +137,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             }
             a->wheel = -1;
             a->t_since = ABS_R(0.0);
+            a->dv_corr = ABS_R(0.0);
             a->n_try = 0;
             a->fails = 0;
             return;
@@ -222,7 +226,9 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
                 }
             }
             if (v_free >= ABS_R(0.0) && v_free < s->v_hat) {
-                s->v_hat += p->k.a_cf[ABS_CF_UP] * (v_free - s->v_hat);
+                const abs_real c = p->k.a_cf[ABS_CF_UP] * (v_free - s->v_hat);
+                s->v_hat += c;
+                s->anc.dv_corr += c;
                 e = s->v_wref - s->v_hat;
             }
         }
@@ -241,6 +247,7 @@ void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
             /* Compensated (Kahan) sum: in float each 1 ms increment (1e-3 of v) loses up to half an
              * ulp of v, and over a stop that adds up to mm/s; v_lo carries what the sum dropped. */
             const abs_real y = Ts * a + p->k.a_cf[cf] * e - s->v_lo;
+            if (braking) s->anc.dv_corr += p->k.a_cf[cf] * e;
             const abs_real t = s->v_hat + y;
             s->v_lo = (t - s->v_hat) - y;
             s->v_hat = t;
