@@ -24,7 +24,9 @@ import os
 import platform
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .signals import COMMAND_SIGNALS, DRIVER_SIGNALS, PLANT_TO_DRIVER, SENSOR_SIGNALS
 
@@ -54,115 +56,140 @@ def bench_default(reps: int) -> dict:
             "scenario": scn, "kpi": res.kpis}
 
 
+@dataclass
+class _BareLoop:
+    """The initialised FMUs of a bare loop and the value references of what it passes on."""
+    plant: Any
+    ctrl: Any
+    drv: Any                 # None without a Driver component (the scenario's pedal ramp instead)
+    plant_out: list[int]     # sensors, then the driver's view of the car
+    ctrl_in: list[int]       # sensors, then p_master
+    ctrl_out: list[int]      # valve commands
+    plant_in: list[int]      # valve commands, then the driver's commands (or p_master)
+    drv_in: list[int]
+    drv_out: list[int]
+    p_master: list[float]    # the ramp per step, used only without a driver
+
+
+def _bare_setup(scn, fmus: dict, steps: int) -> _BareLoop:
+    """Set up, parameterise and initialise the FMUs in the master's order (each from its sources' initial
+    outputs)."""
+    from .layout import changed_params
+
+    comps = scn.system.components
+    plant, ctrl, drv = fmus["plant"], fmus["abs"], fmus.get("driver")
+    d_in, d_out = list(PLANT_TO_DRIVER), list(DRIVER_SIGNALS)
+    b = _BareLoop(plant, ctrl, drv, [plant.vr(n) for n in SENSOR_SIGNALS + (d_in if drv else [])],
+                  [ctrl.vr(n) for n in SENSOR_SIGNALS] + [ctrl.vr("p_master")],
+                  [ctrl.vr(n) for n in COMMAND_SIGNALS],
+                  [plant.vr(n) for n in COMMAND_SIGNALS + (d_out if drv else ["p_master"])],
+                  [drv.vr(n) for n in d_in] if drv else [], [drv.vr(n) for n in d_out] if drv else [],
+                  [scn.driver.p_master(k * scn.step) for k in range(steps)])
+    for n, f in fmus.items():
+        f.setupExperiment(startTime=0.0)
+        f.set_values(changed_params(comps[n], scn.parameters[n]))
+        f.enterInitializationMode()
+    ns = len(SENSOR_SIGNALS)
+    plant.exitInitializationMode()
+    y0 = plant.getReal(b.plant_out)
+    if drv:
+        drv.setReal(b.drv_in, y0[ns:])
+        drv.exitInitializationMode()
+        p0 = drv.getReal(b.drv_out)[0]
+    else:
+        p0 = scn.driver.p_master(0.0)
+    ctrl.setReal(b.ctrl_in, y0[:ns] + [p0])
+    ctrl.exitInitializationMode()
+    return b
+
+
+def _steps_fmpy(b: _BareLoop, steps: int, h: float) -> None:
+    """The loop through fmpy's FMU2Slave methods: lists in, lists out."""
+    ns = len(SENSOR_SIGNALS)
+    plant, ctrl, drv = b.plant, b.ctrl, b.drv
+    for k in range(steps):
+        t = k * h
+        y = plant.getReal(b.plant_out)
+        if drv:
+            drv.setReal(b.drv_in, y[ns:])
+            drv.doStep(t, h)
+            dcmd = drv.getReal(b.drv_out)
+        else:
+            dcmd = [b.p_master[k]]
+        ctrl.setReal(b.ctrl_in, y[:ns] + dcmd[:1])
+        ctrl.doStep(t, h)
+        u = ctrl.getReal(b.ctrl_out)
+        plant.setReal(b.plant_in, u + dcmd)
+        plant.doStep(t, h)
+
+
+def _steps_ctypes(b: _BareLoop, steps: int, h: float) -> None:
+    """The floor: preallocated ctypes buffers and value-reference arrays, the FMI calls bound to locals."""
+    D, U = ctypes.c_double, ctypes.c_uint
+    ns, nc, nd, n_drv_in = len(SENSOR_SIGNALS), len(COMMAND_SIGNALS), len(b.drv_out), len(b.drv_in)
+    plant_out, ctrl_in, plant_in = (D * len(b.plant_out))(), (D * len(b.ctrl_in))(), (D * len(b.plant_in))()
+    vr_plant_out, vr_ctrl_in, vr_ctrl_out, vr_plant_in = (
+        (U * len(x))(*x) for x in (b.plant_out, b.ctrl_in, b.ctrl_out, b.plant_in))
+    plant_get, plant_set, plant_step = b.plant.fmi2GetReal, b.plant.fmi2SetReal, b.plant.fmi2DoStep
+    ctrl_set, ctrl_step, ctrl_get = b.ctrl.fmi2SetReal, b.ctrl.fmi2DoStep, b.ctrl.fmi2GetReal
+    plant_c, ctrl_c = b.plant.component, b.ctrl.component
+    n_plant_out, n_ctrl_in, n_plant_in = len(b.plant_out), len(b.ctrl_in), len(b.plant_in)
+    sz = ctypes.sizeof(D)
+    addr_plant_out, addr_ctrl_in = ctypes.addressof(plant_out), ctypes.addressof(ctrl_in)
+    memmove = ctypes.memmove
+    if b.drv:
+        drv_in = (D * n_drv_in)()
+        vr_drv_in, vr_drv_out = ((U * len(x))(*x) for x in (b.drv_in, b.drv_out))
+        drv_set, drv_step, drv_get, drv_c = b.drv.fmi2SetReal, b.drv.fmi2DoStep, b.drv.fmi2GetReal, b.drv.component
+        addr_drv_in = ctypes.addressof(drv_in)
+        # the driver writes its commands straight behind the valve commands in the plant's inputs
+        drv_cmds = ctypes.cast(ctypes.addressof(plant_in) + nc * sz, ctypes.POINTER(D))
+        for k in range(steps):
+            t = k * h
+            plant_get(plant_c, vr_plant_out, n_plant_out, plant_out)
+            memmove(addr_drv_in, addr_plant_out + ns * sz, n_drv_in * sz)
+            drv_set(drv_c, vr_drv_in, n_drv_in, drv_in)
+            drv_step(drv_c, t, h, 1)
+            drv_get(drv_c, vr_drv_out, nd, drv_cmds)
+            memmove(addr_ctrl_in, addr_plant_out, ns * sz)
+            ctrl_in[ns] = plant_in[nc]  # p_master
+            ctrl_set(ctrl_c, vr_ctrl_in, n_ctrl_in, ctrl_in)
+            ctrl_step(ctrl_c, t, h, 1)
+            ctrl_get(ctrl_c, vr_ctrl_out, nc, plant_in)
+            plant_set(plant_c, vr_plant_in, n_plant_in, plant_in)
+            plant_step(plant_c, t, h, 1)
+    else:
+        p_master = b.p_master
+        for k in range(steps):
+            t = k * h
+            plant_get(plant_c, vr_plant_out, n_plant_out, plant_out)
+            memmove(addr_ctrl_in, addr_plant_out, ns * sz)
+            ctrl_in[ns] = p_master[k]
+            ctrl_set(ctrl_c, vr_ctrl_in, n_ctrl_in, ctrl_in)
+            ctrl_step(ctrl_c, t, h, 1)
+            ctrl_get(ctrl_c, vr_ctrl_out, nc, plant_in)
+            plant_in[nc] = p_master[k]
+            plant_set(plant_c, vr_plant_in, n_plant_in, plant_in)
+            plant_step(plant_c, t, h, 1)
+
+
 def _bare_loop(scn, steps: int, raw: bool) -> float:
     """Closed loop with plain fmpy calls (no recording, no road map, no sensor model): plant outputs ->
     driver -> controller -> plant, one set, step and get of the real signals the loop passes on per FMU.
     (The master also reads every other output, the discrete ones with a getBoolean and a getInteger per
-    FMU and step, to record them.)"""
-    from .layout import changed_params
+    FMU and step, to record them.) raw: through ctypes buffers (_steps_ctypes), else fmpy's methods.
+    Returns the stepping's wall time."""
     from .slave import FMU2NamedSlave
 
     system = scn.system
     names = [n for n in ("plant", "driver", "abs") if n in system.components]
-    comps = {n: system.components[n] for n in names}
-    fmus = {n: FMU2NamedSlave(c.unzip_dir, c.md, n) for n, c in comps.items()}
+    fmus = {n: FMU2NamedSlave(system.components[n].unzip_dir, system.components[n].md, n) for n in names}
     for f in fmus.values():
         f.instantiate()
-    plant, ctrl = fmus["plant"], fmus["abs"]
-    drv = fmus.get("driver")
-    sens, cmds = SENSOR_SIGNALS, COMMAND_SIGNALS
-    d_in, d_out = list(PLANT_TO_DRIVER), list(DRIVER_SIGNALS)
-    vr_plant_out = [plant.vr(n) for n in sens + (d_in if drv else [])]
-    vr_ctrl_in = [ctrl.vr(n) for n in sens] + [ctrl.vr("p_master")]
-    vr_ctrl_out = [ctrl.vr(n) for n in cmds]
-    vr_plant_in = [plant.vr(n) for n in cmds + (d_out if drv else ["p_master"])]
-    if drv:
-        vr_drv_in = [drv.vr(n) for n in d_in]
-        vr_drv_out = [drv.vr(n) for n in d_out]
-    h = scn.step
-    ramp = scn.driver
-    ns, nd, nc = len(sens), len(d_out), len(cmds)
     try:
-        for n, f in fmus.items():
-            f.setupExperiment(startTime=0.0)
-            f.set_values(changed_params(comps[n], scn.parameters[n]))
-            f.enterInitializationMode()
-        # same initialisation order as the master: each FMU starts from its sources' initial outputs
-        plant.exitInitializationMode()
-        y0 = plant.getReal(vr_plant_out)
-        if drv:
-            drv.setReal(vr_drv_in, y0[ns:])
-            drv.exitInitializationMode()
-            p0 = drv.getReal(vr_drv_out)[0]
-        else:
-            p0 = ramp.p_master(0.0)
-        ctrl.setReal(vr_ctrl_in, y0[:ns] + [p0])
-        ctrl.exitInitializationMode()
-        p_master = [ramp.p_master(k * h) for k in range(steps)]  # only without a driver component
+        b = _bare_setup(scn, fmus, steps)
         t0 = time.perf_counter()
-        if not raw:
-            for k in range(steps):
-                t = k * h
-                y = plant.getReal(vr_plant_out)
-                if drv:
-                    drv.setReal(vr_drv_in, y[ns:])
-                    drv.doStep(t, h)
-                    dcmd = drv.getReal(vr_drv_out)
-                else:
-                    dcmd = [p_master[k]]
-                ctrl.setReal(vr_ctrl_in, y[:ns] + dcmd[:1])
-                ctrl.doStep(t, h)
-                u = ctrl.getReal(vr_ctrl_out)
-                plant.setReal(vr_plant_in, u + dcmd)
-                plant.doStep(t, h)
-        else:
-            # preallocated buffers and value-reference arrays; the calls bound to locals
-            D, U = ctypes.c_double, ctypes.c_uint
-            plant_out = (D * len(vr_plant_out))()  # sensors, then the driver's view of the car
-            ctrl_in = (D * len(vr_ctrl_in))()      # sensors, then p_master
-            plant_in = (D * len(vr_plant_in))()    # valve commands, then the driver's commands
-            vr_plant_out_c, vr_ctrl_in_c, vr_ctrl_out_c, vr_plant_in_c = (
-                (U * len(x))(*x) for x in (vr_plant_out, vr_ctrl_in, vr_ctrl_out, vr_plant_in))
-            plant_get, plant_set, plant_step = plant.fmi2GetReal, plant.fmi2SetReal, plant.fmi2DoStep
-            ctrl_set, ctrl_step, ctrl_get = ctrl.fmi2SetReal, ctrl.fmi2DoStep, ctrl.fmi2GetReal
-            plant_c, ctrl_c = plant.component, ctrl.component
-            n_plant_out, n_ctrl_in, n_plant_in = len(vr_plant_out), len(vr_ctrl_in), len(vr_plant_in)
-            sz = ctypes.sizeof(D)
-            addr_plant_out, addr_ctrl_in = ctypes.addressof(plant_out), ctypes.addressof(ctrl_in)
-            memmove = ctypes.memmove
-            if drv:
-                drv_in = (D * len(vr_drv_in))()
-                vr_drv_in_c, vr_drv_out_c = ((U * len(x))(*x) for x in (vr_drv_in, vr_drv_out))
-                drv_set, drv_step, drv_get, drv_c = drv.fmi2SetReal, drv.fmi2DoStep, drv.fmi2GetReal, drv.component
-                addr_drv_in = ctypes.addressof(drv_in)
-                # the driver writes its commands straight behind the valve commands in the plant's inputs
-                drv_cmds = ctypes.cast(ctypes.addressof(plant_in) + nc * sz, ctypes.POINTER(D))
-                for k in range(steps):
-                    t = k * h
-                    plant_get(plant_c, vr_plant_out_c, n_plant_out, plant_out)
-                    memmove(addr_drv_in, addr_plant_out + ns * sz, len(d_in) * sz)
-                    drv_set(drv_c, vr_drv_in_c, len(d_in), drv_in)
-                    drv_step(drv_c, t, h, 1)
-                    drv_get(drv_c, vr_drv_out_c, nd, drv_cmds)
-                    memmove(addr_ctrl_in, addr_plant_out, ns * sz)
-                    ctrl_in[ns] = plant_in[nc]  # p_master
-                    ctrl_set(ctrl_c, vr_ctrl_in_c, n_ctrl_in, ctrl_in)
-                    ctrl_step(ctrl_c, t, h, 1)
-                    ctrl_get(ctrl_c, vr_ctrl_out_c, nc, plant_in)
-                    plant_set(plant_c, vr_plant_in_c, n_plant_in, plant_in)
-                    plant_step(plant_c, t, h, 1)
-            else:
-                for k in range(steps):
-                    t = k * h
-                    plant_get(plant_c, vr_plant_out_c, n_plant_out, plant_out)
-                    memmove(addr_ctrl_in, addr_plant_out, ns * sz)
-                    ctrl_in[ns] = p_master[k]
-                    ctrl_set(ctrl_c, vr_ctrl_in_c, n_ctrl_in, ctrl_in)
-                    ctrl_step(ctrl_c, t, h, 1)
-                    ctrl_get(ctrl_c, vr_ctrl_out_c, nc, plant_in)
-                    plant_in[nc] = p_master[k]
-                    plant_set(plant_c, vr_plant_in_c, n_plant_in, plant_in)
-                    plant_step(plant_c, t, h, 1)
+        (_steps_ctypes if raw else _steps_fmpy)(b, steps, scn.step)
         wall = time.perf_counter() - t0
         for f in fmus.values():
             f.terminate()
