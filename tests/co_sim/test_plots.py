@@ -14,8 +14,8 @@ import pytest
 
 from co_sim import plots
 from co_sim.kpi import Track
+from co_sim.signals import WHEELS
 
-WHEELS = ("fl", "fr", "rl", "rr")
 DRY_ASPHALT = (1.2801, 23.99, 0.52)  # Burckhardt (Kiencke & Nielsen): c1, c2, c3
 DPI = 110  # plots._save
 

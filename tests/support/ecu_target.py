@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
+from co_sim.signals import WHEELS  # noqa: E402
 from fmu_build import make_flags  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,7 +44,6 @@ FORBIDDEN = re.compile(r"^__aeabi_(d\w+|f2d|d2f)$")
 # the recorded cases: the default stop, a friction jump, a split (as in the README's ECU section)
 CASES = {"default": "scenarios/default.toml", "jump_high_low": "scenarios/jump_high_low.toml",
          "split_mu": "scenarios/split_mu.toml"}
-WHEELS = ("fl", "fr", "rl", "rr")
 INPUTS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS] + ["p_master", "yaw_rate", "a_y",
                                                                                   "steer"]
 NAME_LEN = 48   # ecu_replay.c's ECU_NAME_LEN
