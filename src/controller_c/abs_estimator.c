@@ -176,118 +176,138 @@ static void reseed_after_zeros(const AbsParams *p, AbsState *s, const AbsInputs 
     for (i = 0; i < ABS_NW; i++) s->w[i].omega_prev = in->omega[i];
 }
 
-void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
+/* The wheels' speed reference: braked, the fastest wheel is the least braked one. Unbraked, the
+ * rear wheels are driven (they spin under traction), and the mean of the two undriven fronts is
+ * the axle-centre speed even in a corner. */
+static abs_real wheel_reference(const AbsState *s, int braking)
+{
+    abs_real v_wheel = ABS_R(0.0);
+    int i;
+    if (!braking) return ABS_R(0.5) * (s->v_cg[ABS_FL] + s->v_cg[ABS_FR]);
+    /* The released reference wheel is measured on its own (anchor_measure):
+     * chasing it here while it spins up would blur that measurement. */
+    for (i = 0; i < ABS_NW; i++)
+        if (s->v_cg[i] > v_wheel && i != s->anc.wheel) v_wheel = s->v_cg[i];
+    return v_wheel;
+}
+
+/* A wheel in ABS whose controller has asked for (nearly) no pressure, caliper empty, for
+ * est_free_time is unbraked and spun up: it rolls at the car's speed. An estimate above it is
+ * too high (e.g. lifted by a wheel's overshoot on a friction jump) and, left alone, would keep
+ * the brakes released, since every wheel then looks slipping. `a`: the car's dv_x/dt. */
+static void free_wheel_correction(const AbsParams *p, AbsState *s, const AbsInputs *in, abs_real a)
+{
+    abs_real v_free = -ABS_R(1.0);
+    int i;
+    for (i = 0; i < ABS_NW; i++) {
+        const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
+        s->n_free[i] = empty ? s->n_free[i] + 1 : 0;
+        if (s->n_free[i] >= p->k.n_free && i != s->anc.wheel) {
+            const abs_real vf = s->v_cg[i] / (ABS_R(1.0) - free_slip(p, -a));
+            if (vf > v_free) v_free = vf;
+        }
+    }
+    if (v_free >= ABS_R(0.0) && v_free < s->v_hat) {
+        const abs_real c = p->k.a_cf[ABS_CF_UP] * (v_free - s->v_hat);
+        s->v_hat += c;
+        s->anc.dv_corr += c;
+    }
+}
+
+/* The complementary filter's correction gain for the wheel reference's error e. In ABS every
+ * wheel runs at target slip by design, so a low wheel reference says nothing about the car:
+ * only wheels reading high (recovering in a dump) may correct the integrated accelerometer. */
+static int correction_gain(const AbsState *s, abs_real e, int braking)
+{
+    int i, any_abs = 0;
+    if (!braking) return ABS_CF_BASE;
+    for (i = 0; i < ABS_NW; i++) any_abs |= s->w[i].active;
+    return e > ABS_R(0.0) ? ABS_CF_UP : (any_abs ? ABS_CF_DOWN_ABS : ABS_CF_DOWN);
+}
+
+/* The estimate's step: the accelerometer integrated plus the correction towards the wheel
+ * reference (discretised exactly, pole exp(-k Ts), so the measured cut-off equals est_fc even
+ * when est_fc Ts is not small), as a compensated (Kahan) sum: in float each 1 ms increment
+ * (1e-3 of v) loses up to half an ulp of v, and over a stop that adds up to mm/s; v_lo carries
+ * what the sum dropped. */
+static void integrate(const AbsParams *p, AbsState *s, abs_real a, abs_real e, int cf, int braking)
+{
+    const abs_real corr = p->k.a_cf[cf] * e;
+    const abs_real y = p->Ts * a + corr - s->v_lo;
+    const abs_real t = s->v_hat + y;
+    if (braking) s->anc.dv_corr += corr;
+    s->v_lo = (t - s->v_hat) - y;
+    s->v_hat = t;
+    if (s->v_hat < ABS_R(0.0)) s->v_hat = s->v_lo = ABS_R(0.0);
+}
+
+/* Lateral speed from the kinematics v_y' = a_y - r v_x, with a leak against sensor drift; it
+ * couples into dv_x/dt. */
+static void lateral_speed(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    if (p->est_vy_tau > ABS_R(0.0)) {
+        s->v_y = (s->v_y + p->Ts * (in->a_y - in->yaw_rate * s->v_hat)) * p->k.d_vy;
+        s->v_y = clampd(s->v_y, -s->v_hat, s->v_hat);
+    } else {
+        s->v_y = ABS_R(0.0);
+    }
+}
+
+/* Bias learning (PI observer) only while wheel speeds are trustworthy (not braking). */
+static void learn_bias(const AbsParams *p, AbsState *s, abs_real e)
+{
+    const abs_real wc = ABS_R(2.0) * ABS_PI * p->est_fc;
+    if (p->est_bias_tau <= ABS_R(0.0)) return;
+    s->b_hat -= p->Ts * (wc / p->est_bias_tau) * e;
+    if (s->t_learn < ABS_R(100.0) * p->est_bias_tau) {
+        s->t_learn += p->Ts;
+        s->learn_f *= p->k.d_learn; /* exp(-t_learn / est_bias_tau) */
+    }
+}
+
+/* Each wheel's acceleration, slip against the estimate at its hub, and slip-error rate. */
+static void wheel_slips(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
     const abs_real Ts = p->Ts, r = p->r_wheel;
-    const int braking = in->p_master > p->est_p_brake;
-    abs_real v_wheel = ABS_R(0.0); /* road speed of the wheel reference */
     int i;
+    for (i = 0; i < ABS_NW; i++) {
+        AbsWheelState *w = &s->w[i];
+        const abs_real vd = s->v_hub[i] > p->est_v_eps ? s->v_hub[i] : p->est_v_eps;
+        const abs_real a_raw = r * (in->omega[i] - w->omega_prev) / Ts;
+        abs_real e, de_raw;
+        w->a_w = lowpass(w->a_w, a_raw, p->est_wacc_tau, p->k.a_wacc);
+        w->omega_prev = in->omega[i];
+        w->slip = clampd((s->v_hub[i] - in->omega[i] * r) / vd, -ABS_R(1.0), ABS_R(1.0));
+        e = w->s_tgt - w->slip;
+        de_raw = (e - w->e_prev) / Ts;
+        w->de = lowpass(w->de, de_raw, p->est_srate_tau, p->k.a_srate);
+        w->e_prev = e;
+    }
+}
+
+void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in)
+{
+    const int braking = in->p_master > p->est_p_brake;
+    /* Plausibility: no tyre decelerates the car beyond mu_max g, and a braked car does not
+     * speed up. dv_x/dt = a_x + r v_y */
+    const abs_real a =
+        clampd(in->a_x - s->b_hat + in->yaw_rate * s->v_y, -p->est_a_max, braking ? ABS_R(0.0) : p->est_a_max);
+    abs_real v_wheel, e;
 
     reseed_after_zeros(p, s, in);
     refer_wheels(p, s, in, 1);
-    /* Braked, the fastest wheel is the least braked one. Unbraked, the rear
-     * wheels are driven (they spin under traction), and the mean of the two
-     * undriven fronts is the axle-centre speed even in a corner. */
-    if (braking) {
-        /* The released reference wheel is measured on its own (anchor_measure):
-         * chasing it here while it spins up would blur that measurement. */
-        for (i = 0; i < ABS_NW; i++) {
-            const abs_real vw = s->v_cg[i];
-            if (vw > v_wheel && i != s->anc.wheel) v_wheel = vw;
-        }
-    } else {
-        v_wheel = ABS_R(0.5) * (s->v_cg[ABS_FL] + s->v_cg[ABS_FR]);
-    }
-
-    {
-        /* Plausibility: no tyre decelerates the car beyond mu_max g, and a
-         * braked car does not speed up. */
-        const abs_real a = clampd(in->a_x - s->b_hat + in->yaw_rate * s->v_y, -p->est_a_max,
-                                  braking ? ABS_R(0.0) : p->est_a_max); /* dv_x/dt = a_x + r v_y */
-        const abs_real wc = ABS_R(2.0) * ABS_PI * p->est_fc;
-        abs_real e;
-        int cf = ABS_CF_BASE; /* the correction gain factor, in the coefficient table */
-        s->v_wref = clampd(v_wheel, s->v_wref + (a - p->est_a_tol_down) * Ts, s->v_wref + (a + p->est_a_tol_up) * Ts);
-        if (s->v_wref < ABS_R(0.0)) s->v_wref = ABS_R(0.0);
-        e = s->v_wref - s->v_hat;
-        if (braking) {
-            /* A wheel in ABS whose controller has asked for (nearly) no pressure,
-             * caliper empty, for est_free_time is unbraked and spun up: it rolls
-             * at the car's speed. An estimate above it is too high (e.g. lifted
-             * by a wheel's overshoot on a friction jump) and, left alone, would
-             * keep the brakes released, since every wheel then looks slipping. */
-            abs_real v_free = -ABS_R(1.0);
-            for (i = 0; i < ABS_NW; i++) {
-                const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
-                s->n_free[i] = empty ? s->n_free[i] + 1 : 0;
-                if (s->n_free[i] >= p->k.n_free && i != s->anc.wheel) {
-                    const abs_real vf = s->v_cg[i] / (ABS_R(1.0) - free_slip(p, -a));
-                    if (vf > v_free) v_free = vf;
-                }
-            }
-            if (v_free >= ABS_R(0.0) && v_free < s->v_hat) {
-                const abs_real c = p->k.a_cf[ABS_CF_UP] * (v_free - s->v_hat);
-                s->v_hat += c;
-                s->anc.dv_corr += c;
-                e = s->v_wref - s->v_hat;
-            }
-        }
-        if (braking) {
-            /* In ABS every wheel runs at target slip by design, so a low wheel
-             * reference says nothing about the car: only wheels reading high
-             * (recovering in a dump) may correct the integrated accelerometer. */
-            int any_abs = 0;
-            for (i = 0; i < ABS_NW; i++) any_abs |= s->w[i].active;
-            cf = e > ABS_R(0.0) ? ABS_CF_UP : (any_abs ? ABS_CF_DOWN_ABS : ABS_CF_DOWN);
-        }
-        /* Correction discretised exactly (pole exp(-k Ts)) so the measured
-         * cut-off equals est_fc even when est_fc Ts is not small. */
-        s->a_cg = a;
-        {
-            /* Compensated (Kahan) sum: in float each 1 ms increment (1e-3 of v) loses up to half an
-             * ulp of v, and over a stop that adds up to mm/s; v_lo carries what the sum dropped. */
-            const abs_real y = Ts * a + p->k.a_cf[cf] * e - s->v_lo;
-            if (braking) s->anc.dv_corr += p->k.a_cf[cf] * e;
-            const abs_real t = s->v_hat + y;
-            s->v_lo = (t - s->v_hat) - y;
-            s->v_hat = t;
-        }
-        if (s->v_hat < ABS_R(0.0)) s->v_hat = s->v_lo = ABS_R(0.0);
-        /* Lateral speed from the kinematics v_y' = a_y - r v_x, with a leak
-         * against sensor drift; it couples into dv_x/dt above. */
-        if (p->est_vy_tau > ABS_R(0.0)) {
-            s->v_y = (s->v_y + Ts * (in->a_y - in->yaw_rate * s->v_hat)) * p->k.d_vy;
-            s->v_y = clampd(s->v_y, -s->v_hat, s->v_hat);
-        } else {
-            s->v_y = ABS_R(0.0);
-        }
-        /* Bias learning (PI observer) only while wheel speeds are trustworthy. */
-        if (!braking && p->est_bias_tau > ABS_R(0.0)) {
-            s->b_hat -= Ts * (wc / p->est_bias_tau) * e;
-            if (s->t_learn < ABS_R(100.0) * p->est_bias_tau) {
-                s->t_learn += Ts;
-                s->learn_f *= p->k.d_learn; /* exp(-t_learn / est_bias_tau) */
-            }
-        }
-    }
+    v_wheel = wheel_reference(s, braking);
+    s->v_wref = clampd(v_wheel, s->v_wref + (a - p->est_a_tol_down) * p->Ts, s->v_wref + (a + p->est_a_tol_up) * p->Ts);
+    if (s->v_wref < ABS_R(0.0)) s->v_wref = ABS_R(0.0);
+    if (braking) free_wheel_correction(p, s, in, a);
+    e = s->v_wref - s->v_hat;
+    s->a_cg = a;
+    integrate(p, s, a, e, correction_gain(s, e, braking), braking);
+    lateral_speed(p, s, in);
+    if (!braking) learn_bias(p, s, e);
     anchor_measure(p, s, in, -clampd(in->a_x - s->b_hat, -p->est_a_max, ABS_R(0.0)));
-
     refer_wheels(p, s, in, 0);
-    {
-        for (i = 0; i < ABS_NW; i++) {
-            AbsWheelState *w = &s->w[i];
-            const abs_real vd = s->v_hub[i] > p->est_v_eps ? s->v_hub[i] : p->est_v_eps;
-            const abs_real a_raw = r * (in->omega[i] - w->omega_prev) / Ts;
-            abs_real e, de_raw;
-            w->a_w = lowpass(w->a_w, a_raw, p->est_wacc_tau, p->k.a_wacc);
-            w->omega_prev = in->omega[i];
-            w->slip = clampd((s->v_hub[i] - in->omega[i] * r) / vd, -ABS_R(1.0), ABS_R(1.0));
-            e = w->s_tgt - w->slip;
-            de_raw = (e - w->e_prev) / Ts;
-            w->de = lowpass(w->de, de_raw, p->est_srate_tau, p->k.a_srate);
-            w->e_prev = e;
-        }
-    }
+    wheel_slips(p, s, in);
 }
 
 /* Friction in use, for the slip target on low friction (tgt_mu_sched; the
