@@ -31,7 +31,7 @@ def table() -> list[surfaces.Surface]:
 @pytest.fixture(scope="module")
 def tire_lib(tmp_path_factory: pytest.TempPathFactory) -> ct.CDLL:
     so = tmp_path_factory.mktemp("surfaces") / "libtire.so"
-    src = [PLANT / f for f in ("tire.c", "tire_nn.c", "tire_files.c")]
+    src = sorted(PLANT.glob("tire*.c"))
     lib = ct.CDLL(str(compile_c(src, so, kind="shared")))
     lib.tire_burckhardt_coeffs.argtypes = [ct.c_int, *[ct.POINTER(ct.c_double)] * 3]
     lib.tire_surface_name.restype = ct.c_char_p

@@ -21,8 +21,8 @@ SEEDS = {"tir": sorted((PLANT / "resources").glob("*.tir")), "track": sorted((DR
 
 def build(workdir: Path) -> Path:
     exe = workdir / "file_fuzz"
-    return compile_c([ROOT / "tests" / "c" / "file_fuzz.c", PLANT / "tire.c", PLANT / "tire_nn.c",
-                      PLANT / "tire_files.c", DRIVER / "track.c"], exe, include=[PLANT, DRIVER], flags=SAN)
+    return compile_c([ROOT / "tests" / "c" / "file_fuzz.c", *sorted(PLANT.glob("tire*.c")), DRIVER / "track.c"], exe,
+                     include=[PLANT, DRIVER], flags=SAN)
 
 
 def run(kind: str, seed_file: Path, copies: int, seed: int, workdir: Path,

@@ -1,4 +1,4 @@
-"""ctypes binding of the plant's tyre models (src/plant_c/tire.c, tire_nn.c, tire_files.c) compiled alone,
+"""ctypes binding of the plant's tyre models (src/plant_c/tire*.c) compiled alone,
 for tests/c_units/test_tire.py and tests/co_sim/test_tire_data.py."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ RES = SRC / "resources"
 R25B = RES / "Hoosier_18x7.5-10_R25B.tir"
 LC0 = RES / "Hoosier_6.0-18.0-10_LC0.tir"
 TIRE_MF, TIRE_BURCKHARDT = 1, 2
-TIRE_SOURCES = [SRC / "tire.c", SRC / "tire_nn.c", SRC / "tire_files.c"]
+TIRE_SOURCES = sorted(SRC.glob("tire*.c"))  # the models, the NN, the fitted-file and .tir readers
 
 
 def _mf_field_names() -> list[str]:
@@ -82,7 +82,7 @@ class TireModel(ct.Structure):
 
 
 def tire_lib(so: Path) -> ct.CDLL:
-    """tire.c, tire_nn.c and tire_files.c alone as a shared library at `so`, with the project's flags."""
+    """src/plant_c/tire*.c alone as a shared library at `so`, with the project's flags."""
     L = ct.CDLL(str(compile_c(TIRE_SOURCES, so, kind="shared")))
     d, pd = ct.c_double, ct.POINTER(ct.c_double)
     L.tire_load_tir.argtypes = [ct.c_char_p, ct.POINTER(MfCoeffs), ct.c_char_p, ct.c_size_t]
