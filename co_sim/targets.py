@@ -6,7 +6,8 @@ sliding_mode); each ABS run is compared with the no-ABS run of the same scenario
     .venv/bin/python -m co_sim targets [SCENARIO ...] [--workers N] [--out DIR] [--md FILE]
 
 Scenarios: by default those of scenarios/stability/matrix.toml plus the Burckhardt friction jumps
-scenarios/jump_high_low.toml and jump_low_high.toml (the matrix's jumps use the mf tyre) and the FSG laps
+scenarios/jump_high_low.toml and jump_low_high.toml (the matrix's jumps use the mf tyre), the checkerboard
+scenarios/checkerboard.toml (5 m cells of dry asphalt and snow, left and right in opposite phase) and the FSG laps
 scenarios/lap_fsg.toml and lap_fsg_wet.toml. Each has a
 category (`CATEGORIES` by file stem, else from the file name's prefix, see `classify`); the
 scenario schema has no free key for it.
@@ -27,7 +28,8 @@ Checks per (scenario, algorithm), the ABS run against the no-ABS run:
   yaw_deviation_deg < 5 deg.
 * `turn` (steady turn): `combined` (combined_utilisation) >= 0.90.
 * `trail`, `pressure` (40/60 bar: the driver asks for less than the road gives, so no utilisation
-  target), `sensor_bias` (accelerometer bias, a robustness case): the common checks only.
+  target), `sensor_bias` (accelerometer bias, a robustness case), `mixed` (the checkerboard: friction
+  changing under every wheel every 5 m, both ways): the common checks only.
 
 A value that is missing or NaN fails its check. When the no-ABS run did not stop, its distance is a
 lower bound, so a `distance` pass still holds and a fail may be spurious (the `stopped` column of
@@ -52,13 +54,13 @@ from .scenario import ALGORITHMS as ALGORITHM_IDS
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MATRIX = ROOT / "scenarios" / "stability" / "matrix.toml"
-EXTRA_SCENARIOS = tuple(ROOT / "scenarios" / f for f in ("jump_high_low.toml", "jump_low_high.toml", "lap_fsg.toml",
-                                                          "lap_fsg_wet.toml"))
+EXTRA_SCENARIOS = tuple(ROOT / "scenarios" / f for f in ("jump_high_low.toml", "jump_low_high.toml", "checkerboard.toml",
+                                                          "lap_fsg.toml", "lap_fsg_wet.toml"))
 ALGORITHMS = tuple(ALGORITHM_IDS)  # every algorithm the scenario key abs.algorithm names
 SECTION_HEADING = "## Off the straight line (issue 10 targets)"
 
-UNIFORM, JUMP, SPLIT, TURN, TRAIL, PRESSURE, SENSOR_BIAS, LAP, OTHER = (
-    "uniform", "jump", "split", "turn", "trail", "pressure", "sensor_bias", "lap", "other")
+UNIFORM, JUMP, SPLIT, TURN, TRAIL, PRESSURE, SENSOR_BIAS, MIXED, LAP, OTHER = (
+    "uniform", "jump", "split", "turn", "trail", "pressure", "sensor_bias", "mixed", "lap", "other")
 
 CATEGORIES: dict[str, str] = {
     "dry_mf": UNIFORM, "dry_burckhardt": UNIFORM, "wet_mf": UNIFORM, "wet_burckhardt": UNIFORM,
@@ -71,6 +73,7 @@ CATEGORIES: dict[str, str] = {
     "trail_2deg": TRAIL, "trail_4deg_60kmh": TRAIL,
     "pressure_40bar": PRESSURE, "pressure_60bar": PRESSURE,
     "accel_bias_minus0p5": SENSOR_BIAS, "accel_bias_plus0p5": SENSOR_BIAS,
+    "checkerboard": MIXED,
     "lap_fsg": LAP, "lap_fsg_wet": LAP,
 }
 _PREFIXES = (("turn", TURN), ("trail", TRAIL), ("split", SPLIT), ("jump", JUMP), ("pressure", PRESSURE),

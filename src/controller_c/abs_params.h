@@ -251,7 +251,7 @@
     XR("pid_ki", pid_ki, 1.6e9, 0.0, 1e12, "Pa/s", "bar/s", "PID integral gain (Pa/s per unit slip error)")            \
     XR("pid_kd", pid_kd, 8e4, 0.0, 1e9, "Pa.s", NULL, "PID derivative gain (Pa per unit slip error rate)")             \
     /* --- 3: threshold build/hold/dump --- */                                                                         \
-    XR("thr_slip_offset", thr_slip_offset, 0.03, -0.1, 0.5, "1", NULL,                                                 \
+    XR("thr_slip_offset", thr_slip_offset, 0.06, -0.1, 0.5, "1", NULL,                                                 \
        "Dump when slip exceeds slip_target + thr_slip_offset")                                                         \
     XR("thr_dec", thr_dec, 20.0, 0.1, 1000.0, "m/s2", NULL, "Wheel deceleration threshold -a (hold, end of dump)")     \
     XR("thr_far", thr_far, 0.5, 0.0, 1.0, "1", NULL,                                                                   \

@@ -243,7 +243,7 @@ HOLD_DEC, DUMP, HOLD_REACC, BUILD_FAST, BUILD_SLOW = range(5)
 ])
 def test_threshold_phases_and_rates(phase, slip, a_w, a_car, p_int, want_phase, rate) -> None:
     """One tick of the threshold algorithm against its rules, computed here from the parameters."""
-    core = Core(algorithm=3)
+    core = Core(algorithm=3, thr_slip_offset=0.03)  # the cases sit around 0.12 + 0.03
     lib = core.lib
     lib.abs_slip_control.restype = ctypes.c_double
     lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 4

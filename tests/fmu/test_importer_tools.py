@@ -31,3 +31,17 @@ def test_compare_accepts_the_same_and_refuses_a_deviation() -> None:
     assert any("band" in p for p in far)
     short = compare(_signal(t[:500]), ref)
     assert any("ends at" in p for p in short)
+
+
+def test_compare_measures_a_constant_signal_against_its_size() -> None:
+    """A signal constant over the run (the Driver at full torque, 238.434 N.m) has no range: one ulp of
+    difference (2.8e-14) is rounding, a part in 1e9 (2.4e-7 N.m) is a deviation."""
+    t = np.linspace(0.0, 1.0, 101)
+
+    def const(v: float) -> np.ndarray:
+        return np.rec.fromarrays([t, np.full_like(t, v)], names=["time", "y"])
+
+    ref = const(238.43407155100002)
+    assert compare(const(np.nextafter(238.43407155100002, 0.0)), ref) == []
+    off = compare(const(238.43407155100002 * (1 + 1e-9)), ref)
+    assert off and "deviates" in off[0]

@@ -60,7 +60,9 @@ def compare(res: np.ndarray, ref: np.ndarray, rel: float | None = 1e-6) -> list[
         problems.append("leaves fmpy's band around the reference")
     for n in ref.dtype.names[1:] if rel is not None else ():
         y = np.interp(ref["time"], res["time"], res[n].astype(float))
-        span = max(float(np.ptp(ref[n])), 1e-12 * max(1.0, float(np.max(np.abs(ref[n])))), 1e-300)
+        # a signal constant over the run (a driver at full torque) has no range: measure it against a
+        # millionth of its size, so that rounding (1 ulp of 238 N.m is 2.8e-14) is no deviation
+        span = max(float(np.ptp(ref[n])), 1e-6 * max(1.0, float(np.max(np.abs(ref[n])))), 1e-300)
         dev = float(np.max(np.abs(y - ref[n]))) / span
         if dev > rel:
             problems.append(f"{n} deviates by {dev:.3g} of its range")
