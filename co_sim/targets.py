@@ -54,8 +54,8 @@ from .scenario import ALGORITHMS as ALGORITHM_IDS
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MATRIX = ROOT / "scenarios" / "stability" / "matrix.toml"
-EXTRA_SCENARIOS = tuple(ROOT / "scenarios" / f for f in ("jump_high_low.toml", "jump_low_high.toml", "checkerboard.toml",
-                                                          "lap_fsg.toml", "lap_fsg_wet.toml"))
+EXTRA_SCENARIOS = tuple(ROOT / "scenarios" / f for f in ("jump_high_low.toml", "jump_low_high.toml",
+                                                          "checkerboard.toml", "lap_fsg.toml", "lap_fsg_wet.toml"))
 ALGORITHMS = tuple(ALGORITHM_IDS)  # every algorithm the scenario key abs.algorithm names
 SECTION_HEADING = "## Off the straight line (issue 10 targets)"
 
