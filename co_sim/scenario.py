@@ -80,6 +80,7 @@ import difflib
 import math
 import os
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -94,6 +95,8 @@ from .signals import WHEELS
 from .system import System, SystemFileError, default_system_path, load_system, start_value
 
 Value = float | int | bool | str
+# set_param(key, component, variable, value): a section key's FMU parameter, range-checked
+SetParam = Callable[[str, str, str, Value], None]
 
 ALGORITHMS = {"fuzzy": 1, "pid": 2, "threshold": 3, "sliding_mode": 4}
 
@@ -586,7 +589,7 @@ def _start_values(system: System) -> dict[str, dict[str, Value]]:
     return params
 
 
-def _param_setter(c: _Checker, system: System, params: dict[str, dict[str, Value]]):
+def _param_setter(c: _Checker, system: System, params: dict[str, dict[str, Value]]) -> SetParam:
     """set_param(key, component, variable, value): a section key's FMU parameter, range-checked against the
     modelDescription and reported under the scenario key that set it."""
     def set_param(key: str, comp: str, var: str, value: Value) -> None:
@@ -629,7 +632,7 @@ def _parameter_layers(data: dict, path: Path, system: System, params: dict[str, 
 
 
 def _road_section(c: _Checker, path: Path, system: System, rd: dict, params: dict[str, dict[str, Value]],
-                  set_param) -> tuple[RoadMap, str | None, int]:
+                  set_param: SetParam) -> tuple[RoadMap, str | None, int]:
     """[road]: the tyre model, the friction map and its reference surface; the map's scales must stay within
     the plant's mu_* range."""
     if "tire_model" in rd:
@@ -703,7 +706,7 @@ def _output_section(c: _Checker, system: System, out: dict, step: float) -> Outp
 
 
 def _driver_section(c: _Checker, system: System, data: dict, params: dict[str, dict[str, Value]],
-                    explicit: set[tuple[str, str]], set_param, base: Path) -> Lap | None:
+                    explicit: set[tuple[str, str]], set_param: SetParam, base: Path) -> Lap | None:
     """[driver] and [stop] laps -> driver parameters; the Lap of a mode-2 scenario (else None)."""
     dr = data.get("driver", {})
     laps = data.get("stop", {}).get("laps")

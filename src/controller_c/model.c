@@ -257,11 +257,10 @@ static FmuStatus do_step(FmuInstance *inst, double t, double h)
 
 const FmuModel fmu_model = {
     .identifier = "AbsController",
-    .guid = NULL,
     .description = "ABS controller for a Formula Student car: complementary-filter speed and slip estimation, "
                    "per-wheel slip control (fuzzy PID-type TSK, PID, threshold rules or sliding mode) "
                    "cascaded with a PD caliper pressure loop",
-    .author = "fs-abs-fmi project",
+    .author = FMU_AUTHOR,
     .version = "1.0",
     .vars = vars,
     .nvars = sizeof vars / sizeof vars[0],
@@ -269,7 +268,6 @@ const FmuModel fmu_model = {
     .can_handle_variable_step = 1,
     .default_step = 0.001,
     .default_stop = 3.0,
-    .default_tolerance = 0.0,
     .source_files = source_files,
     .exit_init = exit_init,
     .do_step = do_step,

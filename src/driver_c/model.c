@@ -438,7 +438,7 @@ const FmuModel fmu_model = {
     .identifier = "Driver",
     .description = "Formula Student driver: path follower and friction-limited target-speed profile on a track, or a "
                    "straight-line brake test",
-    .author = "fs-abs-toolchain",
+    .author = FMU_AUTHOR,
     .version = "1.0",
     .vars = vars,
     .nvars = sizeof vars / sizeof *vars,

@@ -14,6 +14,8 @@
 #include <stddef.h>
 #include <stdarg.h>
 
+/* modelDescription.xml's author of every FMU of the project */
+#define FMU_AUTHOR "FS ABS toolchain"
 #define FMU_STRLEN 1024 /* capacity of every String variable, including NUL */
 
 typedef enum { FMU_REAL, FMU_INTEGER, FMU_BOOLEAN, FMU_STRING } FmuType;

@@ -477,7 +477,7 @@ const FmuModel fmu_model = {
     .identifier = "VehiclePlant",
     .description = "FS electric car: body, ride, wheels, Magic Formula / Burckhardt / neural-network tyres, ABS brake "
                    "hydraulics; CVODE inside",
-    .author = "FS ABS toolchain",
+    .author = FMU_AUTHOR,
     .version = "1.0",
     .vars = VARS,
     .nvars = sizeof VARS / sizeof VARS[0],

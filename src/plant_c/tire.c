@@ -1,11 +1,7 @@
 /* Tyre force models: MF 6.1 subset and Burckhardt (see tire.h for conventions). */
 #include "tire.h"
 
-#include <errno.h>
 #include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
 #ifndef M_PI
