@@ -252,7 +252,7 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
 abs_real abs_inner_step(const AbsParams *p, AbsInnerState *s, abs_real p_ref, abs_real p_meas, abs_real p_master)
 {
     const abs_real e = p_ref - p_meas;
-    abs_real u, d_raw;
+    abs_real u, v, d_raw;
     /* A reference at driver pressure means "no modulation": pass through. */
     if (p_ref >= p_master) {
         s->e_prev = e;
@@ -263,8 +263,13 @@ abs_real abs_inner_step(const AbsParams *p, AbsInnerState *s, abs_real p_ref, ab
     s->fresh = 0;
     s->e_prev = e;
     s->d_filt = p->pd_tau_d > ABS_R(0.0) ? s->d_filt + (d_raw - s->d_filt) * p->k.a_pd : d_raw;
-    u = p->pd_kp * (e + p->pd_td * s->d_filt);
-    if (abs_fabs(e) < p->pd_hold_band || !(u == u)) return ABS_R(0.0);
+    /* Dead zone on the PD signal, continuous at its edge: the valve holds inside, and outside the
+     * command grows from 0 rather than jumping to pd_kp pd_hold_band (1 % duty), so a reference a
+     * few Pa off (a float ECU against the double build) moves the command by pd_kp times that,
+     * not from hold to 1 %. A fast-closing error holds a little early (the derivative predicts). */
+    v = e + p->pd_td * s->d_filt;
+    if (!(abs_fabs(v) > p->pd_hold_band)) return ABS_R(0.0); /* NaN too */
+    u = p->pd_kp * (v > ABS_R(0.0) ? v - p->pd_hold_band : v + p->pd_hold_band);
     /* Skip the valve dead-band so small corrections still move fluid. */
     if (u > ABS_R(0.0))
         u = p->pd_deadband + (ABS_R(1.0) - p->pd_deadband) * (u < ABS_R(1.0) ? u : ABS_R(1.0));

@@ -218,9 +218,10 @@
        "Fraction of caliper pressure the reference starts below at ABS entry (fuzzy, PID)")                            \
     /* --- inner loop: PD on caliper pressure -> valve command --- */                                                  \
     XR("pd_kp", pd_kp, 5e-7, 0.0, 1e-3, "1/Pa", "1/bar", "Inner loop proportional gain (valve duty per Pa of error)")  \
-    XR("pd_td", pd_td, 0.004, 0.0, 1.0, "s", "ms", "Inner loop derivative time: u = pd_kp (e + pd_td de/dt)")          \
+    XR("pd_td", pd_td, 0.004, 0.0, 1.0, "s", "ms", "Inner loop derivative time: PD signal e + pd_td de/dt")            \
     XR("pd_tau_d", pd_tau_d, 0.002, 0.0, 1.0, "s", NULL, "Inner loop derivative low-pass time constant")               \
-    XR("pd_hold_band", pd_hold_band, 2e4, 0.0, 1e7, "Pa", "bar", "Pressure error below which the valve holds (0)")     \
+    XR("pd_hold_band", pd_hold_band, 2e4, 0.0, 1e7, "Pa", "bar",                                                       \
+       "Dead zone of the PD signal e + pd_td de/dt: the valve holds (0) inside, the command grows from 0 at its edge") \
     XR("pd_deadband", pd_deadband, 0.0, 0.0, 0.9, "1", NULL,                                                           \
        "Valve duty below which the valve does not move; commands outside the hold band skip it")                       \
     /* --- speed scheduling of the slip controllers (slip dynamics scale with 1/v) --- */                              \

@@ -5,7 +5,8 @@ first-order magnetic lag (inlet u > 0, outlet u < 0), the caliper fills towards 
 master pressure and dumps towards zero with a 7 ms time constant (0 -> 95 % in about
 20 ms), optionally with a valve dead-band. Stated bound: overshoot at most 2 % of the
 step or the hold band (0.2 bar), whichever is larger; settled (within 2 % of the step
-or the hold band) in 100 ms.
+or the hold band) in 100 ms. The hold band is a dead zone continuous at its edge, which the
+pressure approaches from outside: settled there means within 1 % of the band beyond it.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ def test_step_settles_without_overshoot(p0: float, p1: float) -> None:
     ps, us = step_response(core, p0 * BAR, p1 * BAR)
     d = (p1 - p0) * BAR
     overshoot = max(0.0, float(np.max((ps - p1 * BAR) * np.sign(d))))
-    tol = max(0.02 * abs(d), band)
+    tol = max(0.02 * abs(d), 1.01 * band)
     outside = np.flatnonzero(np.abs(ps - p1 * BAR) > tol)
     t_settle = (outside[-1] + 1) * core.get("Ts") if outside.size else 0.0
     print(
@@ -73,24 +74,42 @@ def test_step_settles_without_overshoot(p0: float, p1: float) -> None:
 
 
 def test_pd_law_by_hand() -> None:
-    """u = kp (e + td de/dt) with the derivative low-pass, hold inside the band, saturation."""
-    core = Core(pd_kp=4e-7, pd_td=0.003, pd_tau_d=0.002, pd_hold_band=0.3 * BAR)
+    """u = kp (v - band sign v) for the PD signal v = e + td de/dt (derivative low-pass) outside the
+    dead zone |v| <= band, hold inside it, saturation."""
+    band = 0.3 * BAR
+    core = Core(pd_kp=4e-7, pd_td=0.003, pd_tau_d=0.002, pd_hold_band=band)
     kp, td, tau, ts = 4e-7, 0.003, 0.002, core.get("Ts")
     a = 1.0 - np.exp(-ts / tau)
     st = InnerState(fresh=1)
     pm = 100 * BAR
-    # first tick after entry: no derivative sample
-    assert core.inner_step(st, 40 * BAR, 38 * BAR, pm) == pytest.approx(kp * 2 * BAR)
-    # second tick: e goes 2 bar -> 1 bar, d_raw = -1 bar / Ts, filtered once
-    d = a * (-1 * BAR / ts)
-    assert core.inner_step(st, 40 * BAR, 39 * BAR, pm) == pytest.approx(kp * (1 * BAR + td * d))
-    # inside the hold band: hold, whatever the derivative
-    assert core.inner_step(st, 40 * BAR, 39.8 * BAR, pm) == 0.0
-    # large errors saturate
+    # first tick after entry: no derivative sample, v = e = 2 bar
+    assert core.inner_step(st, 40 * BAR, 38 * BAR, pm) == pytest.approx(kp * (2 * BAR - band))
+    # second tick: e goes 2 bar -> 1.9 bar, d_raw = -0.1 bar / Ts, filtered once
+    d = a * (-0.1 * BAR / ts)
+    assert core.inner_step(st, 40 * BAR, 38.1 * BAR, pm) == pytest.approx(kp * (1.9 * BAR + td * d - band))
+    # third: 1.9 bar -> 1 bar closes so fast that v = 1 bar + td d is inside the band: hold ahead of it
+    d = d + a * (-0.9 * BAR / ts - d)
+    assert abs(1 * BAR + td * d) < band
+    assert core.inner_step(st, 40 * BAR, 39 * BAR, pm) == 0.0
+    # large errors saturate; dumping is the mirror image
     assert core.inner_step(st, 90 * BAR, 10 * BAR, pm) == 1.0
     assert core.inner_step(st, 5 * BAR, 95 * BAR, pm) == -1.0
     # a reference at driver pressure is pass-through
     assert core.inner_step(st, pm, 99.9 * BAR, pm) == 1.0
+
+
+def test_dead_zone_is_continuous_at_its_edge() -> None:
+    """Just outside the dead zone the command is kp times the excess, on either side: a reference a
+    few Pa different (the float ECU against the double build) moves it by kp times that, it does
+    not switch between hold and kp band (1 % duty at the defaults)."""
+    core = Core()
+    kp, band, pm = core.get("pd_kp"), core.get("pd_hold_band"), 100 * BAR
+    for sign in (1.0, -1.0):
+        for excess in (-10.0, 10.0, 100.0):
+            st = InnerState(fresh=1)   # no derivative sample: v = e
+            u = core.inner_step(st, 50 * BAR + sign * (band + excess), 50 * BAR, pm)
+            assert u == pytest.approx(sign * kp * max(excess, 0.0), abs=1e-15), (sign, excess, u)
+    assert kp * band == pytest.approx(0.01)   # the jump the old law made at the edge
 
 
 def test_valve_deadband_compensation() -> None:

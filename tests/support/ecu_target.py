@@ -48,17 +48,16 @@ INPUTS = [f"omega_{w}" for w in WHEELS] + ["a_x"] + [f"p_{w}" for w in WHEELS] +
                                                                                   "steer"]
 NAME_LEN = 48   # ecu_replay.c's ECU_NAME_LEN
 NOUT = 21       # u_valve[4] v_ref slip[4] p_ref[4] active[4] s_tgt[4]
-# the same valve command: the same mode (apply +, hold 0, dump -) and a PWM duty within 1e-3 (a 10-bit
-# PWM step); the bound holds over the three cases together, each case at least VALVE_SHARE_CASE
-VALVE_TOL = 1e-3
+# the same valve command: signed duties (apply +, hold 0, dump -) within one step of a 10-bit PWM, the
+# resolution the valve driver has; a command below one step is a hold there. Issue 17's 99.9 % holds
+# for each case. The inner loop's dead zone is continuous at its edge (abs_inner_step), so the float
+# rounding of the slip (about 1e-7), integrated open loop into p_ref differences of up to about 1 kPa,
+# moves a command by pd_kp times that (5e-4 at most), not from hold to a 1 % duty: the recordings of
+# this build agree in every sample, the largest difference half a step.
+VALVE_TOL = 1.0 / 1024.0
 SLIP_TOL = 1e-4
-# Issue 17 asks for 99.9 %; the recordings of this build reach 99.87 % (99.91 % on the runs before the
-# bias observer stopped learning the wheels' corrections as accelerometer bias): every difference is a
-# hold against a 1 % duty at the edge of the inner loop's 0.2 bar hold band, where the open-loop
-# replay's p_ref has drifted 1-3 mbar (float slip rounding, 1 ulp, integrated with no plant to correct
-# it). The test bounds what holds, with that margin; README (ECU port) gives the figures.
-VALVE_SHARE = 0.998
-VALVE_SHARE_CASE = 0.995
+VALVE_SHARE = 0.999
+VALVE_SHARE_CASE = 0.999
 # PEAK: the valve bounds hold on the fixed slip target. With the online peak search (the default) the
 # target is a state of its own, and its float rounding (1e-7) is integrated by the slip controller in an
 # open-loop replay with no plant to correct it: p_ref drifts by mbar and flips the inner loop's hold band
@@ -235,6 +234,7 @@ class Comparison:
     case: str
     ticks: int
     valve_identical: float    # share of (tick, wheel) samples with the same command (within VALVE_TOL)
+    valve_max: float          # largest duty difference
     valve_exact: float        # ... bit for bit
     slip_max: float           # largest slip difference
     v_ref_max: float          # largest speed estimate difference [m/s]
@@ -266,11 +266,11 @@ def replay(case: str, rec: Path, host: Path, arm: Path, out: Path) -> Comparison
     if yd.shape != yf.shape or len(yd) != len(np.load(rec / "inputs.npy")):
         raise EcuError(f"{case}: {len(yd)} double and {len(yf)} float ticks")
     du = np.abs(yd[:, 0:4] - yf[:, 0:4])
-    same = (np.sign(yd[:, 0:4]) == np.sign(yf[:, 0:4])) & (du <= VALVE_TOL)
+    same = du <= VALVE_TOL
     # row k of the recording: the inputs of the step whose outputs it holds
     cosim = np.load(rec / "cosim_u_valve.npy")
     yc = np.fromfile(wc / "outputs.bin", dtype=np.float64).reshape(-1, NOUT)
-    return Comparison(case, len(yd), float(np.mean(same)), float(np.mean(du == 0.0)),
+    return Comparison(case, len(yd), float(np.mean(same)), float(np.max(du)), float(np.mean(du == 0.0)),
                       float(np.max(np.abs(yd[:, 5:9] - yf[:, 5:9]))), float(np.max(np.abs(yd[:, 4] - yf[:, 4]))),
                       float(np.mean(yd[:, 13:17] == yf[:, 13:17])),
                       float(np.mean(yc[:, 0:4] == cosim)), int(m.group(1)),
@@ -328,8 +328,9 @@ def main(argv: list[str] | None = None) -> int:
             for case in CASES:
                 c = replay(case, record(case, out / "rec", peak), host, arm, out / "run")
                 print(f"    {case:14s} {c.ticks:5d} ticks: valve commands identical {c.valve_identical:.4%} "
-                      f"(bit for bit {c.valve_exact:.2%}), max |slip diff| {c.slip_max:.2e}, max |v_ref diff| "
-                      f"{c.v_ref_max:.2e} m/s, max |slip target diff| {c.tgt_max:.2e}, activity same "
+                      f"(bit for bit {c.valve_exact:.2%}, max |duty diff| {c.valve_max:.1e}), "
+                      f"max |slip diff| {c.slip_max:.2e}, max |v_ref diff| {c.v_ref_max:.2e} m/s, "
+                      f"max |slip target diff| {c.tgt_max:.2e}, activity same "
                       f"{c.active_same:.4%}, stack {c.stack_measured} B; double replay = co-simulation "
                       f"{c.cosim_match:.2%}")
                 bad += check(c)

@@ -68,8 +68,9 @@ def schedule_tolerances(k_ref: dict, shift: dict[str, float], h: float, v0: floa
     n = SHIFT_SAMPLES
     t, d = float(k_ref["stopping_time_s"]), float(k_ref["stopping_distance_m"])
     # the stopping time is a sample instant in both runs: a schedule shift of n samples moves it by up to
-    # n + 1 samples on the grid
-    tol = {"stopping_distance_m": n * v0 * h / d, "stopping_time_s": (n + 1) * h / t, "wheel_lock_time_s": n * h / 0.1,
+    # n + 1 samples on the grid (plus the rounding of the instants, which are float multiples of h)
+    tol = {"stopping_distance_m": n * v0 * h / d, "stopping_time_s": (n + 1) * h / t * (1 + 1e-9),
+           "wheel_lock_time_s": n * h / 0.1,
            "slip_rms_error": n * shift["slip_rms_error"]}
     for k in ("mean_decel_mps2", "adhesion_utilisation", "combined_utilisation"):
         tol[k] = n * h / t
