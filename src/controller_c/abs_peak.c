@@ -93,7 +93,9 @@ void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip
         k->n_on >= p->k.n_pk_valid && k->vss > p->pk_ds_min * p->pk_ds_min && k->mf > ABS_R(0.0) && k->ms > p->tgt_min;
     if (!k->valid) return;
     k->elast = k->vsf / k->vss * k->ms / k->mf;
-    k->s_pk *= ABS_R(1.0) + p->pk_rate * p->Ts * clampr(k->elast - p->pk_e_ref, ABS_R(-1.0), ABS_R(1.0));
+    /* the relative step added, not 1 + step multiplied: in float 1 + 1e-4 keeps only 3 digits of the
+     * step, and its rounding (up to 6e-8 of s_pk a tick, the same sign tick after tick) adds up */
+    k->s_pk += k->s_pk * (p->pk_rate * p->Ts * clampr(k->elast - p->pk_e_ref, ABS_R(-1.0), ABS_R(1.0)));
     k->s_pk = clampr(k->s_pk, p->tgt_min, p->pk_max);
 }
 
