@@ -175,7 +175,7 @@ AbsParamErrorCode abs_params_validate(const AbsParams *p, AbsParamError *err)
         return fail(err, ABS_PERR_ACT_P_ORDER, row_of(p, &p->act_p_off), row_of(p, &p->act_p_on));
     if (p->thr_acc > p->thr_acc_high)
         return fail(err, ABS_PERR_THR_ACC_ORDER, row_of(p, &p->thr_acc), row_of(p, &p->thr_acc_high));
-    if (p->slip_target + p->thr_slip_offset <= ABS_R(0.0))
+    if (p->slip_target * (ABS_R(1.0) + p->thr_slip_rel) + p->thr_slip_offset <= ABS_R(0.0))
         return fail(err, ABS_PERR_THR_DUMP_SLIP, row_of(p, &p->thr_slip_offset), row_of(p, &p->slip_target));
     if (p->est_bias_floor > p->est_bias_unc)
         return fail(err, ABS_PERR_BIAS_FLOOR, row_of(p, &p->est_bias_floor), row_of(p, &p->est_bias_unc));

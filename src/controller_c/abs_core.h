@@ -48,7 +48,7 @@ enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, T
     R tsk_r[ABS_NT][ABS_NT], tsk_p[ABS_NT][ABS_NT], tsk_q[ABS_NT][ABS_NT]; /* [e term][de term] */                     \
     R pid_kp, pid_ki, pid_kd;                                                                                          \
     R thr_slip_offset, thr_dec, thr_dec_margin, thr_far, thr_acc, thr_acc_high, thr_rate_fast, thr_rate_slow,          \
-        thr_rate_dump;                                                                                                 \
+        thr_rate_dump, thr_slip_rel, thr_dump_floor;                                                                   \
     R smc_k, smc_phi, smc_lambda, smc_J, smc_kb_front, smc_kb_rear;
 
 /* Gain factors of the complementary filter's correction: 1, est_up_gain, est_down_gain, est_down_gain_abs */
@@ -130,8 +130,9 @@ typedef struct {
     abs_real p_int;   /* integrator / pressure memory of the slip controller [Pa] */
     abs_real p_lo;    /* what the compensated sum of p_int's increments has not added yet [Pa] */
     abs_real smc_int; /* integral of slip error (sliding surface) [s] */
-    abs_real p_filt;  /* caliper pressure filtered like the slip rate (sliding mode) [Pa] */
+    abs_real p_filt;  /* caliper pressure filtered like the slip rate (sliding mode), like a_w (threshold) [Pa] */
     abs_real p_ref;
+    abs_real p_flr; /* threshold: where the current dump stops (thr_dump_floor) [Pa] */
     AbsInnerState inner;
     AbsPeakWheel pk; /* online peak search (tgt_peak) */
 } AbsWheelState;

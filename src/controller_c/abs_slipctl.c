@@ -31,6 +31,12 @@ static abs_real speed_scale(const AbsParams *p, abs_real v)
     return clampd(v / p->sched_v, p->sched_min, ABS_R(1.0));
 }
 
+/* Dump threshold: relative to the target, as the peak slip spans 0.04 (snow) to 0.2 */
+static abs_real thr_s_dump(const AbsParams *p, const AbsWheelState *w)
+{
+    return w->s_tgt * (ABS_R(1.0) + p->thr_slip_rel) + p->thr_slip_offset;
+}
+
 void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
 {
     w->smc_int = ABS_R(0.0);
@@ -38,9 +44,11 @@ void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
     w->p_filt = p_meas;
     w->n_full = 0;
     if (p->algorithm == ABS_ALG_THRESHOLD) {
-        /* Entry means the wheel is already running into lock or about to. */
+        /* Entry means the wheel is already running into lock or about to: the first dump
+         * has no floor (no balance pressure measured yet) */
         w->p_int = p_meas;
-        w->phase = w->slip > w->s_tgt + p->thr_slip_offset ? THR_DUMP : THR_HOLD_DEC;
+        w->p_flr = ABS_R(0.0);
+        w->phase = w->slip > thr_s_dump(p, w) ? THR_DUMP : THR_HOLD_DEC;
     } else {
         w->p_int = p_meas * (ABS_R(1.0) - p->act_p_drop);
         w->phase = -1;
@@ -67,29 +75,47 @@ static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real 
 
 #define THR_DEEP_DUMP ABS_R(4.0) /* dump-rate factor beyond twice the dump threshold */
 
-static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, abs_real p_master)
+static abs_real threshold(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car, abs_real p_meas,
+                          abs_real p_master)
 {
-    const abs_real s_dump = w->s_tgt + p->thr_slip_offset;
+    const abs_real s_dump = thr_s_dump(p, w);
     const abs_real a = w->a_w;
+    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
     /* -a must lie beyond the car's own deceleration: on a high-grip road (an FS car stops at
      * about 2 g) a wheel rolling with the car would otherwise read as running into lock, and
      * its pressure would be held where it is instead of built up */
     const abs_real dec = p->thr_dec > p->thr_dec_margin - a_car ? p->thr_dec : p->thr_dec_margin - a_car;
     const int far = w->slip < p->thr_far * w->s_tgt;
+    abs_real p_bal;
+    /* Pressure memory from the wheel's spin balance J a_w / r = r Fx - kb p: the caliper pressure
+     * that would keep the slip where it is (the wheel decelerating with the car) is
+     * p + J (a_w - a_car) / (r kb), with p lagged like a_w. At a dump onset the wheel has just
+     * passed the peak, so this is about the pressure the peak force carries: unlike the lock
+     * pressure it does not include the overshoot the wheel's lag lets the build run into */
+    w->p_filt += p->k.a_wacc * (p_meas - w->p_filt);
+    p_bal = w->p_filt + p->smc_J * (a - a_car) / (p->r_wheel * kb);
     switch (w->phase) {
-    case THR_DUMP:
-        /* a wheel already twice past the dump threshold (a friction drop) is heading for lock:
-         * dump several times faster, as an outlet valve held open would */
-        p_int_add(w, -(w->slip > ABS_R(2.0) * s_dump ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts,
-                  p_master);
+    case THR_DUMP: {
+        const int deep = w->slip > ABS_R(2.0) * s_dump;
+        abs_real dp = -(deep ? THR_DEEP_DUMP : ABS_R(1.0)) * p->thr_rate_dump * p->Ts;
+        /* the dump stops at its floor (the wheel's lag would otherwise carry it on to a
+         * fraction of what the road carries); a wheel twice past the dump threshold (a friction
+         * drop) is heading for lock: dump several times faster, below the floor, as an outlet
+         * valve held open would */
+        if (!deep && w->p_int + dp < w->p_flr) dp = w->p_flr < w->p_int ? w->p_flr - w->p_int : ABS_R(0.0);
+        p_int_add(w, dp, p_master);
         /* Stop dumping once the wheel recovers: no longer decelerating hard and
          * back under the slip threshold, or clearly re-accelerating. */
         if ((a > -dec && w->slip < s_dump) || a > p->thr_acc) w->phase = THR_HOLD_REACC;
         break;
+    }
     case THR_HOLD_REACC:
         if (a > p->thr_acc_high)
             w->phase = THR_BUILD_FAST;
         else if (w->slip > s_dump && a < p->thr_acc)
+            /* past the threshold again before it re-accelerated: dump on, to the same floor (the
+             * wheel's lag let the slip overshoot; holding where it is instead lets a noisy wheel
+             * signal, whose re-acceleration never reads clearly, sit at deep slip) */
             w->phase = THR_DUMP;
         else if (a < p->thr_acc && w->slip < s_dump)
             w->phase = THR_BUILD_SLOW;
@@ -99,19 +125,20 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, abs_real a_car, 
         if (a < p->thr_acc_high) w->phase = THR_HOLD_REACC;
         break;
     case THR_BUILD_SLOW:
-        /* far below the target (after a deep dump, or a target the stability logic raised) the
-         * wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
-         * decelerating that hard is running into lock on a low-friction road whatever its slip) */
-        p_int_add(w, (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts, p_master);
-        if (w->slip > s_dump)
-            w->phase = THR_DUMP;
-        else if (a < (far ? -ABS_R(2.0) * dec : -dec))
-            w->phase = THR_HOLD_DEC;
-        break;
     default: /* THR_HOLD_DEC */
-        if (w->slip > s_dump)
+        if (w->phase == THR_BUILD_SLOW)
+            /* far below the target (after a deep dump, or a target the stability logic raised)
+             * the wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
+             * decelerating that hard is running into lock on a low-friction road whatever its
+             * slip) */
+            p_int_add(w, (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts, p_master);
+        if (w->slip > s_dump) {
+            /* a new cycle: the floor is thr_dump_floor x the balance pressure now */
             w->phase = THR_DUMP;
-        else if (a > (far ? -ABS_R(2.0) * dec : -dec))
+            w->p_flr = p->thr_dump_floor * clampd(p_bal, ABS_R(0.0), w->p_int);
+        } else if (w->phase == THR_BUILD_SLOW && a < (far ? -ABS_R(2.0) * dec : -dec))
+            w->phase = THR_HOLD_DEC;
+        else if (w->phase == THR_HOLD_DEC && a > (far ? -ABS_R(2.0) * dec : -dec))
             w->phase = THR_BUILD_SLOW;
         break;
     }
@@ -148,7 +175,7 @@ abs_real abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, abs_r
     abs_real pr;
     switch (p->algorithm) {
     case ABS_ALG_PID: pr = pid(p, w, sc, p_master); break;
-    case ABS_ALG_THRESHOLD: pr = threshold(p, w, a_car, p_master); break;
+    case ABS_ALG_THRESHOLD: pr = threshold(p, w, wheel, a_car, p_meas, p_master); break;
     case ABS_ALG_SMC: pr = smc(p, w, wheel, v, p_meas); break;
     default: pr = fuzzy_pid(p, w, sc, p_master); break;
     }

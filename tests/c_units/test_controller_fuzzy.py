@@ -8,6 +8,7 @@ average; incremental + direct output stage), independently of the C code.
 from __future__ import annotations
 
 import ctypes
+import math
 
 import numpy as np
 import pytest
@@ -36,6 +37,7 @@ class WheelState(ctypes.Structure):
         ("smc_int", ctypes.c_double),
         ("p_filt", ctypes.c_double),
         ("p_ref", ctypes.c_double),
+        ("p_flr", ctypes.c_double),
         ("inner", InnerState),
         ("pk", PeakWheel),
     ]
@@ -243,7 +245,7 @@ HOLD_DEC, DUMP, HOLD_REACC, BUILD_FAST, BUILD_SLOW = range(5)
 ])
 def test_threshold_phases_and_rates(phase, slip, a_w, a_car, p_int, want_phase, rate) -> None:
     """One tick of the threshold algorithm against its rules, computed here from the parameters."""
-    core = Core(algorithm=3, thr_slip_offset=0.03)  # the cases sit around 0.12 + 0.03
+    core = Core(algorithm=3, thr_slip_offset=0.03, thr_slip_rel=0.0)  # the cases sit around 0.12 + 0.03
     lib = core.lib
     lib.abs_slip_control.restype = ctypes.c_double
     lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 4
@@ -257,3 +259,50 @@ def test_threshold_phases_and_rates(phase, slip, a_w, a_car, p_int, want_phase, 
     assert w.phase == want_phase
     assert w.p_int == pytest.approx(p_int + step, rel=1e-12)
     assert got == pytest.approx(p_int + step, rel=1e-12)
+
+
+def threshold_tick(core: Core, w: WheelState, a_car: float, p_meas: float, p_master: float = 100e5) -> float:
+    lib = core.lib
+    lib.abs_slip_control.restype = ctypes.c_double
+    lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 4
+    return lib.abs_slip_control(core.params, ctypes.byref(w), 0, 20.0, a_car, p_meas, p_master)
+
+
+def test_threshold_dump_floor_from_the_balance_pressure() -> None:
+    """A dump onset sets the floor thr_dump_floor x p_bal, p_bal = p_filt + J (a_w - a_car) / (r kb) with
+    p_filt the caliper pressure through the a_w filter; the dump stops there, and goes below it only
+    past twice the dump threshold. Hand calculation with the default parameters."""
+    core = Core(algorithm=3)
+    ts, tau = core.get("Ts"), core.get("est_wacc_tau")
+    J, r, kb = core.get("smc_J"), core.get("r_wheel"), core.get("smc_kb_front")
+    floor, rate = core.get("thr_dump_floor"), core.get("thr_rate_dump")
+    target = 0.05  # a snow-like peak: dump threshold 0.05 (1 + 0.3) + 0.01 = 0.075
+    s_dump = target * (1 + core.get("thr_slip_rel")) + core.get("thr_slip_offset")
+    assert s_dump == pytest.approx(0.075)
+    # onset: building slowly at 20 bar, slip just past the threshold, the wheel at -30 m/s2, the car at -2.5
+    p_int, p_filt, p_meas, a_w, a_car = 20e5, 18e5, 19e5, -30.0, -2.5
+    w = WheelState(slip=0.08, a_w=a_w, s_tgt=target, p_int=p_int, p_filt=p_filt, active=1, phase=BUILD_SLOW)
+    threshold_tick(core, w, a_car, p_meas)
+    pf = p_filt + (1 - math.exp(-ts / tau)) * (p_meas - p_filt)
+    p_bal = pf + J * (a_w - a_car) / (r * kb)  # 18.2 bar - 6.8 bar
+    assert 10e5 < p_bal < 12e5
+    assert w.phase == DUMP
+    assert w.p_flr == pytest.approx(floor * p_bal, rel=1e-9)
+    assert w.p_int == pytest.approx(p_int + core.get("thr_rate_slow") * ts, rel=1e-12)  # this tick still built
+    # dumping at thr_rate_dump until the floor, then holding there while the wheel has not recovered
+    w.p_int = w.p_flr + 0.5 * rate * ts
+    threshold_tick(core, w, a_car, p_meas)
+    assert w.p_int == pytest.approx(w.p_flr, rel=1e-12) and w.phase == DUMP
+    threshold_tick(core, w, a_car, p_meas)
+    assert w.p_int == pytest.approx(w.p_flr, rel=1e-12)
+    # twice past the threshold (a friction drop): the deep dump goes through the floor
+    w.slip = 0.16
+    threshold_tick(core, w, a_car, p_meas)
+    assert w.p_int == pytest.approx(w.p_flr - 4.0 * rate * ts, rel=1e-9)
+    # past the threshold again from the hold after a dump, before re-accelerating: the dump goes on to
+    # the same floor (holding there instead let a noisy wheel signal sit at deep slip)
+    w = WheelState(slip=0.08, a_w=-10.0, s_tgt=target, p_int=9e5, p_filt=9e5, p_flr=6e5, active=1, phase=HOLD_REACC)
+    threshold_tick(core, w, a_car, 9e5)
+    assert w.phase == DUMP and w.p_flr == 6e5 and w.p_int == pytest.approx(9e5, rel=1e-12)
+    threshold_tick(core, w, a_car, 9e5)
+    assert w.phase == DUMP and w.p_int == pytest.approx(9e5 - rate * ts, rel=1e-12)
