@@ -262,7 +262,7 @@
        "-a")                                                                                                           \
     XR("thr_dec_margin", thr_dec_margin, 5.0, 0.0, 1000.0, "m/s2", NULL,                                               \
        "-a is at least this much beyond the car's own deceleration (estimator's dv_x/dt)")                             \
-    XR("thr_acc", thr_acc, 5.0, 0.0, 30.0, "m/s2", NULL,                                                               \
+    XR("thr_acc", thr_acc, 5.0, 0.0, 20.0, "m/s2", NULL,                                                               \
        "Wheel re-acceleration threshold +a (end of hold, slow build)")                                                 \
     XR("thr_acc_high", thr_acc_high, 20.0, 5.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)")  \
     XR("thr_rate_fast", thr_rate_fast, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Fast pressure build rate")                    \
