@@ -334,19 +334,32 @@ static void sanitize(const AbsState *s, const AbsInputs *raw, AbsInputs *in)
  * the high-mu wheel's reference may exceed the low-mu wheel's by an amount
  * that only grows at gma_rate, so the yaw moment builds gradually (a driver
  * can counter-steer) instead of at once. The allowed difference follows the
- * actual one down at once, so on a checkerboard a flipped split starts over. */
-static void gma_limit(const AbsParams *p, AbsState *s)
+ * actual one down at once, so on a checkerboard a flipped split starts over.
+ * Heading cap (gma_k_psi > 0): with the steering held straight nobody
+ * counter-steers, and what the yaw moment has done is the heading it has turned
+ * the car by; once that heading towards the high side, predicted gma_t_psi ahead,
+ * exceeds gma_psi_lim the rate turns negative and the allowed difference shrinks,
+ * below gma_dp0 down to select-low. On a checkerboard the heading averages out. */
+static void gma_limit(const AbsParams *p, AbsState *s, const AbsInputs *in)
 {
     AbsWheelState *fl = &s->w[ABS_FL], *fr = &s->w[ABS_FR];
     AbsWheelState *lo, *hi;
-    abs_real allow;
+    abs_real allow, rate = p->gma_rate;
     if (!(fl->active && fr->active)) {
         s->gma_dp = p->gma_dp0;
         return;
     }
     lo = fl->p_ref <= fr->p_ref ? fl : fr;
     hi = lo == fl ? fr : fl;
-    allow = s->gma_dp + p->gma_rate * p->Ts;
+    if (p->gma_k_psi > ABS_R(0.0)) {
+        /* more pressure on the left yaws the car left (r > 0, ISO 8855) */
+        const abs_real side = hi == fl ? ABS_R(1.0) : -ABS_R(1.0);
+        const abs_real r_e = in->yaw_rate - s->v_hat * in->steer / p->wheelbase;
+        const abs_real psi_p = side * (s->psi_e + p->gma_t_psi * r_e);
+        rate -= p->gma_k_psi * clampd(psi_p - p->gma_psi_lim, ABS_R(0.0), p->gma_psi_lim);
+    }
+    allow = s->gma_dp + rate * p->Ts;
+    if (allow < ABS_R(0.0)) allow = ABS_R(0.0);
     if (hi->p_ref > lo->p_ref + allow) {
         hi->p_ref = lo->p_ref + allow;
         if (hi->p_int > hi->p_ref) { /* anti-windup */
@@ -354,7 +367,21 @@ static void gma_limit(const AbsParams *p, AbsState *s)
             hi->p_lo = ABS_R(0.0);
         }
     }
-    s->gma_dp = hi->p_ref - lo->p_ref > p->gma_dp0 ? hi->p_ref - lo->p_ref : p->gma_dp0;
+    /* at least gma_dp0, unless the heading cap has taken the allowance below it */
+    {
+        const abs_real floor = allow < p->gma_dp0 ? allow : p->gma_dp0;
+        s->gma_dp = hi->p_ref - lo->p_ref > floor ? hi->p_ref - lo->p_ref : floor;
+    }
+}
+
+/* Heading deviation since braking began (the yaw the steering did not ask for, neutral steer):
+ * GMA's heading cap and the rear slip-target reduction. Not integrated in a turn, where GMA is off. */
+static void heading_step(const AbsParams *p, AbsState *s, const AbsInputs *in, int braking, int turning)
+{
+    if (!braking || turning)
+        s->psi_e = ABS_R(0.0);
+    else
+        s->psi_e += (in->yaw_rate - s->v_hat * in->steer / p->wheelbase) * p->Ts;
 }
 
 int abs_anchor_released(const AbsParams *p, const AbsState *s, int i)
@@ -456,6 +483,18 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
     if (c != ABS_R(0.0)) s->stab_outer = c > ABS_R(0.0) ? ABS_FR : ABS_FL;
     s_rear = p->stab ? ABS_R(1.0) - p->stab_ay_rear * clampd(abs_fabs(in->a_y) / p->stab_ay_ref, ABS_R(0.0), ABS_R(1.0))
                      : ABS_R(1.0);
+    if (p->stab && braking && p->stab_psi_rear > ABS_R(0.0)) {
+        /* steering held straight and the car turns anyway (split friction): braked rear tyres lose their
+         * lateral force first and the car spins up; less rear slip gives the rear back its grip while the
+         * heading deviation grows beyond stab_psi0 (not once the yaw has stopped: the heading is a memory) */
+        const abs_real r_e = r - s->v_hat * in->steer / p->wheelbase;
+        const abs_real away = s->psi_e > ABS_R(0.0) ? r_e : -r_e; /* > 0: turning further away */
+        const abs_real f_psi =
+            ABS_R(1.0) - p->stab_psi_rear *
+                             clampd((abs_fabs(s->psi_e) - p->stab_psi0) / p->stab_psi_ref, ABS_R(0.0), ABS_R(1.0)) *
+                             clampd(away / p->stab_psi_r, ABS_R(0.0), ABS_R(1.0));
+        if (f_psi < s_rear) s_rear = f_psi;
+    }
     if (p->tgt_mu_sched && s->mu_hat >= ABS_R(0.0) && s->mu_hat < p->tgt_mu_ref) {
         const abs_real r_mu = s->mu_hat > ABS_R(0.01) * p->tgt_mu_ref ? s->mu_hat / p->tgt_mu_ref : ABS_R(0.01);
         s_base = clampd(p->slip_target * abs_exp(p->tgt_mu_exp * abs_log(r_mu)), p->tgt_min, p->slip_target);
@@ -654,6 +693,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     braking = in->p_master > p->est_p_brake;
 
     if (!s->seeded) seed(p, s, in);
+    heading_step(p, s, in, braking, turning);
     stability(p, s, in, braking);
     abs_estimator_step(p, s, in);
     peak_search(p, s, in, braking);
@@ -667,7 +707,7 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *raw, AbsOutputs 
     rear_select_low(p, s, turning);
     /* GMA is for split friction; in a turn the load difference is why the fronts differ */
     if (p->gma && !turning)
-        gma_limit(p, s);
+        gma_limit(p, s, in);
     else
         s->gma_dp = p->gma_dp0;
     monitor(p, s, in, released);

@@ -29,9 +29,10 @@ enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, T
 #define ABS_PARAMS_FIELDS(R)                                                                                           \
     int abs_enabled, algorithm, select_low_rear, gma, est_anchor, est_anchor_axle, stab, flt, tgt_mu_sched, tgt_peak;  \
     R pk_tau, pk_settle, pk_e_ref, pk_rate, pk_ds_min, pk_jump, pk_max, pk_dv, pk_dither, pk_dither_rear, pk_dither_T; \
-    R gma_dp0, gma_rate;                                                                                               \
+    R gma_dp0, gma_rate, gma_psi_lim, gma_k_psi, gma_t_psi;                                                            \
     R wheelbase, l_front, track_f, track_r, est_vy_tau, est_free_time;                                                 \
     R stab_ay_rear, stab_ay_ref, stab_beta0, stab_k_beta, stab_r0, stab_k_r, stab_slip_max, stab_tau, stab_ay_turn;    \
+    R stab_psi_rear, stab_psi0, stab_psi_ref, stab_psi_r;                                                              \
     R flt_time, flt_p, flt_slip, flt_rate;                                                                             \
     R tgt_mu_ref, tgt_mu_exp, tgt_mu_tau, tgt_min, mass, CdA, ClA, rho_air;                                            \
     R slip_target, Ts, r_wheel, v_min, v_min_margin;                                                                   \
@@ -164,6 +165,7 @@ typedef struct {
     int was_braking;
     AbsAnchor anc;
     abs_real gma_dp;        /* front pressure-reference difference allowed now [Pa] */
+    abs_real psi_e;         /* heading deviation since braking began: integral of r - v steer / L [rad] */
     abs_real t_learn;       /* time the bias observer has been learning (not braking) [s] */
     abs_real learn_f;       /* exp(-t_learn / est_bias_tau), kept by multiplication (no exp() in the tick) */
     int n_free[ABS_NW];     /* ticks each caliper has been empty (unbraked wheel) */

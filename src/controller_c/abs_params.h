@@ -48,6 +48,14 @@
        "Front pressure-reference difference always allowed (no yaw moment limitation below it)")                       \
     XR("gma_rate", gma_rate, 5e5, 0.0, 1e10, "Pa/s", "bar/s",                                                          \
        "Rate at which the allowed front pressure-reference difference may grow (yaw moment build-up)")                 \
+    XR("gma_psi_lim", gma_psi_lim, 0.045, 0.0, 1.0, "rad", "deg",                                                      \
+       "Heading deviation towards the front high-mu side (predicted gma_t_psi ahead) above which the allowed "         \
+       "difference shrinks")                                                                                           \
+    XR("gma_k_psi", gma_k_psi, 3e8, 0.0, 1e12, "Pa/s", "bar/s",                                                        \
+       "Heading cap of GMA: the allowed difference's rate falls by gma_k_psi per rad the predicted heading exceeds "   \
+       "gma_psi_lim (excess clamped at gma_psi_lim; the allowance may shrink below gma_dp0 to select-low), 0 = off")   \
+    XR("gma_t_psi", gma_t_psi, 0.05, 0.0, 5.0, "s", NULL,                                                              \
+       "Prediction time of the heading deviation in the GMA heading cap: psi + gma_t_psi (r - v steer / L)")           \
     /* --- car geometry (wheel speeds referred to the CG) --- */                                                       \
     XR("wheelbase", wheelbase, 1.57, 0.5, 5.0, "m", NULL, "Wheelbase")                                                 \
     XR("l_front", l_front, 0.832, 0.05, 4.9, "m", NULL, "CG to front axle (wheelbase x rear weight fraction)")         \
@@ -76,6 +84,16 @@
     XR("stab_ay_turn", stab_ay_turn, 4.0, 0.0, 100.0, "m/s2", NULL,                                                    \
        "Lateral acceleration above which the car counts as turning: GMA and rear select-low are off (the wheels of "   \
        "an axle differ by load, not by friction); each rear wheel runs at its own lowered target")                     \
+    XR("stab_psi_rear", stab_psi_rear, 0.9, 0.0, 1.0, "1", NULL,                                                       \
+       "Rear slip-target reduction while the heading deviates (not turning) and still grows: s*_rear x (1 - "          \
+       "stab_psi_rear min(1, (|psi| - stab_psi0) / stab_psi_ref) min(1, r_away / stab_psi_r))")                        \
+    XR("stab_psi0", stab_psi0, 0.02, 0.0, 1.0, "rad", "deg",                                                           \
+       "Heading deviation (integral of r - v steer / L while braking) tolerated before the rear slip target is "       \
+       "lowered")                                                                                                      \
+    XR("stab_psi_ref", stab_psi_ref, 0.02, 0.001, 1.0, "rad", "deg",                                                   \
+       "Heading deviation beyond stab_psi0 of the full rear slip-target reduction")                                    \
+    XR("stab_psi_r", stab_psi_r, 0.1, 0.001, 10.0, "rad/s", "deg/s",                                                   \
+       "Yaw rate away from straight (r - v steer / L in the heading deviation's direction) of the full reduction")     \
     XR("stab_tau", stab_tau, 0.1, 0.0, 10.0, "s", NULL,                                                                \
        "Decay time of the front slip-target increase once the car is stable again")                                    \
     /* --- slip target on low friction --- */                                                                          \
