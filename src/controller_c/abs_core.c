@@ -655,11 +655,15 @@ static void rear_select_low(const AbsParams *p, AbsState *s, int turning)
     } else if (s->w[ABS_RL].active && s->w[ABS_RR].active && !turning && s->anc.wheel < 0) {
         /* in a turn the inner rear wheel is nearly unloaded: each rear wheel then runs at its own,
          * lowered target */
-        const abs_real lo = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
+        const int low = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? ABS_RL : ABS_RR;
+        const abs_real lo = s->w[low].p_ref;
         s->w[ABS_RL].p_ref = s->w[ABS_RR].p_ref = lo;
-        /* anti-windup: the high-mu wheel's memory must not climb above what it gets */
+        /* anti-windup: the high-mu wheel's memory must not climb above what it gets. Not the
+         * low wheel's: it gets what it asks for, and clamping its memory to its reference folded
+         * a negative PD term into the memory each tick (an integral gain of fz_k_pd per tick,
+         * 25 fz_k_pi), which made the split stops hinge on perturbations of 1e-7 */
         for (i = ABS_RL; i <= ABS_RR; i++)
-            if (s->w[i].p_int > lo) {
+            if (i != low && s->w[i].p_int > lo) {
                 s->w[i].p_int = lo;
                 s->w[i].p_lo = ABS_R(0.0);
             }

@@ -11,6 +11,7 @@ act_decel 25 m/s^2 with act_slip_decel 0.06, v_min 2 m/s.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import pytest
@@ -167,3 +168,32 @@ def test_rear_select_low(select_low: int) -> None:
         assert out.u_valve[3] < 1.0
     else:
         assert out.p_ref[3] == 50 * BAR and out.u_valve[3] == 1.0
+
+
+def test_select_low_leaves_the_low_wheel_its_own_controller() -> None:
+    """Rear select-low gives both rear wheels the lower reference; the low wheel gets what its own
+    controller asks for, so its reference is the same tick by tick as with select-low off (its
+    memory is not clamped: clamping it to its reference folded every negative PD term into it)."""
+    def slips(t: float) -> tuple[float, ...]:
+        # the rear left runs into lock, is dumped and swings about the target; the rear right rolls
+        s_rl = 0.02 + 0.28 * min(1.0, t / 0.05) if t < 0.1 else 0.12 + 0.05 * math.sin(2 * math.pi * 8 * t)
+        return (0.0, 0.0, s_rl, 0.0)
+
+    refs = {}
+    for sl in (0, 1):
+        rig = Rig(20.0, select_low_rear=sl, algorithm=1)
+        rows = []
+        for k in range(400):
+            rig.run(lambda t, k=k: slips(k * rig.ts), 50 * BAR, rig.ts)
+            out = rig.core.out
+            rows.append((out.p_ref[2], out.p_ref[3], out.active[2], out.active[3]))
+        refs[sl] = rows
+    n_active = 0
+    for (p_rl0, p_rr0, a_rl0, _), (p_rl1, p_rr1, a_rl1, a_rr1) in zip(refs[0], refs[1]):
+        assert a_rl0 == a_rl1
+        assert p_rl1 == pytest.approx(p_rl0, rel=1e-12, abs=1e-6)
+        assert p_rr0 == 50 * BAR    # without select-low the rolling wheel keeps the driver's pressure
+        if a_rl1:
+            n_active += 1
+            assert a_rr1 and p_rr1 == p_rl1   # with it, the lower reference
+    assert n_active > 300
