@@ -184,12 +184,13 @@ def test_select_low_leaves_the_low_wheel_its_own_controller() -> None:
         rig = Rig(20.0, select_low_rear=sl, algorithm=1)
         rows = []
         for k in range(400):
-            rig.run(lambda t, k=k: slips(k * rig.ts), 50 * BAR, rig.ts)
+            s_k = slips(k * rig.ts)
+            rig.run(lambda t, s_k=s_k: s_k, 50 * BAR, rig.ts)
             out = rig.core.out
             rows.append((out.p_ref[2], out.p_ref[3], out.active[2], out.active[3]))
         refs[sl] = rows
     n_active = 0
-    for (p_rl0, p_rr0, a_rl0, _), (p_rl1, p_rr1, a_rl1, a_rr1) in zip(refs[0], refs[1]):
+    for (p_rl0, p_rr0, a_rl0, _), (p_rl1, p_rr1, a_rl1, a_rr1) in zip(refs[0], refs[1], strict=True):
         assert a_rl0 == a_rl1
         assert p_rl1 == pytest.approx(p_rl0, rel=1e-12, abs=1e-6)
         assert p_rr0 == 50 * BAR    # without select-low the rolling wheel keeps the driver's pressure
