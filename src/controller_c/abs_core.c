@@ -176,7 +176,7 @@ AbsParamErrorCode abs_params_validate(const AbsParams *p, AbsParamError *err)
         return fail(err, ABS_PERR_ACT_P_ORDER, row_of(p, &p->act_p_off), row_of(p, &p->act_p_on));
     if (p->thr_acc > p->thr_acc_high)
         return fail(err, ABS_PERR_THR_ACC_ORDER, row_of(p, &p->thr_acc), row_of(p, &p->thr_acc_high));
-    if (p->slip_target * (ABS_R(1.0) + p->thr_slip_rel) + p->thr_slip_offset <= ABS_R(0.0))
+    if (abs_thr_dump_slip(p, p->slip_target) <= ABS_R(0.0))
         return fail(err, ABS_PERR_THR_DUMP_SLIP, row_of(p, &p->thr_slip_offset), row_of(p, &p->slip_target));
     if (p->est_bias_floor > p->est_bias_unc)
         return fail(err, ABS_PERR_BIAS_FLOOR, row_of(p, &p->est_bias_floor), row_of(p, &p->est_bias_unc));
@@ -331,6 +331,12 @@ static void sanitize(const AbsState *s, const AbsInputs *raw, AbsInputs *in)
     }
 }
 
+/* Yaw rate the steering did not ask for (neutral steer: v steer / wheelbase) [rad/s] */
+static abs_real yaw_rate_error(const AbsParams *p, const AbsState *s, const AbsInputs *in)
+{
+    return in->yaw_rate - s->v_hat * in->steer / p->wheelbase;
+}
+
 /* Yaw-moment build-up limitation (GMA) on the front axle: on split friction
  * the high-mu wheel's reference may exceed the low-mu wheel's by an amount
  * that only grows at gma_rate, so the yaw moment builds gradually (a driver
@@ -355,7 +361,7 @@ static void gma_limit(const AbsParams *p, AbsState *s, const AbsInputs *in)
     if (p->gma_k_psi > ABS_R(0.0)) {
         /* more pressure on the left yaws the car left (r > 0, ISO 8855) */
         const abs_real side = hi == fl ? ABS_R(1.0) : -ABS_R(1.0);
-        const abs_real r_e = in->yaw_rate - s->v_hat * in->steer / p->wheelbase;
+        const abs_real r_e = yaw_rate_error(p, s, in);
         const abs_real psi_p = side * (s->psi_e + p->gma_t_psi * r_e);
         rate -= p->gma_k_psi * clampd(psi_p - p->gma_psi_lim, ABS_R(0.0), p->gma_psi_lim);
     }
@@ -382,7 +388,7 @@ static void heading_step(const AbsParams *p, AbsState *s, const AbsInputs *in, i
     if (!braking || turning)
         s->psi_e = ABS_R(0.0);
     else
-        s->psi_e += (in->yaw_rate - s->v_hat * in->steer / p->wheelbase) * p->Ts;
+        s->psi_e += yaw_rate_error(p, s, in) * p->Ts;
 }
 
 int abs_anchor_released(const AbsParams *p, const AbsState *s, int i)
@@ -490,7 +496,7 @@ static void stability(const AbsParams *p, AbsState *s, const AbsInputs *in, int 
          * heading deviation grows beyond stab_psi0 (not once the yaw has stopped: the heading is a memory).
          * Fast attack, decay with stab_psi_tau: following the yaw rate's every swing, the rear targets
          * halved and doubled within 15 ms and the end of a split stop hinged on perturbations of 1e-7 */
-        const abs_real r_e = r - s->v_hat * in->steer / p->wheelbase;
+        const abs_real r_e = yaw_rate_error(p, s, in);
         const abs_real away = s->psi_e > ABS_R(0.0) ? r_e : -r_e; /* > 0: turning further away */
         const abs_real red = p->stab_psi_rear *
                              clampd((abs_fabs(s->psi_e) - p->stab_psi0) / p->stab_psi_ref, ABS_R(0.0), ABS_R(1.0)) *

@@ -244,6 +244,8 @@ void abs_memberships(const abs_real c[ABS_NT], abs_real x, abs_real mu[ABS_NT]);
 abs_real abs_tsk(const AbsParams *p, abs_real E, abs_real dE);
 abs_real abs_inner_step(const AbsParams *p, AbsInnerState *s, abs_real p_ref, abs_real p_meas, abs_real p_master);
 void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas);
+/* The threshold algorithm's dump slip for slip target s_tgt: s_tgt (1 + thr_slip_rel) + thr_slip_offset */
+abs_real abs_thr_dump_slip(const AbsParams *p, abs_real s_tgt);
 /* Online peak search (abs_peak.c): reset at activation, update each tick in ABS, the target it asks for */
 void abs_peak_reset(const AbsParams *p, AbsPeakWheel *k, int keep_target);
 void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k);

@@ -38,8 +38,7 @@ int abs_check_params(const AbsParams *p, char *msg, size_t n)
         break;
     case ABS_PERR_THR_DUMP_SLIP:
         snprintf(msg, n, "%s = %g makes the dump slip %s (1 + thr_slip_rel) + %s = %g non-positive", r->name,
-                 val(p, e.row), name(e.other), r->name,
-                 (double)(p->slip_target * (ABS_R(1.0) + p->thr_slip_rel) + p->thr_slip_offset));
+                 val(p, e.row), name(e.other), r->name, (double)abs_thr_dump_slip(p, p->slip_target));
         break;
     default: snprintf(msg, n, "%s: parameter error %d", r->name, (int)e.code); break;
     }

@@ -32,9 +32,9 @@ static abs_real speed_scale(const AbsParams *p, abs_real v)
 }
 
 /* Dump threshold: relative to the target, as the peak slip spans 0.04 (snow) to 0.2 */
-static abs_real thr_s_dump(const AbsParams *p, const AbsWheelState *w)
+abs_real abs_thr_dump_slip(const AbsParams *p, abs_real s_tgt)
 {
-    return w->s_tgt * (ABS_R(1.0) + p->thr_slip_rel) + p->thr_slip_offset;
+    return s_tgt * (ABS_R(1.0) + p->thr_slip_rel) + p->thr_slip_offset;
 }
 
 void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
@@ -48,7 +48,7 @@ void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
          * has no floor (no balance pressure measured yet) */
         w->p_int = p_meas;
         w->p_flr = ABS_R(0.0);
-        w->phase = w->slip > thr_s_dump(p, w) ? THR_DUMP : THR_HOLD_DEC;
+        w->phase = w->slip > abs_thr_dump_slip(p, w->s_tgt) ? THR_DUMP : THR_HOLD_DEC;
     } else {
         w->p_int = p_meas * (ABS_R(1.0) - p->act_p_drop);
         w->phase = -1;
@@ -75,25 +75,30 @@ static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real 
 
 #define THR_DEEP_DUMP ABS_R(4.0) /* dump-rate factor beyond twice the dump threshold */
 
+/* A new dump cycle. Its floor is thr_dump_floor x the pressure memory from the wheel's spin balance
+ * J a_w / r = r Fx - kb p: the caliper pressure that would keep the slip where it is (the wheel
+ * decelerating with the car) is p + J (a_w - a_car) / (r kb), with p lagged like a_w. At a dump
+ * onset the wheel has just passed the peak, so this is about the pressure the peak force carries:
+ * unlike the lock pressure it does not include the overshoot the wheel's lag lets the build run into */
+static void thr_start_dump(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car)
+{
+    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real p_bal = w->p_filt + p->smc_J * (w->a_w - a_car) / (p->r_wheel * kb);
+    w->phase = THR_DUMP;
+    w->p_flr = p->thr_dump_floor * clampd(p_bal, ABS_R(0.0), w->p_int);
+}
+
 static abs_real threshold(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car, abs_real p_meas,
                           abs_real p_master)
 {
-    const abs_real s_dump = thr_s_dump(p, w);
+    const abs_real s_dump = abs_thr_dump_slip(p, w->s_tgt);
     const abs_real a = w->a_w;
-    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
     /* -a must lie beyond the car's own deceleration: on a high-grip road (an FS car stops at
      * about 2 g) a wheel rolling with the car would otherwise read as running into lock, and
      * its pressure would be held where it is instead of built up */
     const abs_real dec = p->thr_dec > p->thr_dec_margin - a_car ? p->thr_dec : p->thr_dec_margin - a_car;
     const int far = w->slip < p->thr_far * w->s_tgt;
-    abs_real p_bal;
-    /* Pressure memory from the wheel's spin balance J a_w / r = r Fx - kb p: the caliper pressure
-     * that would keep the slip where it is (the wheel decelerating with the car) is
-     * p + J (a_w - a_car) / (r kb), with p lagged like a_w. At a dump onset the wheel has just
-     * passed the peak, so this is about the pressure the peak force carries: unlike the lock
-     * pressure it does not include the overshoot the wheel's lag lets the build run into */
-    w->p_filt += p->k.a_wacc * (p_meas - w->p_filt);
-    p_bal = w->p_filt + p->smc_J * (a - a_car) / (p->r_wheel * kb);
+    w->p_filt += p->k.a_wacc * (p_meas - w->p_filt); /* the caliper pressure lagged like a_w */
     switch (w->phase) {
     case THR_DUMP: {
         const int deep = w->slip > ABS_R(2.0) * s_dump;
@@ -125,20 +130,19 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, int wheel, abs_r
         if (a < p->thr_acc_high) w->phase = THR_HOLD_REACC;
         break;
     case THR_BUILD_SLOW:
-    default: /* THR_HOLD_DEC */
-        if (w->phase == THR_BUILD_SLOW)
-            /* far below the target (after a deep dump, or a target the stability logic raised)
-             * the wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
-             * decelerating that hard is running into lock on a low-friction road whatever its
-             * slip) */
-            p_int_add(w, (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts, p_master);
-        if (w->slip > s_dump) {
-            /* a new cycle: the floor is thr_dump_floor x the balance pressure now */
-            w->phase = THR_DUMP;
-            w->p_flr = p->thr_dump_floor * clampd(p_bal, ABS_R(0.0), w->p_int);
-        } else if (w->phase == THR_BUILD_SLOW && a < (far ? -ABS_R(2.0) * dec : -dec))
+        /* far below the target (after a deep dump, or a target the stability logic raised) the
+         * wheel is nowhere near its peak: build fast, and hold only at twice -a (a wheel
+         * decelerating that hard is running into lock on a low-friction road whatever its slip) */
+        p_int_add(w, (far ? p->thr_rate_fast : p->thr_rate_slow) * p->Ts, p_master);
+        if (w->slip > s_dump)
+            thr_start_dump(p, w, wheel, a_car);
+        else if (a < (far ? -ABS_R(2.0) * dec : -dec))
             w->phase = THR_HOLD_DEC;
-        else if (w->phase == THR_HOLD_DEC && a > (far ? -ABS_R(2.0) * dec : -dec))
+        break;
+    default: /* THR_HOLD_DEC */
+        if (w->slip > s_dump)
+            thr_start_dump(p, w, wheel, a_car);
+        else if (a > (far ? -ABS_R(2.0) * dec : -dec))
             w->phase = THR_BUILD_SLOW;
         break;
     }
