@@ -86,6 +86,9 @@ void abs_derive_params(AbsParams *p)
     k->d_vy = p->est_vy_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->est_vy_tau) : ABS_R(0.0);
     k->d_learn = p->est_bias_tau > ABS_R(0.0) ? abs_exp(-p->Ts / p->est_bias_tau) : ABS_R(0.0);
     k->n_settle = ticks(p->est_anchor_settle, p->Ts);
+    /* the window spans n_settle ticks, n_settle + 1 samples at full rate */
+    k->anc_stride = (k->n_settle + ABS_ANCHOR_WIN) / ABS_ANCHOR_WIN;
+    k->anc_nwin = (k->n_settle + k->anc_stride) / k->anc_stride;
     k->n_tmax = ticks(p->est_anchor_tmax, p->Ts);
     k->n_period_min = ticks(p->est_anchor_period_min, p->Ts);
     k->n_free = ticks(p->est_free_time, p->Ts);
@@ -410,6 +413,7 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
         a->t_since = ABS_R(0.0);
         a->dv_corr = ABS_R(0.0);
         a->fails = 0;
+        a->n_ok = 0;
         /* the bias observer converges with est_bias_tau while cruising */
         a->sig_b = p->est_bias_tau > ABS_R(0.0) ? p->est_bias_unc * s->learn_f : p->est_bias_unc;
         if (a->sig_b < p->est_bias_floor) a->sig_b = p->est_bias_floor;
@@ -422,6 +426,11 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
     }
     a->n_try++;
     if (!p->est_anchor || !p->abs_enabled || !any_active || s->v_hat < p->est_anchor_vmin) return;
+    /* Once anchored in this stop, skip a release that would come with less than est_anchor_trem of
+     * the stop left (v / decel): it costs the rear axle's braking for about 0.1 s, and the drift it
+     * would correct has little time left to matter. Never the first: a biased accelerometer has
+     * drifted the estimate by then, and only a release shows it. */
+    if (a->n_ok > 0 && s->v_hat < -p->est_anchor_trem * s->a_cg) return;
     if (a->n_try < p->k.n_period_min || a->sig_b * a->t_since < p->est_anchor_dv * s->v_hat) return;
     for (k = 0; k < 2; k++) {
         const int w = k == 0 ? a->next : (a->next == ABS_RL ? ABS_RR : ABS_RL);
@@ -431,10 +440,9 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
             a->p_hold = s->w[ABS_RL].p_ref < s->w[ABS_RR].p_ref ? s->w[ABS_RL].p_ref : s->w[ABS_RR].p_ref;
             /* a wheel already unbraked cannot gain speed: no rise expected */
             a->gap0 = in->p[w] < p->est_anchor_p ? ABS_R(0.0) : s->v_hat - s->v_cg[w];
-            a->have = 0;
             a->emptied = 0;
             a->n_run = a->n = 0;
-            a->best = a->m_ref = ABS_R(0.0);
+            a->best = ABS_R(0.0);
             return;
         }
     }

@@ -15,6 +15,8 @@
 #include "abs_peak.h"
 
 #define ABS_NW 4 /* wheels */
+/* Samples the re-anchoring measurement window holds (a longer est_anchor_settle keeps every k-th tick) */
+#define ABS_ANCHOR_WIN 16
 #define ABS_NT 5 /* linguistic terms per fuzzy input: NB NS ZE PS PB */
 #define ABS_PI ABS_R(3.14159265358979323846)
 
@@ -38,8 +40,8 @@ enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, T
     R slip_target, Ts, r_wheel, v_min, v_min_margin;                                                                   \
     R est_fc, est_up_gain, est_down_gain, est_down_gain_abs, est_a_tol_down, est_a_tol_up, est_bias_tau;               \
     R est_a_max, est_anchor_dv, est_bias_unc, est_bias_floor, est_anchor_gain, est_anchor_period_min;                  \
-    R est_anchor_vmin, est_anchor_p, est_anchor_slip, est_anchor_cx, est_anchor_rise, est_anchor_eps,                  \
-        est_anchor_settle, est_anchor_tmax;                                                                            \
+    R est_anchor_vmin, est_anchor_trem, est_anchor_p, est_anchor_free, est_anchor_slip, est_anchor_cx,                 \
+        est_anchor_rise, est_anchor_eps, est_anchor_settle, est_anchor_tmax;                                           \
     R est_p_brake, est_v_eps, est_wacc_tau, est_srate_tau;                                                             \
     R act_p_on, act_p_off, act_slip, act_decel, act_slip_decel, act_exit_time, act_p_drop;                             \
     R pd_kp, pd_td, pd_tau_d, pd_hold_band, pd_deadband;                                                               \
@@ -69,6 +71,7 @@ typedef struct {
     abs_real d_learn;        /* bias uncertainty decay per learning tick: exp(-Ts / est_bias_tau) */
     /* Durations in whole ticks: timers count ticks, so that they expire at the same tick in the float
      * and the double build (a float sum of 15 x 0.001 is below 0.015) */
+    int anc_stride, anc_nwin; /* re-anchoring window: a sample every anc_stride ticks, anc_nwin of them */
     int n_settle, n_tmax, n_period_min, n_free, n_flt,
         n_exit;                             /* est_anchor_settle, est_anchor_tmax,
                                                est_anchor_period_min, est_free_time, flt_time, act_exit_time */
@@ -142,20 +145,21 @@ typedef struct {
 /* Reference-wheel re-anchoring (one rear wheel released briefly while the
  * others are in ABS, so the estimate gets a free-rolling wheel again). */
 typedef struct {
-    int wheel;        /* released wheel, -1 when none */
-    int next;         /* rear wheel to release next (alternates) */
-    int have;         /* a candidate measurement exists */
-    int n;            /* samples in the settled window (it has lasted n - 1 ticks) */
-    abs_real t_since; /* time since the estimate was last anchored (or ABS began) [s] */
-    int n_run;        /* ticks into the current release */
-    int n_try;        /* ticks since the last release ended */
-    abs_real m_ref;   /* released wheel's speed over the estimate where the flat window began [m/s] */
-    abs_real best;    /* its mean over the settled window [m/s] */
-    abs_real sig_b;   /* accelerometer bias uncertainty [m/s2] */
-    abs_real p_hold;  /* rear select-low reference when the release began [Pa] */
+    int wheel;                    /* released wheel, -1 when none */
+    int next;                     /* rear wheel to release next (alternates) */
+    int n;                        /* samples since the released wheel counted as free */
+    abs_real t_since;             /* time since the estimate was last anchored (or ABS began) [s] */
+    int n_run;                    /* ticks into the current release */
+    int n_try;                    /* ticks since the last release ended */
+    abs_real win[ABS_ANCHOR_WIN]; /* released wheel's speed over the estimate, last samples (ring) [m/s] */
+    abs_real best;                /* its mean over the settled window [m/s] */
+    abs_real p_win;               /* the released caliper's pressure where that window began [Pa] */
+    abs_real sig_b;               /* accelerometer bias uncertainty [m/s2] */
+    abs_real p_hold;              /* rear select-low reference when the release began [Pa] */
     abs_real gap0;    /* how far the wheel read below the estimate when released, 0 if unbraked then [m/s] */
     abs_real dv_corr; /* what the wheel speeds have corrected the estimate by since the last anchor [m/s] */
     int emptied;      /* the released wheel's caliper has emptied in this release */
+    int n_ok;         /* measurements taken in this stop */
     int fails;        /* releases whose caliper never emptied, since the last measurement: the plant does not release */
 } AbsAnchor;
 

@@ -65,13 +65,66 @@ static abs_real lowpass(abs_real y, abs_real x, abs_real tau, abs_real a)
     return y + (x - y) * a;
 }
 
-/* Slip of an unbraked wheel while the car decelerates at `decel` (> 0): the
- * tyre must decelerate the wheel's inertia, i.e. push it like a driven wheel,
- * so the wheel runs slightly faster than the car (negative slip). */
-static abs_real free_slip(const AbsParams *p, abs_real decel)
+/* Slip of a (nearly) unbraked wheel while the car decelerates at `decel` (> 0):
+ * the tyre must decelerate the wheel's inertia, i.e. push it like a driven
+ * wheel (negative slip), and carry the residual caliper torque kb p_cal (a
+ * caliper emptying to its last bar or two drains slowly; the wheel has long
+ * spun up by then). From J a_w / r = r Fx - kb p with a_w = -decel, Fx = cx s. */
+static abs_real free_slip(const AbsParams *p, int wheel, abs_real decel, abs_real p_cal)
 {
     const abs_real d = decel > ABS_R(0.0) ? decel : ABS_R(0.0);
-    return p->est_anchor_slip - p->smc_J * d / (p->r_wheel * p->r_wheel * p->est_anchor_cx);
+    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real pc = p_cal > ABS_R(0.0) ? p_cal : ABS_R(0.0);
+    return p->est_anchor_slip + (kb * pc * p->r_wheel - p->smc_J * d) / (p->r_wheel * p->r_wheel * p->est_anchor_cx);
+}
+
+/* Share of a quarter of the car's braking force (mass times the deceleration in ABS, at the
+ * friction limit) that a residual caliper force must reach to possibly hold a released wheel below
+ * the car's speed: a rear wheel carries about half a quarter of it, and holding it spun down takes
+ * about half of that. */
+#define ANCHOR_HOLD_SHARE ABS_R(0.25)
+
+/* Could the caliper's residual pressure p_res keep the released wheel from spinning up? Only where
+ * its brake force is a fair share of what the tyres carry (ice), not on a road that brakes the car
+ * hard: there a wheel that gains less than its slip said means the estimate was high. */
+static int residual_may_hold(const AbsParams *p, const AbsState *s, int w, abs_real p_res)
+{
+    const abs_real kb = w < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real decel = s->a_cg < ABS_R(0.0) ? -s->a_cg : ABS_R(0.0);
+    return kb * p_res / p->r_wheel > ANCHOR_HOLD_SHARE * ABS_R(0.25) * p->mass * decel;
+}
+
+/* Caliper pressure below which the released wheel counts as free: est_anchor_p, or more where the
+ * car brakes hard, as long as the residual brake force stays a small share of the wheel's part of
+ * the braking force (its slip, est_anchor_cx, is then small and free_slip accounts for it). The
+ * caliper drains its last bars slowly, and the wheel has spun up long before. */
+static abs_real anchor_free_p(const AbsParams *p, const AbsState *s, int w)
+{
+    const abs_real kb = w < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real decel = s->a_cg < ABS_R(0.0) ? -s->a_cg : ABS_R(0.0);
+    const abs_real p_free = p->est_anchor_free * ABS_R(0.25) * p->mass * decel * p->r_wheel / kb;
+    return p_free > p->est_anchor_p ? p_free : p->est_anchor_p;
+}
+
+/* Settled: the released wheel's samples over the last est_anchor_settle lie within
+ * est_anchor_eps (spin-up and the tyre's overshoot are over); their mean is the measurement. A
+ * sliding window: one restarted at each excursion ended a whole window later when an excursion
+ * fell near its end, which a change of 1e-7 in any parameter decided. `last`: the newest sample's
+ * index (samples are kept every anc_stride ticks). */
+static int window_settled(const AbsParams *p, AbsAnchor *a, int last)
+{
+    const int n = p->k.anc_nwin;
+    abs_real lo = a->win[last % ABS_ANCHOR_WIN], hi = lo, sum = ABS_R(0.0);
+    int j;
+    for (j = 0; j < n; j++) {
+        const abs_real x = a->win[(last - j) % ABS_ANCHOR_WIN];
+        lo = x < lo ? x : lo;
+        hi = x > hi ? x : hi;
+        sum += x;
+    }
+    if (hi - lo > p->est_anchor_eps) return 0;
+    a->best = sum / (abs_real)n;
+    return 1;
 }
 
 /* The released reference wheel: once its caliper is empty, follow how far it
@@ -84,20 +137,13 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
     const int w = a->wheel;
     if (w < 0) return;
     a->n_run++;
-    if (in->p[w] < p->est_anchor_p) {
-        const abs_real m = s->v_cg[w] / (ABS_R(1.0) - free_slip(p, decel)) - s->v_hat;
+    if (in->p[w] < anchor_free_p(p, s, w)) {
+        const abs_real m = s->v_cg[w] / (ABS_R(1.0) - free_slip(p, w, decel, in->p[w])) - s->v_hat;
         a->emptied = 1;
-        /* Settled: within est_anchor_eps of where the window began for
-         * est_anchor_settle (spin-up and the tyre's overshoot are over). */
-        if (!a->have || abs_fabs(m - a->m_ref) > p->est_anchor_eps) {
-            a->m_ref = a->best = m;
-            a->n = 1;
-            a->have = 1;
-        } else {
-            a->n++;
-            a->best += (m - a->best) / (abs_real)a->n; /* running mean over the window */
-        }
-        if (a->n - 1 >= p->k.n_settle) {
+        if (a->n == 0) a->p_win = in->p[w];
+        if (a->n % p->k.anc_stride == 0) a->win[(a->n / p->k.anc_stride) % ABS_ANCHOR_WIN] = m;
+        a->n++;
+        if (a->n - 1 >= p->k.n_settle && window_settled(p, a, (a->n - 1) / p->k.anc_stride)) {
             /* An unbraked wheel is the fastest one; if a braked wheel reads
              * higher, the released one has not recovered (e.g. residual
              * caliper pressure on ice): no measurement. */
@@ -108,7 +154,9 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
              * about s v over the estimate's trajectory, less the estimate's
              * error; gaining much less means it never came free (residual
              * caliper torque on ice), not that the estimate is that far off. */
-            if (a->gap0 > ABS_R(0.0) && a->best < -(ABS_R(1.0) - p->est_anchor_rise) * a->gap0) plausible = 0;
+            if (a->gap0 > ABS_R(0.0) && a->best < -(ABS_R(1.0) - p->est_anchor_rise) * a->gap0 &&
+                residual_may_hold(p, s, w, a->p_win))
+                plausible = 0;
             if (!plausible) {
                 a->wheel = -1;
                 a->n_try = 0;
@@ -140,6 +188,7 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
             a->dv_corr = ABS_R(0.0);
             a->n_try = 0;
             a->fails = 0;
+            a->n_ok++;
             return;
         }
     }
@@ -203,7 +252,7 @@ static void free_wheel_correction(const AbsParams *p, AbsState *s, const AbsInpu
         const int empty = s->w[i].active && s->w[i].p_ref < p->est_anchor_p && in->p[i] < p->est_anchor_p;
         s->n_free[i] = empty ? s->n_free[i] + 1 : 0;
         if (s->n_free[i] >= p->k.n_free && i != s->anc.wheel) {
-            const abs_real vf = s->v_cg[i] / (ABS_R(1.0) - free_slip(p, -a));
+            const abs_real vf = s->v_cg[i] / (ABS_R(1.0) - free_slip(p, i, -a, in->p[i]));
             if (vf > v_free) v_free = vf;
         }
     }
@@ -232,9 +281,18 @@ static int correction_gain(const AbsState *s, abs_real e, int braking)
  * what the sum dropped. */
 static void integrate(const AbsParams *p, AbsState *s, abs_real a, abs_real e, int cf, int braking)
 {
-    const abs_real corr = p->k.a_cf[cf] * e;
-    const abs_real y = p->Ts * a + corr - s->v_lo;
-    const abs_real t = s->v_hat + y;
+    abs_real corr = p->k.a_cf[cf] * e, y, t;
+    /* Anchored in this stop, the accelerometer's error since is within the bias uncertainty's
+     * drift (sig_b t_since): the wheels may lift the estimate no further above the integrated
+     * accelerometer. A braked wheel can overshoot the car's speed as it spins back up (the
+     * tyre's force lags by its relaxation length, most at low speed), and chasing it would
+     * read slip that is not there and release the brakes. */
+    if (braking && s->anc.n_ok > 0 && corr > ABS_R(0.0)) {
+        const abs_real room = s->anc.sig_b * s->anc.t_since + p->est_anchor_eps - s->anc.dv_corr;
+        if (corr > room) corr = room > ABS_R(0.0) ? room : ABS_R(0.0);
+    }
+    y = p->Ts * a + corr - s->v_lo;
+    t = s->v_hat + y;
     if (braking) s->anc.dv_corr += corr;
     s->v_lo = (t - s->v_hat) - y;
     s->v_hat = t;

@@ -196,10 +196,16 @@
     XR("est_anchor_period_min", est_anchor_period_min, 0.3, 0.01, 100.0, "s", NULL,                                    \
        "Shortest time between two re-anchorings")                                                                      \
     XR("est_anchor_vmin", est_anchor_vmin, 4.0, 0.0, 100.0, "m/s", NULL, "No re-anchoring below this speed estimate")  \
+    XR("est_anchor_trem", est_anchor_trem, 1.0, 0.0, 100.0, "s", NULL,                                                 \
+       "After a first re-anchoring in a stop, no further one with less than this left of the stop at the current "     \
+       "deceleration (v / |dv/dt|)")                                                                                   \
     XR("est_anchor_p", est_anchor_p, 1.5e5, 0.0, 1e7, "Pa", "bar",                                                     \
-       "Caliper pressure below which the released reference wheel counts as unbraked")                                 \
+       "Caliper pressure below which the released reference wheel counts as unbraked (also see est_anchor_free)")      \
+    XR("est_anchor_free", est_anchor_free, 0.08, 0.0, 0.5, "1", NULL,                                                  \
+       "The released wheel also counts as unbraked while its residual brake force kb p / r is below this share of a "  \
+       "quarter of the car's braking force (mass |dv/dt| / 4); free_slip accounts for it")                             \
     XR("est_anchor_slip", est_anchor_slip, 0.0, -0.05, 0.05, "1", NULL,                                                \
-       "Slip offset of an unbraked wheel besides its inertia term (drag, residual caliper torque)")                    \
+       "Slip offset of an unbraked wheel besides its inertia and residual brake torque terms (drag)")                  \
     XR("est_anchor_cx", est_anchor_cx, 2e4, 1e3, 1e6, "N", NULL,                                                       \
        "Tyre slip stiffness assumed for an unbraked wheel: decelerating its inertia (smc_J) at a takes slip -smc_J a " \
        "/ (r^2 est_anchor_cx)")                                                                                        \

@@ -52,6 +52,7 @@ def test_set_rejects_out_of_range(name: str, value: float) -> None:
         ({"act_p_on": 3e5, "act_p_off": 4e5}, ["act_p_off", "act_p_on"]),
         ({"thr_acc": 20.0, "thr_acc_high": 10.0}, ["thr_acc", "thr_acc_high"]),
         ({"slip_target": 0.05, "thr_slip_offset": -0.1}, ["thr_slip_offset"]),
+        ({"est_bias_unc": 0.2, "est_bias_floor": 0.3}, ["est_bias_floor", "est_bias_unc"]),
     ],
 )
 def test_cross_checks_name_the_variable(params: dict[str, float], words: list[str]) -> None:

@@ -57,7 +57,9 @@ IMPORTERS = {"libcosim": run_libcosim, "ecos": run_ecos}
 # sample twice (the controller sees the plant one sample later, the plant gets the driver's ramp one sample
 # later), so a KPI may move by what SHIFT_SAMPLES samples of schedule move it:
 # - the stop as a whole: up to 2 samples later, v0 * 2 h more distance, 2 h more time, and the mean
-#   deceleration and the adhesion (both ~ v0 / t) by 2 h / t relative;
+#   deceleration and the adhesion (both ~ v0 / t) by 2 h / t relative, or by twice what one sample of ECU
+#   delay changes them in the master itself, if more (the delay changes the regulation, and with it how
+#   the rear axle's re-anchoring release falls: 0.13 % of adhesion in the default stop);
 # - the regulation (slip RMS error): twice what one sample of ECU delay changes it in the master itself;
 # - wheel lock time: 2 samples against its floor in kpi_differences (0.1 s);
 # - yaw, sideslip, lateral drift: round-off in a straight stop, so 1 % of their floors (1e-4 deg, 1e-5 m).
@@ -73,7 +75,7 @@ def schedule_tolerances(k_ref: dict, shift: dict[str, float], h: float, v0: floa
            "wheel_lock_time_s": n * h / 0.1,
            "slip_rms_error": n * shift["slip_rms_error"]}
     for k in ("mean_decel_mps2", "adhesion_utilisation", "combined_utilisation"):
-        tol[k] = n * h / t
+        tol[k] = max(n * h / t, n * shift[k])
     for k in ("yaw_deviation_deg", "yaw_angle_deg", "sideslip_max_deg", "lateral_deviation_m"):
         tol[k] = 0.01
     return tol
