@@ -149,7 +149,8 @@ static void anchor_measure(const AbsParams *p, AbsState *s, const AbsInputs *in,
              * caliper pressure on ice): no measurement. */
             int j, plausible = 1;
             for (j = 0; j < ABS_NW; j++)
-                if (j != w && s->v_cg[j] > s->v_cg[w] + p->est_anchor_eps) plausible = 0;
+                if (j != w && !abs_anchor_released(p, s, j) && s->v_cg[j] > s->v_cg[w] + p->est_anchor_eps)
+                    plausible = 0;
             /* Released at slip s (relative to the estimate), a free wheel gains
              * about s v over the estimate's trajectory, less the estimate's
              * error; gaining much less means it never came free (residual

@@ -118,15 +118,16 @@ def test_no_late_release_once_anchored() -> None:
 
 
 def release_on_road(decel: float, bias: float, p_res: float, held: bool = True, p_slow: float = 0.0,
-                    **params: float) -> tuple[float, float, float]:
+                    partner: float = 0.0, **params: float) -> tuple[float, float, float]:
     """A stop from 25 m/s at `decel` with an accelerometer reading `bias` too little deceleration;
     every wheel runs at slip 0.12 of the estimate. A wheel the core dumps loses its pressure at
     2000 bar/s (20 bar/s below p_slow: a caliper drains its last bars slowly) down to p_res. A
     `held` wheel rolls at the car's speed below 0.5 bar and above stays at its slip (a caliper
     that never empties, as on ice). Otherwise below 5 bar it rolls at the slip a linear tyre of
     stiffness est_anchor_cx gives it for its residual brake torque and its inertia decelerating
-    with the car, (kb p r - J decel) / (r^2 cx). Returns the estimate's error just before the
-    first release began and just after it ended, and the release's length [s]."""
+    with the car, (kb p r - J decel) / (r^2 cx). A free rear-right wheel reads `partner` [m/s]
+    faster still. Returns the estimate's error just before the first release began and just after
+    it ended, and the release's length [s]."""
     core = Core(**params)
     ts, kb, cx, J = core.get("Ts"), core.get("smc_kb_rear"), core.get("est_anchor_cx"), core.get("smc_J")
     v = 25.0
@@ -143,6 +144,8 @@ def release_on_road(decel: float, bias: float, p_res: float, held: bool = True, 
                 omegas.append(v / R)
             else:
                 omegas.append(v_est * (1 - 0.12) / R)
+        if p[3] < 0.5 * BAR:
+            omegas[3] += partner / R
         core.set_inputs(omegas, -decel + bias, p, 100 * BAR)
         was = out.anchor_wheel
         out = core.step()
@@ -192,6 +195,17 @@ def test_release_measures_an_estimate_reading_high() -> None:
     err0, err1, dt = release_on_road(DECEL, 0.7, 0.0, held=False, est_bias_unc=0.2)
     print(f"high estimate: error {err0:.3f} m/s before, {err1:.3f} after a {dt * 1e3:.0f} ms release")
     assert err0 > 0.5 * 0.12 * (err0 + 8.9)
+    assert abs(err1) < Core().get("est_anchor_eps")
+
+
+def test_released_partner_reading_higher_is_no_braked_wheel() -> None:
+    """Both rear wheels are released; the measured one (rear left) is free, and its partner reads
+    0.05 m/s faster still (on the other side of a split it settles later). The check that no braked
+    wheel reads above the measured one leaves the partner out: it is not braked. The measurement
+    counts (before, it was thrown away and a second release followed)."""
+    err0, err1, dt = release_on_road(DECEL, 0.5, 0.0, held=False, partner=0.05)
+    print(f"partner 0.05 m/s faster: error {err0:.3f} m/s before, {err1:.3f} after a {dt * 1e3:.0f} ms release")
+    assert err0 > 0.3
     assert abs(err1) < Core().get("est_anchor_eps")
 
 
