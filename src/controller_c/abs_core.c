@@ -442,7 +442,6 @@ static void anchor_schedule(const AbsParams *p, AbsState *s, const AbsInputs *in
             a->gap0 = in->p[w] < p->est_anchor_p ? ABS_R(0.0) : s->v_hat - s->v_cg[w];
             a->emptied = 0;
             a->n_run = a->n = 0;
-            a->best = ABS_R(0.0);
             return;
         }
     }

@@ -240,6 +240,12 @@ void abs_step(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
 /* Wheel i is released for re-anchoring now (the measured rear wheel, with
  * est_anchor_axle also its partner). */
 int abs_anchor_released(const AbsParams *p, const AbsState *s, int i);
+/* Brake torque per caliper pressure the models assume for a wheel (smc_kb_front / smc_kb_rear) [N.m/Pa];
+ * inline: it sits in the tick's deepest paths */
+static inline abs_real abs_brake_gain(const AbsParams *p, int wheel)
+{
+    return wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+}
 
 /* Building blocks (used by abs_step, exposed for tests and reuse). */
 void abs_estimator_step(const AbsParams *p, AbsState *s, const AbsInputs *in);

@@ -73,13 +73,19 @@ static abs_real lowpass(abs_real y, abs_real x, abs_real tau, abs_real a)
 static abs_real free_slip(const AbsParams *p, int wheel, abs_real decel, abs_real p_cal)
 {
     const abs_real d = decel > ABS_R(0.0) ? decel : ABS_R(0.0);
-    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real kb = abs_brake_gain(p, wheel);
     const abs_real pc = p_cal > ABS_R(0.0) ? p_cal : ABS_R(0.0);
     return p->est_anchor_slip + (kb * pc * p->r_wheel - p->smc_J * d) / (p->r_wheel * p->r_wheel * p->est_anchor_cx);
 }
 
-/* Share of a quarter of the car's braking force (mass times the deceleration in ABS, at the
- * friction limit) that a residual caliper force must reach to possibly hold a released wheel below
+/* A quarter of the car's braking force: mass times the estimator's deceleration (in ABS, at the
+ * friction limit) over four wheels [N]. */
+static abs_real quarter_brake_force(const AbsParams *p, const AbsState *s)
+{
+    return ABS_R(0.25) * p->mass * (s->a_cg < ABS_R(0.0) ? -s->a_cg : ABS_R(0.0));
+}
+
+/* Share of that force a residual caliper force must reach to possibly hold a released wheel below
  * the car's speed: a rear wheel carries about half a quarter of it, and holding it spun down takes
  * about half of that. */
 #define ANCHOR_HOLD_SHARE ABS_R(0.25)
@@ -89,20 +95,16 @@ static abs_real free_slip(const AbsParams *p, int wheel, abs_real decel, abs_rea
  * hard: there a wheel that gains less than its slip said means the estimate was high. */
 static int residual_may_hold(const AbsParams *p, const AbsState *s, int w, abs_real p_res)
 {
-    const abs_real kb = w < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
-    const abs_real decel = s->a_cg < ABS_R(0.0) ? -s->a_cg : ABS_R(0.0);
-    return kb * p_res / p->r_wheel > ANCHOR_HOLD_SHARE * ABS_R(0.25) * p->mass * decel;
+    return abs_brake_gain(p, w) * p_res / p->r_wheel > ANCHOR_HOLD_SHARE * quarter_brake_force(p, s);
 }
 
 /* Caliper pressure below which the released wheel counts as free: est_anchor_p, or more where the
- * car brakes hard, as long as the residual brake force stays a small share of the wheel's part of
- * the braking force (its slip, est_anchor_cx, is then small and free_slip accounts for it). The
- * caliper drains its last bars slowly, and the wheel has spun up long before. */
+ * car brakes hard, as long as the residual brake force stays a small share (est_anchor_free) of
+ * the wheel's part of the braking force (its slip, est_anchor_cx, is then small and free_slip
+ * accounts for it). The caliper drains its last bars slowly, and the wheel has spun up long before. */
 static abs_real anchor_free_p(const AbsParams *p, const AbsState *s, int w)
 {
-    const abs_real kb = w < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
-    const abs_real decel = s->a_cg < ABS_R(0.0) ? -s->a_cg : ABS_R(0.0);
-    const abs_real p_free = p->est_anchor_free * ABS_R(0.25) * p->mass * decel * p->r_wheel / kb;
+    const abs_real p_free = p->est_anchor_free * quarter_brake_force(p, s) * p->r_wheel / abs_brake_gain(p, w);
     return p_free > p->est_anchor_p ? p_free : p->est_anchor_p;
 }
 

@@ -39,7 +39,7 @@ void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k)
 
 void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal)
 {
-    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real kb = abs_brake_gain(p, wheel);
     const abs_real a_f = p->k.a_wacc, a = p->k.a_pk;
     abs_real fx, ds, df;
     /* torque and slip through the same lag as a_w, so the three line up in time; the filters

@@ -82,7 +82,7 @@ static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real 
  * unlike the lock pressure it does not include the overshoot the wheel's lag lets the build run into */
 static void thr_start_dump(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car)
 {
-    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real kb = abs_brake_gain(p, wheel);
     const abs_real p_bal = w->p_filt + p->smc_J * (w->a_w - a_car) / (p->r_wheel * kb);
     w->phase = THR_DUMP;
     w->p_flr = p->thr_dump_floor * clampd(p_bal, ABS_R(0.0), w->p_int);
@@ -158,7 +158,7 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, int wheel, abs_r
 static abs_real smc(const AbsParams *p, AbsWheelState *w, int wheel, abs_real v, abs_real p_meas)
 {
     const abs_real err = w->slip - w->s_tgt;
-    const abs_real kb = wheel < ABS_RL ? p->smc_kb_front : p->smc_kb_rear;
+    const abs_real kb = abs_brake_gain(p, wheel);
     const abs_real sdot = -w->de; /* e = s* - s */
     abs_real sigma, sdot_des, lim;
     w->smc_int += err * p->Ts;

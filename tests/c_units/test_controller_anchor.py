@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from controller_core import Core
+from controller_core import Core, Outputs
 
 R = 0.229
 BAR = 1e5
@@ -24,6 +24,11 @@ DECEL = 12.0  # m/s^2
 
 
 Run = tuple[np.ndarray, np.ndarray, np.ndarray, int, set[int], float]
+
+
+def dumped(out: Outputs, i: int) -> bool:
+    """The core empties wheel i's caliper: valve at full dump, pressure reference 0 (a release)."""
+    return out.u_valve[i] <= -0.99 and out.p_ref[i] == 0.0
 
 
 def biased_stop(bias: float, t_cruise: float = 0.0, starts: list[tuple[float, float, float]] | None = None,
@@ -62,7 +67,7 @@ def biased_stop(bias: float, t_cruise: float = 0.0, starts: list[tuple[float, fl
         if out.anchor_wheel >= 0 and t_first == math.inf:
             t_first = t
         for i in range(4):
-            dumping = out.u_valve[i] <= -0.99 and out.p_ref[i] == 0.0
+            dumping = dumped(out, i)
             p[i] = max(0.0, p[i] - 2000 * BAR * ts) if dumping else 60 * BAR
             free = p[i] < 0.5 * BAR
             if i >= 2 and free and not dumping_prev[i]:
@@ -155,7 +160,7 @@ def release_on_road(decel: float, bias: float, p_res: float, held: bool = True, 
             return err0, out.v_ref - (v - decel * ts), t - t0
         v_est = out.v_ref
         for i in range(4):
-            dumping = out.u_valve[i] <= -0.99 and out.p_ref[i] == 0.0
+            dumping = dumped(out, i)
             if not dumping:
                 p[i] = 60 * BAR
             elif p[i] > p_slow:
@@ -334,7 +339,7 @@ def overshoot_lift(t_o: float, **params: float) -> tuple[float, float]:
             lift = max(lift, out.v_ref - (v - DECEL * ts) - err_o)
         v_est = out.v_ref
         for i in range(4):
-            dumping = out.u_valve[i] <= -0.99 and out.p_ref[i] == 0.0
+            dumping = dumped(out, i)
             p[i] = max(0.0, p[i] - 2000 * BAR * ts) if dumping else 60 * BAR
         v -= DECEL * ts
         t += ts
