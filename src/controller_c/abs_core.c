@@ -236,6 +236,7 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
         s->w[i].s_tgt = p->slip_target;
         abs_peak_reset(p, &s->w[i].pk, 0);
     }
+    for (i = 0; i < 2; i++) abs_sweep_restart(&s->sweep[i]);
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
     s->anc.sig_b = p->est_bias_unc;
@@ -307,9 +308,17 @@ static int wants_entry(const AbsParams *p, abs_real v_hb, const AbsWheelState *w
     return w->slip > p->act_slip || (w->a_w < -p->act_decel && w->slip > p->act_slip_decel);
 }
 
-static void enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
+/* A front wheel's run up the curve has ended (ABS begins on it, or a threshold dump): where it peaked */
+static void sweep_end(const AbsParams *p, AbsState *s, int wheel)
 {
+    if (wheel < ABS_RL && p->algorithm == ABS_ALG_THRESHOLD) abs_sweep_end(p, &s->sweep[wheel], &s->w[wheel].pk);
+}
+
+static void enter(const AbsParams *p, AbsState *s, int wheel, abs_real p_meas)
+{
+    AbsWheelState *w = &s->w[wheel];
     w->active = 1;
+    sweep_end(p, s, wheel);
     abs_slip_enter(p, w, p_meas);
     w->inner.e_prev = ABS_R(0.0);
     w->inner.d_filt = ABS_R(0.0);
@@ -532,6 +541,16 @@ static void peak_search(const AbsParams *p, AbsState *s, const AbsInputs *in, in
     int i;
     for (i = 0; i < ABS_NW; i++) {
         AbsWheelState *w = &s->w[i];
+        /* the threshold algorithm's runs up the curve: a front wheel's before ABS and between its
+         * dumps, not while it recovers from one (its spin-up runs the curve backwards). Not the
+         * rears: their first run mixes in the load moving off them */
+        if (i < ABS_RL && p->algorithm == ABS_ALG_THRESHOLD) {
+            if (!braking || abs_anchor_released(p, s, i) ||
+                (w->active && (w->phase == THR_DUMP || w->phase == THR_HOLD_REACC)))
+                abs_sweep_restart(&s->sweep[i]);
+            else
+                abs_sweep_step(p, &s->sweep[i], i, w->slip, w->a_w, in->p[i]);
+        }
         if (!braking || !peak_on(p, s))
             abs_peak_reset(p, &w->pk, 0);
         else if (!w->active)
@@ -602,7 +621,7 @@ static void activation(const AbsParams *p, AbsState *s, const AbsInputs *in, int
                 (p->act_exit_time > ABS_R(0.0) && w->n_full >= p->k.n_exit && s->anc.wheel != i))
                 w->active = 0;
         } else if (wants_entry(p, v_hb, w, in->p_master)) {
-            enter(p, w, in->p[i]);
+            enter(p, s, i, in->p[i]);
         }
     }
     /* Axle partners: select-low needs both rear wheels modulated, GMA both
@@ -620,7 +639,7 @@ static void activation(const AbsParams *p, AbsState *s, const AbsInputs *in, int
         for (i = 0; i < ABS_NW; i++) {
             const int mate = i ^ 1, on = i < ABS_RL ? p->gma : p->select_low_rear;
             if (on && s->w[i].active && !s->partner[i] && !s->w[mate].active) {
-                enter(p, &s->w[mate], in->p[mate]);
+                enter(p, s, mate, in->p[mate]);
                 s->partner[mate] = 1;
             }
         }
@@ -639,7 +658,9 @@ static void pressure_refs(const AbsParams *p, AbsState *s, const AbsInputs *in)
              * picks up where it was afterwards. */
             w->p_ref = ABS_R(0.0);
         } else if (w->active) {
+            const int phase = w->phase;
             w->p_ref = abs_slip_control(p, w, i, s->v_hat, s->a_cg, in->p[i], in->p_master);
+            if (w->phase == THR_DUMP && phase != THR_DUMP) sweep_end(p, s, i);
             w->n_full = w->p_ref >= in->p_master ? w->n_full + 1 : 0;
         } else {
             w->p_ref = in->p_master;

@@ -51,7 +51,7 @@ enum { THR_HOLD_DEC = 0, THR_DUMP = 1, THR_HOLD_REACC = 2, THR_BUILD_FAST = 3, T
     R tsk_r[ABS_NT][ABS_NT], tsk_p[ABS_NT][ABS_NT], tsk_q[ABS_NT][ABS_NT]; /* [e term][de term] */                     \
     R pid_kp, pid_ki, pid_kd;                                                                                          \
     R thr_slip_offset, thr_dec, thr_dec_margin, thr_far, thr_acc, thr_acc_high, thr_rate_fast, thr_rate_slow,          \
-        thr_rate_dump, thr_slip_rel, thr_dump_floor;                                                                   \
+        thr_rate_dump, thr_slip_rel, thr_dump_floor, thr_floor_hold, thr_sweep;                                        \
     R smc_k, smc_phi, smc_lambda, smc_J, smc_kb_front, smc_kb_rear;
 
 /* Gain factors of the complementary filter's correction: 1, est_up_gain, est_down_gain, est_down_gain_abs */
@@ -140,6 +140,7 @@ typedef struct {
     abs_real p_flr; /* threshold: where the current dump stops (thr_dump_floor) [Pa] */
     AbsInnerState inner;
     AbsPeakWheel pk; /* online peak search (tgt_peak) */
+    abs_real p_bon;  /* threshold: the balance pressure at the current dump's onset [Pa] */
 } AbsWheelState;
 
 /* Reference-wheel re-anchoring (one rear wheel released briefly while the
@@ -170,6 +171,7 @@ typedef struct {
     int seeded;
     int was_braking;
     AbsAnchor anc;
+    AbsPeakSweep sweep[2];  /* threshold: the front wheels' current runs up the curve (thr_sweep) */
     abs_real gma_dp;        /* front pressure-reference difference allowed now [Pa] */
     abs_real psi_e;         /* heading deviation since braking began: integral of r - v steer / L [rad] */
     abs_real psi_red;       /* rear slip-target reduction of the heading logic (stab_psi_rear) [1] */
@@ -261,6 +263,11 @@ void abs_peak_reset(const AbsParams *p, AbsPeakWheel *k, int keep_target);
 void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k);
 void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal);
 abs_real abs_peak_target(const AbsParams *p, const AbsPeakWheel *k, int wheel, abs_real v);
+/* ... and the threshold algorithm's runs up the curve (thr_sweep) */
+#define ABS_SWEEP_PAST ABS_R(1.3) /* a run crossed its peak once the slip went this far beyond it */
+void abs_sweep_step(const AbsParams *p, AbsPeakSweep *w, int wheel, abs_real slip, abs_real a_w, abs_real p_cal);
+void abs_sweep_restart(AbsPeakSweep *w);
+void abs_sweep_end(const AbsParams *p, AbsPeakSweep *w, AbsPeakWheel *k);
 /* v, a_car: the estimator's speed and dv_x/dt (the threshold algorithm's -a is beyond the car's own deceleration) */
 abs_real abs_slip_control(const AbsParams *p, AbsWheelState *w, int wheel, abs_real v, abs_real a_car, abs_real p_meas,
                           abs_real p_master);

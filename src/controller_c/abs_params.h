@@ -278,24 +278,30 @@
     XR("pid_ki", pid_ki, 1.6e9, 0.0, 1e12, "Pa/s", "bar/s", "PID integral gain (Pa/s per unit slip error)")            \
     XR("pid_kd", pid_kd, 8e4, 0.0, 1e9, "Pa.s", NULL, "PID derivative gain (Pa per unit slip error rate)")             \
     /* --- 3: threshold build/hold/dump --- */                                                                         \
-    XR("thr_slip_offset", thr_slip_offset, 0.01, -0.1, 0.5, "1", NULL,                                                 \
+    XR("thr_slip_offset", thr_slip_offset, 0.0087, -0.1, 0.5, "1", NULL,                                               \
        "Dump when slip exceeds slip_target (1 + thr_slip_rel) + thr_slip_offset")                                      \
-    XR("thr_slip_rel", thr_slip_rel, 0.3, 0.0, 5.0, "1", NULL,                                                         \
+    XR("thr_slip_rel", thr_slip_rel, 0.197, 0.0, 5.0, "1", NULL,                                                       \
        "Relative part of the dump threshold (the peak slip ranges from 0.04 on snow to 0.2)")                          \
-    XR("thr_dec", thr_dec, 20.0, 0.1, 1000.0, "m/s2", NULL, "Wheel deceleration threshold -a (hold, end of dump)")     \
-    XR("thr_far", thr_far, 0.5, 0.0, 1.0, "1", NULL,                                                                   \
+    XR("thr_dec", thr_dec, 30.3, 0.1, 1000.0, "m/s2", NULL, "Wheel deceleration threshold -a (hold, end of dump)")     \
+    XR("thr_far", thr_far, 0.814, 0.0, 1.0, "1", NULL,                                                                 \
        "Below thr_far x the slip target the wheel is far from its peak: build at the fast rate, hold only at twice "   \
        "-a")                                                                                                           \
     XR("thr_dec_margin", thr_dec_margin, 5.0, 0.0, 1000.0, "m/s2", NULL,                                               \
        "-a is at least this much beyond the car's own deceleration (estimator's dv_x/dt)")                             \
-    XR("thr_acc", thr_acc, 5.0, 0.0, 20.0, "m/s2", NULL,                                                               \
+    XR("thr_acc", thr_acc, 11.5, 0.0, 13.0, "m/s2", NULL,                                                              \
        "Wheel re-acceleration threshold +a (end of hold, slow build)")                                                 \
-    XR("thr_acc_high", thr_acc_high, 20.0, 5.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)")  \
-    XR("thr_rate_fast", thr_rate_fast, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Fast pressure build rate")                    \
-    XR("thr_rate_slow", thr_rate_slow, 1e7, 0.0, 1e11, "Pa/s", "bar/s", "Slow (stepped) pressure build rate")          \
-    XR("thr_rate_dump", thr_rate_dump, 1e8, 0.0, 1e11, "Pa/s", "bar/s", "Pressure dump rate")                          \
-    XR("thr_dump_floor", thr_dump_floor, 0.9, 0.0, 1.0, "1", NULL,                                                     \
+    XR("thr_acc_high", thr_acc_high, 13.7, 12.0, 1000.0, "m/s2", NULL, "Wheel acceleration threshold +A (fast build)") \
+    XR("thr_rate_fast", thr_rate_fast, 1.21e8, 0.0, 1e11, "Pa/s", "bar/s", "Fast pressure build rate")                 \
+    XR("thr_rate_slow", thr_rate_slow, 1.59e7, 0.0, 1e11, "Pa/s", "bar/s", "Slow (stepped) pressure build rate")       \
+    XR("thr_rate_dump", thr_rate_dump, 1.55e8, 0.0, 1e11, "Pa/s", "bar/s", "Pressure dump rate")                       \
+    XR("thr_dump_floor", thr_dump_floor, 0.918, 0.0, 1.0, "1", NULL,                                                   \
        "A dump stops at this fraction of the pressure that balanced the tyre force at its onset (0: no floor)")        \
+    XR("thr_floor_hold", thr_floor_hold, 0.941, 0.0, 1.0, "1", NULL,                                                   \
+       "At its floor a dump goes on while the tyre force is below this fraction of the force at its onset "            \
+       "(0: stops at the floor)")                                                                                      \
+    XR("thr_sweep", thr_sweep, 0.0229, 0.0, 0.5, "1", NULL,                                                            \
+       "A front wheel's build whose tyre force fell this far below its highest crossed the peak there: the slip "      \
+       "target drops to that slip (0: off)")                                                                           \
     /* --- 4: sliding mode on slip --- */                                                                              \
     XR("smc_k", smc_k, 5.0, 0.0, 1e4, "1/s", NULL, "Sliding mode reaching gain (slip rate at the layer edge)")         \
     XR("smc_phi", smc_phi, 0.03, 1e-4, 1.0, "1", NULL, "Boundary layer half width in slip")                            \

@@ -37,22 +37,29 @@ void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k)
     k->fresh = 1;
 }
 
+/* The tyre force from the wheel's spin balance, with the brake torque and the slip through the same
+ * lag as a_w, so the three line up in time; the filters start at the first sample (a start from zero
+ * would be a step of the whole slip and force that outweighs the window's real variation for
+ * seconds) */
+static abs_real lagged_force(const AbsParams *p, abs_real *t_f, abs_real *s_f, int *fresh, int wheel, abs_real slip,
+                             abs_real a_w, abs_real p_cal)
+{
+    const abs_real kb = abs_brake_gain(p, wheel), a_f = p->k.a_wacc;
+    if (*fresh) {
+        *t_f = kb * p_cal;
+        *s_f = slip;
+        *fresh = 0;
+    }
+    *t_f += a_f * (kb * p_cal - *t_f);
+    *s_f += a_f * (slip - *s_f);
+    return (*t_f + p->smc_J * a_w / p->r_wheel) / p->r_wheel;
+}
+
 void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal)
 {
-    const abs_real kb = abs_brake_gain(p, wheel);
-    const abs_real a_f = p->k.a_wacc, a = p->k.a_pk;
-    abs_real fx, ds, df;
-    /* torque and slip through the same lag as a_w, so the three line up in time; the filters
-     * start at the first sample (a start from zero would be a step of the whole slip and force
-     * that outweighs the window's real variation for seconds) */
-    if (k->fresh) {
-        k->t_f = kb * p_cal;
-        k->s_f = slip;
-        k->fresh = 0;
-    }
-    k->t_f += a_f * (kb * p_cal - k->t_f);
-    k->s_f += a_f * (slip - k->s_f);
-    fx = (k->t_f + p->smc_J * a_w / p->r_wheel) / p->r_wheel;
+    const abs_real a = p->k.a_pk;
+    const abs_real fx = lagged_force(p, &k->t_f, &k->s_f, &k->fresh, wheel, slip, a_w, p_cal);
+    abs_real ds, df;
     k->n_dith = k->n_dith + 1 < p->k.n_pk_dith ? k->n_dith + 1 : 0;
     /* the wheel's entry into ABS (or its return from a release) runs up the linear part of the
      * curve: samples enter the window after pk_settle */
@@ -107,4 +114,31 @@ abs_real abs_peak_target(const AbsParams *p, const AbsPeakWheel *k, int wheel, a
     /* square dither, in phase on every wheel */
     const abs_real amp = wheel < ABS_RL ? p->pk_dither : p->pk_dither_rear;
     return s_pk * (ABS_R(1.0) + (2 * k->n_dith < p->k.n_pk_dith ? amp : -amp));
+}
+
+/* One sample of a run up the curve: the window's spin balance, through the same lag */
+void abs_sweep_step(const AbsParams *p, AbsPeakSweep *w, int wheel, abs_real slip, abs_real a_w, abs_real p_cal)
+{
+    w->f = lagged_force(p, &w->t_f, &w->s_f, &w->fresh, wheel, slip, a_w, p_cal);
+    if (w->f > w->f_max) {
+        w->f_max = w->f;
+        w->s_max = w->s_f;
+    }
+}
+
+void abs_sweep_restart(AbsPeakSweep *w)
+{
+    w->f_max = ABS_R(0.0);
+    w->fresh = 1;
+}
+
+/* The run ends (a dump begins): a force that has fallen thr_sweep below the run's highest while the
+ * slip went on to 1.3 times the slip there has crossed the peak at that slip. Only lowers the target:
+ * a run the dump cut short of the peak shows where the peak is not. */
+void abs_sweep_end(const AbsParams *p, AbsPeakSweep *w, AbsPeakWheel *k)
+{
+    if (p->thr_sweep > ABS_R(0.0) && w->f_max > ABS_R(0.0) && w->f < (ABS_R(1.0) - p->thr_sweep) * w->f_max &&
+        w->s_f > ABS_SWEEP_PAST * w->s_max && w->s_max < k->s_pk && w->s_max > p->tgt_min)
+        k->s_pk = w->s_max;
+    w->f_max = ABS_R(0.0);
 }

@@ -18,4 +18,14 @@ typedef struct {
     int valid;         /* enough slip excitation for a slope */
 } AbsPeakWheel;
 
+/* The threshold algorithm's run of a front wheel up its mu-slip curve (the build before a dump, the
+ * first one before ABS): where the tyre force peaked. Its cycles cross the peak every time, so a
+ * target far above it can drop at once instead of at the window's pace. */
+typedef struct {
+    abs_real t_f, s_f; /* brake torque [N m] and slip, low-passed like the wheel acceleration */
+    abs_real f, f_max; /* tyre force now and the run's highest, 0 none yet [N] */
+    abs_real s_max;    /* the slip of the highest force [1] */
+    int fresh;         /* next sample restarts the filters */
+} AbsPeakSweep;
+
 #endif

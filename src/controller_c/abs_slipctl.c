@@ -47,7 +47,7 @@ void abs_slip_enter(const AbsParams *p, AbsWheelState *w, abs_real p_meas)
         /* Entry means the wheel is already running into lock or about to: the first dump
          * has no floor (no balance pressure measured yet) */
         w->p_int = p_meas;
-        w->p_flr = ABS_R(0.0);
+        w->p_flr = w->p_bon = ABS_R(0.0);
         w->phase = w->slip > abs_thr_dump_slip(p, w->s_tgt) ? THR_DUMP : THR_HOLD_DEC;
     } else {
         w->p_int = p_meas * (ABS_R(1.0) - p->act_p_drop);
@@ -74,18 +74,23 @@ static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real 
 }
 
 #define THR_DEEP_DUMP ABS_R(4.0) /* dump-rate factor beyond twice the dump threshold */
+#define THR_FLOOR_TAU ABS_R(0.1) /* time constant of a dump on below its floor [s] */
 
 /* A new dump cycle. Its floor is thr_dump_floor x the pressure memory from the wheel's spin balance
  * J a_w / r = r Fx - kb p: the caliper pressure that would keep the slip where it is (the wheel
  * decelerating with the car) is p + J (a_w - a_car) / (r kb), with p lagged like a_w. At a dump
  * onset the wheel has just passed the peak, so this is about the pressure the peak force carries:
  * unlike the lock pressure it does not include the overshoot the wheel's lag lets the build run into */
+static abs_real thr_balance(const AbsParams *p, const AbsWheelState *w, int wheel, abs_real a_car)
+{
+    return w->p_filt + p->smc_J * (w->a_w - a_car) / (p->r_wheel * abs_brake_gain(p, wheel));
+}
+
 static void thr_start_dump(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car)
 {
-    const abs_real kb = abs_brake_gain(p, wheel);
-    const abs_real p_bal = w->p_filt + p->smc_J * (w->a_w - a_car) / (p->r_wheel * kb);
     w->phase = THR_DUMP;
-    w->p_flr = p->thr_dump_floor * clampd(p_bal, ABS_R(0.0), w->p_int);
+    w->p_bon = clampd(thr_balance(p, w, wheel, a_car), ABS_R(0.0), w->p_int);
+    w->p_flr = p->thr_dump_floor * w->p_bon;
 }
 
 static abs_real threshold(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car, abs_real p_meas,
@@ -107,7 +112,15 @@ static abs_real threshold(const AbsParams *p, AbsWheelState *w, int wheel, abs_r
          * fraction of what the road carries); a wheel twice past the dump threshold (a friction
          * drop) is heading for lock: dump several times faster, below the floor, as an outlet
          * valve held open would */
-        if (!deep && w->p_int + dp < w->p_flr) dp = w->p_flr < w->p_int ? w->p_flr - w->p_int : ABS_R(0.0);
+        if (!deep && w->p_int + dp < w->p_flr) {
+            /* ... unless the tyre carries clearly less than at the onset (the balance pressure is
+             * the force it carries now): the wheel sits deep on a falling curve, which the floor
+             * would keep it on. It then dumps on, gently (THR_FLOOR_TAU) */
+            if (thr_balance(p, w, wheel, a_car) < p->thr_floor_hold * w->p_bon)
+                dp = -w->p_int * p->Ts / THR_FLOOR_TAU;
+            else
+                dp = w->p_flr < w->p_int ? w->p_flr - w->p_int : ABS_R(0.0);
+        }
         p_int_add(w, dp, p_master);
         /* Stop dumping once the wheel recovers: no longer decelerating hard and
          * back under the slip threshold, or clearly re-accelerating. */

@@ -38,6 +38,7 @@ class WheelRun:
     active: np.ndarray
     v_est: np.ndarray
     distance: float
+    s_tgt: np.ndarray  # the braked wheel's slip target
 
 
 def simulate_wheel(
@@ -68,7 +69,7 @@ def simulate_wheel(
     u = 1.0
     a_x = 0.0
     rng = np.random.default_rng(seed)
-    rec: list[tuple[float, float, float, float, int, float]] = []
+    rec: list[tuple[float, float, float, float, int, float, float]] = []
 
     def sensed(w: float) -> float:
         return round(w / omega_step) * omega_step if omega_step > 0.0 else w
@@ -83,7 +84,7 @@ def simulate_wheel(
         out = core.step()
         u = out.u_valve[0]
         s_true = (v - omega * r) / max(v, 0.1)
-        rec.append((t, v, s_true, p, out.active[0], out.v_ref))
+        rec.append((t, v, s_true, p, out.active[0], out.v_ref, out.s_tgt[0]))
         for _ in range(substeps):
             s = min(max((v - omega * r) / max(v, 0.1), 0.0), 1.0)
             fx = mu_burckhardt(s, road) * fz
@@ -97,7 +98,7 @@ def simulate_wheel(
         if v < 1.0:
             break
     arr = np.array(rec)
-    return WheelRun(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], arr[:, 5], dist)
+    return WheelRun(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], arr[:, 5], dist, arr[:, 6])
 
 
 def slip_stats(run: WheelRun, target: float) -> tuple[float, float, float, float]:

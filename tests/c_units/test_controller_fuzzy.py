@@ -40,6 +40,7 @@ class WheelState(ctypes.Structure):
         ("p_flr", ctypes.c_double),
         ("inner", InnerState),
         ("pk", PeakWheel),
+        ("p_bon", ctypes.c_double),
     ]
 
 
@@ -245,7 +246,8 @@ HOLD_DEC, DUMP, HOLD_REACC, BUILD_FAST, BUILD_SLOW = range(5)
 ])
 def test_threshold_phases_and_rates(phase, slip, a_w, a_car, p_int, want_phase, rate) -> None:
     """One tick of the threshold algorithm against its rules, computed here from the parameters."""
-    core = Core(algorithm=3, thr_slip_offset=0.03, thr_slip_rel=0.0)  # the cases sit around 0.12 + 0.03
+    # the cases sit around 0.12 + 0.03, with -a = 20 m/s2 and "far" below half the target
+    core = Core(algorithm=3, thr_slip_offset=0.03, thr_slip_rel=0.0, thr_dec=20.0, thr_far=0.5)
     lib = core.lib
     lib.abs_slip_control.restype = ctypes.c_double
     lib.abs_slip_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 4
@@ -271,8 +273,9 @@ def threshold_tick(core: Core, w: WheelState, a_car: float, p_meas: float, p_mas
 def test_threshold_dump_floor_from_the_balance_pressure() -> None:
     """A dump onset sets the floor thr_dump_floor x p_bal, p_bal = p_filt + J (a_w - a_car) / (r kb) with
     p_filt the caliper pressure through the a_w filter; the dump stops there, and goes below it only
-    past twice the dump threshold. Hand calculation with the default parameters."""
-    core = Core(algorithm=3)
+    past twice the dump threshold (thr_floor_hold = 0: the floor holds whatever the tyre carries; with it
+    see test_controller_threshold). Hand calculation."""
+    core = Core(algorithm=3, thr_slip_rel=0.3, thr_slip_offset=0.01, thr_floor_hold=0.0)
     ts, tau = core.get("Ts"), core.get("est_wacc_tau")
     J, r, kb = core.get("smc_J"), core.get("r_wheel"), core.get("smc_kb_front")
     floor, rate = core.get("thr_dump_floor"), core.get("thr_rate_dump")

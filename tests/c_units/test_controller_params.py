@@ -50,7 +50,7 @@ def test_set_rejects_out_of_range(name: str, value: float) -> None:
         ({"fz_e_NB": -0.55, "fz_e_NS": -0.9}, ["fz_e_NS", "fz_e_NB", "increase"]),
         ({"fz_de_ZE": 0.45, "fz_de_PS": 0.05}, ["fz_de_PS", "fz_de_ZE"]),
         ({"act_p_on": 3e5, "act_p_off": 4e5}, ["act_p_off", "act_p_on"]),
-        ({"thr_acc": 20.0, "thr_acc_high": 10.0}, ["thr_acc", "thr_acc_high"]),
+        ({"thr_acc": 13.0, "thr_acc_high": 12.0}, ["thr_acc", "thr_acc_high"]),
         ({"slip_target": 0.05, "thr_slip_offset": -0.1}, ["thr_slip_offset"]),
         ({"est_bias_unc": 0.2, "est_bias_floor": 0.3}, ["est_bias_floor", "est_bias_unc"]),
     ],

@@ -37,9 +37,10 @@ def test_footprint_and_stack_are_bounded(objs: list[Path], work: Path) -> None:
     fp = ecu.footprint(objs, work / "obj")   # raises on recursion, dynamic frames, .data/.bss
     b, path = fp.stack["abs_step"]
     assert path[0] == "abs_step" and 64 <= b <= 512, (b, path)
-    # float structs: half the double ones' reals (parameters 900-odd bytes, state under 832 with the peak
-    # search's window of 56 bytes per wheel and the re-anchoring window of 16 samples, 64 bytes)
-    assert fp.ram["params"] < 1024 and fp.ram["state"] < 832, fp.ram
+    # float structs: half the double ones' reals (parameters 900-odd bytes, state under 896 with the peak
+    # search's window of 56 bytes per wheel, the re-anchoring window of 16 samples, 64 bytes, and the
+    # threshold algorithm's two front-wheel runs up the curve, 48 bytes)
+    assert fp.ram["params"] < 1024 and fp.ram["state"] < 896, fp.ram
     assert set(fp.external) <= {"expf", "logf", "floorf", "memset", "strcmp", "memcpy"}, fp.external
     assert fp.code < 24 * 1024
 

@@ -164,7 +164,7 @@ def test_state_round_trip_bit_identical() -> None:
         ({"fz_e_NB": -0.55, "fz_e_NS": -0.9}, ["fz_e_NS", "fz_e_NB"]),
         ({"fz_de_PS": 0.9, "fz_de_PB": 0.6}, ["fz_de_PB", "fz_de_PS"]),
         ({"act_p_on": 3e5, "act_p_off": 4e5}, ["act_p_off", "act_p_on"]),
-        ({"thr_acc": 20.0, "thr_acc_high": 10.0}, ["thr_acc", "thr_acc_high"]),
+        ({"thr_acc": 13.0, "thr_acc_high": 12.0}, ["thr_acc", "thr_acc_high"]),
     ],
 )
 def test_cross_checked_parameters_fail_initialisation(params: dict[str, float], words: list[str]) -> None:
