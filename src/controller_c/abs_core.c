@@ -236,7 +236,7 @@ void abs_init(const AbsParams *p, AbsState *s, const AbsInputs *in, AbsOutputs *
         s->w[i].s_tgt = p->slip_target;
         abs_peak_reset(p, &s->w[i].pk, 0);
     }
-    for (i = 0; i < 2; i++) abs_sweep_restart(&s->sweep[i]);
+    for (i = 0; i < ABS_RL; i++) abs_sweep_restart(&s->sweep[i]);
     s->anc.wheel = -1;
     s->anc.next = ABS_RL;
     s->anc.sig_b = p->est_bias_unc;

@@ -171,23 +171,23 @@ typedef struct {
     int seeded;
     int was_braking;
     AbsAnchor anc;
-    AbsPeakSweep sweep[2];  /* threshold: the front wheels' current runs up the curve (thr_sweep) */
-    abs_real gma_dp;        /* front pressure-reference difference allowed now [Pa] */
-    abs_real psi_e;         /* heading deviation since braking began: integral of r - v steer / L [rad] */
-    abs_real psi_red;       /* rear slip-target reduction of the heading logic (stab_psi_rear) [1] */
-    abs_real t_learn;       /* time the bias observer has been learning (not braking) [s] */
-    abs_real learn_f;       /* exp(-t_learn / est_bias_tau), kept by multiplication (no exp() in the tick) */
-    int n_free[ABS_NW];     /* ticks each caliper has been empty (unbraked wheel) */
-    int partner[ABS_NW];    /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
-    abs_real v_y;           /* lateral speed estimate at the CG [m/s] */
-    abs_real v_cg[ABS_NW];  /* each wheel's speed referred to the CG's longitudinal speed [m/s] */
-    abs_real v_hub[ABS_NW]; /* the estimate referred to each wheel hub's rolling direction [m/s] */
-    abs_real stab_ds;       /* outer-front slip-target increase of the stability logic [1] */
-    int stab_outer;         /* the outer front wheel (opposite the rotation) */
-    int n_flt;              /* ticks the plausibility monitor's condition has held */
-    abs_real mu_hat;        /* friction in use estimated from the deceleration while in ABS, -1 before [1] */
-    abs_real a_cg;          /* the estimator's dv_x/dt [m/s2] */
-    int fault;              /* monitor tripped: plain braking until the driver releases */
+    AbsPeakSweep sweep[ABS_RL]; /* threshold: the front wheels' current runs up the curve (thr_sweep) */
+    abs_real gma_dp;            /* front pressure-reference difference allowed now [Pa] */
+    abs_real psi_e;             /* heading deviation since braking began: integral of r - v steer / L [rad] */
+    abs_real psi_red;           /* rear slip-target reduction of the heading logic (stab_psi_rear) [1] */
+    abs_real t_learn;           /* time the bias observer has been learning (not braking) [s] */
+    abs_real learn_f;           /* exp(-t_learn / est_bias_tau), kept by multiplication (no exp() in the tick) */
+    int n_free[ABS_NW];         /* ticks each caliper has been empty (unbraked wheel) */
+    int partner[ABS_NW];        /* in ABS only as the axle partner (select-low, GMA) of the other wheel */
+    abs_real v_y;               /* lateral speed estimate at the CG [m/s] */
+    abs_real v_cg[ABS_NW];      /* each wheel's speed referred to the CG's longitudinal speed [m/s] */
+    abs_real v_hub[ABS_NW];     /* the estimate referred to each wheel hub's rolling direction [m/s] */
+    abs_real stab_ds;           /* outer-front slip-target increase of the stability logic [1] */
+    int stab_outer;             /* the outer front wheel (opposite the rotation) */
+    int n_flt;                  /* ticks the plausibility monitor's condition has held */
+    abs_real mu_hat;            /* friction in use estimated from the deceleration while in ABS, -1 before [1] */
+    abs_real a_cg;              /* the estimator's dv_x/dt [m/s2] */
+    int fault;                  /* monitor tripped: plain braking until the driver releases */
 } AbsState;
 
 /* Parameter table access (defaults, ranges; names as in the FMU). */
@@ -264,7 +264,6 @@ void abs_peak_pause(const AbsParams *p, AbsPeakWheel *k);
 void abs_peak_step(const AbsParams *p, AbsPeakWheel *k, int wheel, abs_real slip, abs_real a_w, abs_real p_cal);
 abs_real abs_peak_target(const AbsParams *p, const AbsPeakWheel *k, int wheel, abs_real v);
 /* ... and the threshold algorithm's runs up the curve (thr_sweep) */
-#define ABS_SWEEP_PAST ABS_R(1.3) /* a run crossed its peak once the slip went this far beyond it */
 void abs_sweep_step(const AbsParams *p, AbsPeakSweep *w, int wheel, abs_real slip, abs_real a_w, abs_real p_cal);
 void abs_sweep_restart(AbsPeakSweep *w);
 void abs_sweep_end(const AbsParams *p, AbsPeakSweep *w, AbsPeakWheel *k);

@@ -132,13 +132,15 @@ void abs_sweep_restart(AbsPeakSweep *w)
     w->fresh = 1;
 }
 
+#define SWEEP_PAST ABS_R(1.3) /* a run crossed its peak once the slip went this far beyond it */
+
 /* The run ends (a dump begins): a force that has fallen thr_sweep below the run's highest while the
  * slip went on to 1.3 times the slip there has crossed the peak at that slip. Only lowers the target:
  * a run the dump cut short of the peak shows where the peak is not. */
 void abs_sweep_end(const AbsParams *p, AbsPeakSweep *w, AbsPeakWheel *k)
 {
     if (p->thr_sweep > ABS_R(0.0) && w->f_max > ABS_R(0.0) && w->f < (ABS_R(1.0) - p->thr_sweep) * w->f_max &&
-        w->s_f > ABS_SWEEP_PAST * w->s_max && w->s_max < k->s_pk && w->s_max > p->tgt_min)
+        w->s_f > SWEEP_PAST * w->s_max && w->s_max < k->s_pk && w->s_max > p->tgt_min)
         k->s_pk = w->s_max;
     w->f_max = ABS_R(0.0);
 }

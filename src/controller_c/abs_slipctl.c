@@ -76,16 +76,17 @@ static abs_real pid(const AbsParams *p, AbsWheelState *w, abs_real sc, abs_real 
 #define THR_DEEP_DUMP ABS_R(4.0) /* dump-rate factor beyond twice the dump threshold */
 #define THR_FLOOR_TAU ABS_R(0.1) /* time constant of a dump on below its floor [s] */
 
-/* A new dump cycle. Its floor is thr_dump_floor x the pressure memory from the wheel's spin balance
- * J a_w / r = r Fx - kb p: the caliper pressure that would keep the slip where it is (the wheel
- * decelerating with the car) is p + J (a_w - a_car) / (r kb), with p lagged like a_w. At a dump
- * onset the wheel has just passed the peak, so this is about the pressure the peak force carries:
- * unlike the lock pressure it does not include the overshoot the wheel's lag lets the build run into */
+/* From the wheel's spin balance J a_w / r = r Fx - kb p: the caliper pressure that would keep the
+ * slip where it is (the wheel decelerating with the car), p + J (a_w - a_car) / (r kb), with p
+ * lagged like a_w. It stands for the tyre force the wheel carries now. */
 static abs_real thr_balance(const AbsParams *p, const AbsWheelState *w, int wheel, abs_real a_car)
 {
     return w->p_filt + p->smc_J * (w->a_w - a_car) / (p->r_wheel * abs_brake_gain(p, wheel));
 }
 
+/* A new dump cycle. Its floor is thr_dump_floor x the balance pressure at its onset: the wheel has
+ * just passed the peak, so this is about the pressure the peak force carries; unlike the lock
+ * pressure it does not include the overshoot the wheel's lag lets the build run into */
 static void thr_start_dump(const AbsParams *p, AbsWheelState *w, int wheel, abs_real a_car)
 {
     w->phase = THR_DUMP;
